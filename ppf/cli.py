@@ -1,0 +1,47 @@
+"""The ``ppf`` command line: one console script, one subcommand per job.
+
+Owns: argument dispatch and the error policy. Each subcommand's options and code live in
+the package it belongs to (``sitl.cli``, ``benchmarks.cli``, ...); this module only wires
+them together. A user mistake (bad file, bad value) is one line on stderr and exit code 2,
+never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from ppf import __version__
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from benchmarks import cli as bench_cli
+    from sitl import cli as sitl_cli
+
+    parser = argparse.ArgumentParser(
+        prog="ppf", description="Powered-parafoil autopilot, simulator and ground station."
+    )
+    parser.add_argument("--version", action="version", version=f"ppf {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    sitl_cli.register(sub)
+    bench_cli.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.handler(args) or 0)
+    except (ValueError, OSError) as exc:
+        print(f"ppf {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"ppf {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
