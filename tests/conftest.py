@@ -1,0 +1,20 @@
+"""Shared fixtures: the default parameters and the paper's initial state (model.md §7.7)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sitl.model import default_params
+
+PAPER_IC = np.array([0, 0, -230.0, 0, 0, 0, 0, 0, 8.0, 0, 1.5, 0, 0, 0, 0, 0])
+
+
+@pytest.fixture(scope="session")
+def params():
+    return default_params()
+
+
+@pytest.fixture
+def paper_ic():
+    return PAPER_IC.copy()
