@@ -1,0 +1,149 @@
+"""The mission model: MAVLink mission items and their conversion into a line/arc :class:`Path`.
+
+Supported items (the navigation subset a parafoil flies):
+- MAV_CMD_NAV_WAYPOINT (16): a straight line from the previous point to this one.
+- MAV_CMD_NAV_ARC_WAYPOINT (36): a circular arc from the previous point to this one; param1 is
+  the arc angle in degrees, positive clockwise (MAVLink common.xml).
+- MAV_CMD_NAV_LOITER_UNLIM (17), _TURNS (18, param1 turns), _TIME (19, param1 seconds): a circle
+  about the item's position, radius |param3| (positive clockwise), entered at the point nearest
+  the previous point (with a straight leg to it when that point is off the circle). Loiter time
+  is converted to turns at ``NOMINAL_GROUND_SPEED_M_S``.
+Frames: 0/5 (global, altitude AMSL), 3/6 (relative to home), 10 (terrain: flat ground at the
+home altitude is assumed). Altitudes in the path are heights above home (h = −down).
+Anything else is rejected with the MAV_MISSION_RESULT a mission server would send.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from .geo import Home
+from .geometry import Line, Path, arc_through, circle_entry
+
+NAV_WAYPOINT = 16
+NAV_LOITER_UNLIM = 17
+NAV_LOITER_TURNS = 18
+NAV_LOITER_TIME = 19
+NAV_ARC_WAYPOINT = 36
+SUPPORTED_COMMANDS = (NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_ARC_WAYPOINT)
+
+FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT = 0, 3, 5, 6
+FRAME_GLOBAL_TERRAIN_ALT = 10
+AMSL_FRAMES = (FRAME_GLOBAL, FRAME_GLOBAL_INT)
+RELATIVE_FRAMES = (FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_GLOBAL_TERRAIN_ALT)
+
+# MAV_MISSION_RESULT values.
+MISSION_ACCEPTED, MISSION_ERROR, MISSION_UNSUPPORTED_FRAME, MISSION_UNSUPPORTED = 0, 1, 2, 3
+MISSION_INVALID_PARAM1, MISSION_INVALID_PARAM3, MISSION_INVALID_PARAM5_X, MISSION_INVALID_PARAM6_Y = (
+    5,
+    7,
+    9,
+    10,
+)
+MISSION_INVALID_PARAM7 = 11
+
+NOMINAL_GROUND_SPEED_M_S = 8.0
+DEFAULT_LOITER_RADIUS_M = 60.0
+MIN_LEG_M = 1.0  # legs shorter than this are skipped (e.g. a start already on the circle)
+
+
+class MissionError(ValueError):
+    """A mission item that cannot be flown; ``result`` is the MAV_MISSION_RESULT to report."""
+
+    def __init__(self, message: str, result: int = MISSION_ERROR, seq: int | None = None) -> None:
+        super().__init__(message if seq is None else f"item {seq}: {message}")
+        self.result = result
+        self.seq = seq
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One MISSION_ITEM_INT, in SI/degree units: x = latitude, y = longitude (deg), z altitude (m)."""
+
+    command: int
+    x: float
+    y: float
+    z: float
+    frame: int = FRAME_GLOBAL_RELATIVE_ALT_INT
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    autocontinue: int = 1
+
+    def validate(self, seq: int | None = None) -> None:
+        if self.command not in SUPPORTED_COMMANDS:
+            raise MissionError(f"command {self.command} is not supported", MISSION_UNSUPPORTED, seq)
+        if self.frame not in AMSL_FRAMES + RELATIVE_FRAMES:
+            raise MissionError(f"frame {self.frame} is not supported", MISSION_UNSUPPORTED_FRAME, seq)
+        if not (math.isfinite(self.x) and -90.0 <= self.x <= 90.0):
+            raise MissionError(f"latitude {self.x!r} is invalid", MISSION_INVALID_PARAM5_X, seq)
+        if not (math.isfinite(self.y) and -180.0 <= self.y <= 180.0):
+            raise MissionError(f"longitude {self.y!r} is invalid", MISSION_INVALID_PARAM6_Y, seq)
+        if not math.isfinite(self.z):
+            raise MissionError(f"altitude {self.z!r} is invalid", MISSION_INVALID_PARAM7, seq)
+        if self.command == NAV_ARC_WAYPOINT and not (
+            math.isfinite(self.param1) and 0 < abs(self.param1) < 360
+        ):
+            raise MissionError(
+                f"arc angle {self.param1!r}° must be non-zero and within ±360°", MISSION_INVALID_PARAM1, seq
+            )
+        if self.command in (NAV_LOITER_TURNS, NAV_LOITER_TIME) and not (
+            math.isfinite(self.param1) and self.param1 > 0
+        ):
+            raise MissionError(f"loiter turns/time {self.param1!r} must be > 0", MISSION_INVALID_PARAM1, seq)
+        if self.command in (NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME) and not math.isfinite(
+            self.param3
+        ):
+            raise MissionError(f"loiter radius {self.param3!r} is invalid", MISSION_INVALID_PARAM3, seq)
+
+    def height_above_home_m(self, home: Home) -> float:
+        return self.z - home.alt_m if self.frame in AMSL_FRAMES else self.z
+
+
+def mission_to_path(
+    items: Sequence[MissionItem],
+    home: Home,
+    start_ne: tuple[float, float] = (0.0, 0.0),
+    start_alt_m: float | None = None,
+) -> Path:
+    """The path the mission describes, flown from ``start_ne`` (local metres from home)."""
+    if not items:
+        raise MissionError("the mission is empty", MISSION_ERROR)
+    segments = []
+    prev = start_ne
+    prev_alt = items[0].height_above_home_m(home) if start_alt_m is None else start_alt_m
+    for seq, item in enumerate(items):
+        item.validate(seq)
+        n, e, _ = home.to_local(item.x, item.y, home.alt_m)
+        alt = item.height_above_home_m(home)
+        if item.command == NAV_WAYPOINT:
+            if math.hypot(n - prev[0], e - prev[1]) >= MIN_LEG_M:
+                segments.append(Line(prev, (n, e), prev_alt, alt))
+            prev = (n, e)
+        elif item.command == NAV_ARC_WAYPOINT:
+            try:
+                segments.append(arc_through(prev, (n, e), math.radians(item.param1), prev_alt, alt))
+            except ValueError as exc:
+                raise MissionError(str(exc), MISSION_INVALID_PARAM1, seq) from None
+            prev = (n, e)
+        else:
+            radius = abs(item.param3) or DEFAULT_LOITER_RADIUS_M
+            if item.command == NAV_LOITER_UNLIM:
+                turns = math.inf
+            elif item.command == NAV_LOITER_TURNS:
+                turns = item.param1
+            else:
+                turns = item.param1 * NOMINAL_GROUND_SPEED_M_S / (2 * math.pi * radius)
+            circle = circle_entry((n, e), radius, item.param3 >= 0, alt, turns, from_ne=prev)
+            entry = circle.start_ne
+            if math.hypot(entry[0] - prev[0], entry[1] - prev[1]) >= MIN_LEG_M:
+                segments.append(Line(prev, entry, prev_alt, alt))
+            segments.append(circle)
+            prev = circle.end_ne
+        prev_alt = alt
+    if not segments:
+        raise MissionError("the mission has no leg to fly (every point is where the vehicle starts)")
+    return Path(tuple(segments))
