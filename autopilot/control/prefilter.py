@@ -1,0 +1,48 @@
+"""Second-order reference prefilter: a twice-differentiable reference toward a target.
+
+    r̈ = ω² (target − r) − 2ζω ṙ,   with |ṙ| ≤ rate_max
+
+started from the measured value and rate when control begins. The rate limit keeps the
+reference feasible: a parafoil cannot sink faster than its zero-thrust glide (~1.5 m/s), so
+a reference that did would only saturate the throttle at zero and wind the loop up.
+Integrated with ``substeps`` semi-implicit Euler steps per tick (exact enough at 1 Hz too).
+"""
+
+from __future__ import annotations
+
+import math
+
+
+class Prefilter:
+    def __init__(
+        self, omega: float, zeta: float = 1.0, rate_max: float = math.inf, substeps: int = 10
+    ) -> None:
+        if not (math.isfinite(omega) and omega > 0):
+            raise ValueError(f"prefilter omega: must be > 0, got {omega!r}")
+        if not (zeta > 0 and rate_max > 0):
+            raise ValueError("prefilter zeta and rate_max must be > 0")
+        self.omega, self.zeta, self.rate_max, self.substeps = (
+            float(omega),
+            float(zeta),
+            float(rate_max),
+            substeps,
+        )
+        self.r = self.r_dot = self.r_ddot = 0.0
+
+    def reset(self, value: float, rate: float = 0.0) -> None:
+        self.r = float(value)
+        self.r_dot = max(-self.rate_max, min(self.rate_max, float(rate)))
+        self.r_ddot = 0.0
+
+    def step(self, target: float, dt_s: float) -> tuple[float, float, float]:
+        """Advance by dt; returns (r, ṙ, r̈)."""
+        h = dt_s / self.substeps
+        w2, c = self.omega**2, 2.0 * self.zeta * self.omega
+        for _ in range(self.substeps):
+            acc = w2 * (target - self.r) - c * self.r_dot
+            rd = self.r_dot + h * acc
+            rd_limited = max(-self.rate_max, min(self.rate_max, rd))
+            self.r_ddot = acc if rd == rd_limited else 0.0
+            self.r_dot = rd_limited
+            self.r += h * self.r_dot
+        return self.r, self.r_dot, self.r_ddot
