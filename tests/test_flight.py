@@ -1,0 +1,80 @@
+"""The flight computer in closed loop with the model (in-process), and its mode logic."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from autopilot.flight import NEUTRAL, FlightComputer, FlightConfig, Measurement, Mode
+from experiments.runner import FlightSetup, fly
+from missions.geometry import Line, Path
+
+X0 = (0, 0, -230.0, 0, 0, 0, 0, 0, 8.0, 0, 1.5, 0, 0, 0, 0, 0)
+# A line 30 m to the east of the start, flown north, at 160 m.
+OFFSET_LINE = Path((Line((0.0, 30.0), (5000.0, 30.0), 160.0, 160.0),))
+
+
+@pytest.fixture(scope="module")
+def smc_flight():
+    return fly(FlightSetup(OFFSET_LINE, X0, 160.0)).arrays()
+
+
+def test_zero_inputs_for_the_first_20_s(smc_flight):
+    t, u = smc_flight["t_s"], smc_flight["commands"]
+    assert np.all(u[t < 20.0 - 1e-9] == 0.0)
+    assert np.any(u[(t >= 20.0) & (t < 21.0), 2] > 0.0)  # then the thrust channel acts
+
+
+@pytest.mark.parametrize("controller", ["smc", "ladrc"])
+def test_converges_onto_an_offset_line_and_altitude(controller, smc_flight):
+    a = (
+        smc_flight
+        if controller == "smc"
+        else fly(
+            FlightSetup(OFFSET_LINE, X0, 160.0, flight=replace(FlightConfig(), controller=controller))
+        ).arrays()
+    )
+    t, e, h = a["t_s"], a["cross_track_m"], -a["states"][:, 2]
+    assert abs(e[0]) == pytest.approx(30.0)
+    late = t > 120.0
+    assert np.max(np.abs(e[late])) < 1.0  # issue 3's convergence bound
+    assert np.max(np.abs(h[late] - 160.0)) < 1.4
+
+
+def test_same_inputs_same_trajectory_bit_for_bit(smc_flight):
+    again = fly(FlightSetup(OFFSET_LINE, X0, 160.0)).arrays()
+    assert np.array_equal(again["states"], smc_flight["states"])
+
+
+def _m(t=30.0, pos=(0.0, 0.0, -200.0), vel=(8.0, 0.0, 1.5)):
+    return Measurement(t, pos, vel, (0.0, 0.0, 0.0))
+
+
+def test_bad_measurement_gives_neutral_command_and_an_event():
+    fc = FlightComputer(FlightConfig(startup_delay_s=0.0), OFFSET_LINE)
+    assert fc.step(_m(pos=(math.nan, 0.0, -200.0))) == NEUTRAL
+    assert "not finite" in fc.events[-1][1]
+    cmd = fc.step(_m())
+    assert 0.0 <= cmd.delta_left <= 1.0 and 0.0 <= cmd.delta_right <= 1.0 and cmd.thrust_N >= 0.0
+
+
+def test_modes():
+    fc = FlightComputer(FlightConfig(startup_delay_s=0.0))
+    assert fc.mode is Mode.IDLE and fc.step(_m()) == NEUTRAL
+    with pytest.raises(ValueError, match="no mission"):
+        fc.set_mode(Mode.AUTO)
+    fc.set_mode(Mode.HOLD, _m())
+    fc.step(_m(t=30.02))
+    g = fc.last_guidance
+    assert g is not None and abs(g.cross_track_m) < 1e-6  # the hold circle starts under the vehicle
+
+
+def test_config_validation():
+    with pytest.raises(ValueError, match="controller"):
+        FlightConfig(controller="pid")
+    with pytest.raises(ValueError, match="k_e_m"):
+        FlightConfig(k_e_m=0.0)
+    assert FlightConfig.as_printed().lateral.smc.law == "paper"
