@@ -17,6 +17,7 @@ from ppf import __version__
 
 def build_parser() -> argparse.ArgumentParser:
     from benchmarks import cli as bench_cli
+    from experiments import cli as experiment_cli
     from sitl import cli as sitl_cli
 
     parser = argparse.ArgumentParser(
@@ -26,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     sitl_cli.register(sub)
+    experiment_cli.register(sub)
     bench_cli.register(sub)
     return parser
 

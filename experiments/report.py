@@ -1,0 +1,97 @@
+"""report.md: our SMC and LADRC next to the paper's numbers, with the choices that produced them."""
+
+from __future__ import annotations
+
+import math
+
+from .scenarios import PAPER
+
+PROTOCOL = """\
+## Tuning protocol
+
+Both controllers share everything but the control law: the same LESO per channel (bandwidth
+ω_o, nominal gain b0, modelled input lag), the same guidance (k_e = 20 m), the same reference
+prefilter, the same actuator rate limits. The SMC's law gains are the paper's Table 2,
+untouched. The free choices were made by one rule for both, on closed-loop runs of this model:
+the largest observer bandwidth per channel without a limit cycle (saturation fraction and
+chattering after 100 s), then, for LADRC, the largest ω_c (per channel) on the same grid that
+keeps the loop free of limit cycles. The resulting values are the defaults of
+`autopilot.flight.FlightConfig`; `FlightConfig.as_printed()` is the law as printed.
+"""
+
+UNITS = """\
+## Unit interpretation
+
+- Lateral: ξ1 is the payload heading in rad (the crab angle, course − heading from GPS, is
+  added to the tracking error so the track, not the heading, is held); δa is normalised to
+  [−1, 1]; b0 = 0.8 as printed (this model's ψ̈/δa is 0.30 rad/s² per unit, model.md §8).
+- Longitudinal: ξ1 is the altitude in m; the input is thrust in units of 10 N, so the paper's
+  b0 = 0.12 is within 35 % of this model's ḧ/T = 0.089 per 10 N (model.md §8). Thrust in
+  newtons with b0 = 0.12 would be 13.5× off.
+"""
+
+CHANGES = """\
+## Changes from the law as printed, and why
+
+1. The plant's response lags the input (thrust: the payload pitches first, ḧ peaks ~1 s after
+   a step; brake: the canopy must roll and yaw). A LESO built on ξ̈ = b0 u + ξ3 books the
+   missing response as disturbance and −z3/b0 then cancels the input: positive feedback
+   around a lag, seen as a 0.3 Hz thrust limit cycle between 0 and T_max. The LESO is fed
+   the applied input through a first-order model of that lag (1.0 s thrust, 0.5 s brake).
+2. ∫k_s sgn(e1) is a relay integrator; against the same lag it limit-cycles. A boundary
+   layer on e1 alone (φ = 10 m, 0.1 rad) makes it linear near the reference.
+3. −β2 ε1 cancels the observer's own correction of z2 (law "no_beta2" drops it).
+4. Commands respect the actuators' rates (brake 1/s, thrust 300 N/s), so the observer's
+   input is what the actuators deliver.
+5. Course over ground as ξ1 destabilises the heading loop: the course lags the heading
+   through the payload's lateral pendulum (~1.1 rad/s).
+"""
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "—"
+    if isinstance(v, tuple):
+        return "–".join(_fmt(x) for x in v)
+    if isinstance(v, list):
+        return ", ".join(_fmt(x) for x in v)
+    if isinstance(v, float):
+        return "n/a" if math.isnan(v) else f"{v:.2f}"
+    return str(v)
+
+
+def scenario_table(name: str, results: dict[str, dict]) -> str:
+    paper = PAPER.get(name, {})
+    keys = list(dict.fromkeys([*paper, *next(iter(results.values())).keys()]))
+    keys = [
+        k for k in keys if not k.startswith("_") and not isinstance(next(iter(results.values())).get(k), list)
+    ]
+    head = "| metric | " + " | ".join(f"ours {c.upper()}" for c in results) + " | paper SMC | paper LADRC |"
+    rows = [head, "|" + "---|" * (len(results) + 3)]
+    for k in keys:
+        p = paper.get(k, (None, None))
+        ours = " | ".join(_fmt(results[c].get(k)) for c in results)
+        rows.append(f"| {k} | {ours} | {_fmt(p[0])} | {_fmt(p[1])} |")
+    return "\n".join(rows)
+
+
+def render(sections: dict[str, dict[str, dict]], variants: list[tuple[str, dict]] | None = None) -> str:
+    out = ["# ppf experiments: the paper's scenarios on the 8-DOF model", ""]
+    for name, results in sections.items():
+        out += [f"## {name}", "", scenario_table(name, results), ""]
+    if variants:
+        out += ["## Effect of each choice (circle, SMC unless stated)", "",
+                "| variant | lateral max after wind m | lateral max before wind m | altitude settling s | "
+                "saturation lat | chattering thrust N |", "|---|---|---|---|---|---|"]  # fmt: skip
+        columns = (
+            "lateral_max_after_wind_m",
+            "lateral_max_before_wind_m",
+            "altitude_settling_s",
+            "saturation_fraction_lateral",
+            "chattering_thrust_N",
+        )
+        for label, m in variants:
+            out.append(f"| {label} | " + " | ".join(_fmt(m.get(k)) for k in columns) + " |")
+        out.append("")
+    out += [UNITS, CHANGES, PROTOCOL]
+    return "\n".join(out)
