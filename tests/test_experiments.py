@@ -1,0 +1,120 @@
+"""The paper's scenarios in-process: metric definitions, determinism, the CLI contract, and the
+Monte-Carlo executors (local processes and a dask LocalCluster)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from experiments import metrics, montecarlo
+from experiments.scenarios import circle, s_path
+
+
+def test_settling_time_definition():
+    t = np.arange(0.0, 100.0, 1.0)
+    err = np.where(t < 40, 10.0, 0.5)
+    err[60] = 2.0  # one late excursion resets it
+    assert metrics.settling_time(t, err, 1.4) == 61.0
+    assert metrics.settling_time(t, err, 1.4, until=55.0) == 40.0
+    assert math.isnan(metrics.settling_time(t, np.full_like(t, 5.0), 1.4))
+
+
+def test_overshoot_and_corner_settling():
+    t = np.arange(0.0, 10.0, 1.0)
+    h = np.array([200, 180, 165, 160, 157, 158, 159.5, 160, 160, 160.0])
+    assert metrics.altitude_overshoot(t, h, np.full_like(h, 160.0)) == pytest.approx(3.0)
+    seg = np.array([0, 0, 1, 1, 1, 1, 2, 2, 2, 2])
+    e = np.array([0, 0, 9, 3, 0.5, 0.2, 8, 2, 1.5, 0.1])
+    assert metrics.corner_settling(t, e, seg) == [2.0, 3.0]
+
+
+@pytest.fixture(scope="module")
+def short_circle():
+    """The circle to 260 s: the wind step at 200 s and a minute after it."""
+    return replace(circle(), duration_s=260.0)
+
+
+def test_same_seed_same_metrics_and_metrics_follow_the_trajectory(short_circle):
+    a, log_a = short_circle.run("smc")
+    b, _ = short_circle.run("smc")
+    assert a == b
+    heavier, log_h = replace(short_circle, payload_mass_kg=95.0).run("smc")
+    assert not np.array_equal(log_a["states"], log_h["states"])
+    assert heavier["lateral_max_after_wind_m"] != a["lateral_max_after_wind_m"]
+    assert heavier["altitude_settling_s"] != a["altitude_settling_s"]
+
+
+def test_circle_metrics_are_computed_from_the_track(short_circle):
+    m, log = short_circle.run("smc")
+    t, e = log["t_s"], log["cross_track_m"]
+    assert m["lateral_max_after_wind_m"] == pytest.approx(np.max(np.abs(e[t >= 200.0])))
+    assert 0.0 < m["lateral_max_before_wind_m"] < m["lateral_max_after_wind_m"]
+    assert 40.0 < m["altitude_settling_s"] < 120.0
+    assert m["saturation_fraction_lateral"] <= 0.05  # no limit cycle
+
+
+def test_s_path_corners_settle():
+    m, _ = s_path().run("smc")
+    assert len(m["lateral_settling_s"]) == 2
+    assert all(0.0 < s < 100.0 for s in m["lateral_settling_s"])
+    assert metrics.converged(m)
+    assert m["saturation_fraction_lateral"] <= 0.05
+
+
+def test_monte_carlo_masses_are_seeded_and_in_range():
+    a, b = montecarlo.masses(50, 3), montecarlo.masses(50, 3)
+    assert a == b and a != montecarlo.masses(50, 4)
+    assert all(76.5 * 0.7 <= m <= 76.5 * 1.3 for m in a)
+
+
+def test_monte_carlo_local_pool_equals_serial_and_dask(short_circle):
+    serial = montecarlo.run("smc", runs=3, seed=1, workers=1, base=short_circle, progress=False)
+    pooled = montecarlo.run("smc", runs=3, seed=1, workers=2, base=short_circle, progress=False)
+    strip = lambda rs: [{k: v for k, v in r.items() if k != "_series"} for r in rs]  # noqa: E731
+    assert strip(serial) == strip(pooled)
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cl:
+        on_cluster = montecarlo.run("smc", runs=3, seed=1, scheduler=cl.scheduler_address, base=short_circle)
+    assert strip(on_cluster) == strip(serial)
+    assert [r["payload_mass_kg"] for r in serial] == montecarlo.masses(3, 1)
+
+
+def ppf(*args):
+    return subprocess.run([sys.executable, "-m", "ppf", *args], capture_output=True, text=True, timeout=600)
+
+
+def test_experiment_cli_json_and_report(tmp_path):
+    out = ppf(
+        "experiment", "circle", "--controller", "smc", "--duration", "240", "--json", "--out", str(tmp_path)
+    )
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert set(data) == {"smc"} and data["smc"]["lateral_max_after_wind_m"] > 0
+    assert json.loads((tmp_path / "metrics.json").read_text()) == data
+    report = (tmp_path / "report.md").read_text()
+    assert "paper SMC" in report and "Unit interpretation" in report and "law as printed" in report
+    for fig in ("circle_track.png", "circle_lateral.png", "circle_altitude.png"):
+        assert (tmp_path / fig).stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["experiment", "circle", "--wind", "1,2"], "--wind"),
+        (["experiment", "circle", "--duration", "-1"], "--duration"),
+        (["experiment", "s-path", "--radius", "50"], "--radius"),
+        (["experiment", "monte-carlo", "--runs", "0"], "--runs"),
+        (["experiment", "monte-carlo", "--runs", "1", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
+    ],
+)
+def test_experiment_cli_errors_are_one_line(args, message):
+    out = ppf(*args)
+    assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr
