@@ -17,7 +17,7 @@ import numpy as np
 from autopilot.flight import Command, FlightComputer, FlightConfig, Measurement
 from missions.geometry import Path
 from sitl.model import Params, Simulator, default_params
-from sitl.model.dynamics import velocity_ned
+from sitl.model.dynamics import velocity_ned_of
 from sitl.wind import WindField
 
 
@@ -76,13 +76,13 @@ class _Sensors:
 
     def sample(self, t: float, x: np.ndarray) -> Measurement:
         if self.last is None or t >= self.next_t - 1e-9:
-            v = velocity_ned(x)
-            pos = x[0:3].copy()
+            v = velocity_ned_of(x)
+            pos = (float(x[0]), float(x[1]), float(x[2]))
             if self.cfg.gps_noise_m > 0:
-                pos = pos + self.rng.normal(0.0, self.cfg.gps_noise_m, 3)
+                pos = tuple(pos + self.rng.normal(0.0, self.cfg.gps_noise_m, 3))
             if self.cfg.gps_velocity_noise_m_s > 0:
-                v = v + self.rng.normal(0.0, self.cfg.gps_velocity_noise_m_s, 3)
-            self.last = Measurement(t, tuple(pos), tuple(v), (x[3], x[4], x[5]))
+                v = tuple(v + self.rng.normal(0.0, self.cfg.gps_velocity_noise_m_s, 3))
+            self.last = Measurement(t, pos, v, (float(x[3]), float(x[4]), float(x[5])))
             self.next_t = (self.next_t if math.isfinite(self.next_t) else t) + self.period
         return self.last
 
@@ -113,7 +113,7 @@ def fly(setup: FlightSetup) -> FlightLog:
         log.alt_ref_m.append(fc.alt_ref[0])
         log.alt_target_m.append(fc.alt_target_m if fc.alt_target_m is not None else math.nan)
         log.segment.append(g.segment if g else 0)
-        sim.advance((delta_a, 0.0, thrust), steps_per_tick)
+        sim.hold((delta_a, 0.0, thrust), steps_per_tick)
     return log
 
 

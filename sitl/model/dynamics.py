@@ -469,6 +469,18 @@ def velocity_ned(states: np.ndarray) -> np.ndarray:
     return np.stack([n, e, d], axis=-1)
 
 
+def velocity_ned_of(x: Sequence[float]) -> tuple[float, float, float]:
+    """:func:`velocity_ned` for one state, in plain floats (cheap in a per-tick loop)."""
+    cf, sf, ct, st = math.cos(x[3]), math.sin(x[3]), math.cos(x[4]), math.sin(x[4])
+    cp, sp = math.cos(x[5]), math.sin(x[5])
+    u, v, w = x[8], x[9], x[10]
+    return (
+        ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w,
+        ct * sp * u + (sf * st * sp + cf * cp) * v + (cf * st * sp - sf * cp) * w,
+        -st * u + sf * ct * v + cf * ct * w,
+    )
+
+
 def canopy_outputs(
     x: Sequence[float] | np.ndarray,
     u: Sequence[float],

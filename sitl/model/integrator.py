@@ -144,8 +144,9 @@ class Simulator:
             raise ValueError(f"actuators0: expected 3 finite values (δL, δR, T_N), got {actuators0!r}")
         self.x = x.copy()
         self.actuators = act.copy()
-        self.t_s = float(t0_s)
+        self.t_s = self._t0 = float(t0_s)
         self.steps = 0
+        self._buffers: dict[int, tuple] = {}
         self.wind = wind
         self._slack = False
 
@@ -161,6 +162,40 @@ class Simulator:
             raise ValueError(f"n_steps: must be >= 1, got {n_steps!r}")
         commands = np.broadcast_to(cmd, (n_steps, 3)).copy()
         return self.advance_commands(commands)
+
+    def hold(self, command: tuple[float, float, float], n_steps: int) -> None:
+        """Like :meth:`advance` but returns nothing and allocates nothing: the closed-loop fast path
+        (the caller logs what it needs from :attr:`x` and :attr:`actuators`)."""
+        if not (n_steps >= 1 and all(math.isfinite(v) for v in command)):
+            raise ValueError(
+                f"command: expected 3 finite values and n_steps >= 1, got {command!r}, {n_steps!r}"
+            )
+        buf = self._buffers.get(n_steps)
+        if buf is None:
+            buf = self._buffers[n_steps] = (
+                np.empty((n_steps, 3)), np.zeros((n_steps, 3)), np.empty((n_steps + 1, N_STATE)),
+                np.empty((n_steps, 3)), np.empty(n_steps),
+            )  # fmt: skip
+        commands, winds, states, applied, tension = buf
+        commands[:] = command
+        if self.wind is not None:
+            pos = self.x[0:3].copy()
+            for k in range(n_steps):
+                winds[k] = self.wind(self.t_s + k * self.dt_s, pos)
+            if not np.all(np.isfinite(winds)):
+                raise ValueError(f"wind: the wind field returned a non-finite value near t={self.t_s:.3f} s")
+        done = integrate(
+            self.x, self.actuators, commands, winds, self.dt_s, self._cs, states, applied, tension
+        )
+        if done < n_steps:
+            t_bad = self.t_s + (done + 1) * self.dt_s
+            raise SimulationDivergedError(f"the state became non-finite at t = {t_bad:.3f} s")
+        if tension.min() <= 0.0 or self._slack:
+            self._note_tension(tension, self.t_s + self.dt_s * np.arange(n_steps))
+        self.x = states[-1].copy()
+        self.actuators = applied[-1].copy()
+        self.steps += n_steps
+        self.t_s = self._t0 + self.steps * self.dt_s
 
     def advance_commands(self, commands: np.ndarray) -> Trajectory:
         """Integrate one step per row of ``commands`` (n, 3)."""
@@ -187,8 +222,8 @@ class Simulator:
         self._note_tension(tension, times)
         self.x = states[-1].copy()
         self.actuators = applied[-1].copy()
-        self.t_s = float(times[-1])
         self.steps += n
+        self.t_s = self._t0 + self.steps * self.dt_s
         return Trajectory(times, states, applied, winds, tension)
 
     def _note_tension(self, tension: np.ndarray, times: np.ndarray) -> None:
