@@ -1,0 +1,66 @@
+"""Linearisation against model.md §7.6 and against the nonlinear model; closed-loop stability."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from autopilot.flight import FlightConfig
+from experiments.stability import spectral_radius
+from sitl.model import simulate
+from sitl.model.linear import linearize, modes
+from sitl.model.trim import glide_trim
+
+# model.md §7.6, unpowered trim: (real, imag) of each mode, printed to 3 digits.
+MODES_7_6 = [(-4.95, 0.0), (-2.20, 0.0), (-0.443, 0.923), (-0.137, 0.949), (-0.080, 1.083), (-2.15, 3.87),
+             (-0.266, 6.091)]  # fmt: skip
+
+
+def test_linear_modes_match_model_md_7_6(params):
+    A, _ = linearize(params, np.array(glide_trim(params).state), (0.0, 0.0, 0.0))
+    got = modes(A)
+    assert len(got) == len(MODES_7_6)
+    for e, (re, im) in zip(got, MODES_7_6, strict=True):
+        assert e.real == pytest.approx(re, abs=0.006) and e.imag == pytest.approx(im, abs=0.006)
+    assert all(e.real < 0 for e in got)  # all stable, no spiral mode
+
+
+def test_linearisation_predicts_small_perturbations(params):
+    """The odd part of the nonlinear response to ±δa matches the linear model to first order.
+
+    The brake mixing gives the odd part a |δa|·δa term (mean deflection × lateral response),
+    so the relative mismatch must fall in proportion to the input: halving δa halves it.
+    """
+    trim = np.array(glide_trim(params).state)
+    A, B = linearize(params, trim, (0.0, 0.0, 0.0))
+    mismatch = []
+    for amplitude in (0.02, 0.01):
+        runs = [simulate(params, trim, 3.0, command=(s, 0.0, 0.0), actuators0=(max(-s, 0), max(s, 0), 0.0))
+                for s in (amplitude, -amplitude)]  # fmt: skip
+        odd = (runs[0].states[-1] - runs[1].states[-1]) / 2
+        M = np.zeros((17, 17))
+        M[:16, :16], M[:16, 16] = A, B[:, 0] * amplitude
+        dx = (scipy.linalg.expm(3.0 * M) @ np.r_[np.zeros(16), 1.0])[:16]
+        mismatch.append(np.abs(odd[3:] - dx[3:]).max() / np.abs(dx[3:]).max())
+    assert mismatch[1] < 0.04
+    assert mismatch[0] / mismatch[1] == pytest.approx(2.0, rel=0.1)
+
+
+def test_default_channels_are_stable_at_50_hz():
+    for controller in ("smc", "ladrc"):
+        cfg = replace(FlightConfig(), controller=controller)
+        for channel in ("lateral", "longitudinal"):
+            assert spectral_radius(channel, cfg)[0] < 1.0, (controller, channel)
+
+
+def test_root_causes_are_linear_instabilities():
+    d = FlightConfig()
+    # Without the input-lag model the altitude loop is unstable (the z3 positive feedback).
+    no_lag = replace(d, longitudinal=replace(d.longitudinal, input_lag_s=0.0))
+    assert spectral_radius("longitudinal", no_lag)[0] > 1.0
+    # Eq. 12 as printed: the −β2 ε1 term is a huge gain on the innovation; it diverges at Nyquist.
+    rho, freq = spectral_radius("lateral", FlightConfig.as_printed())
+    assert rho > 10.0 and freq == pytest.approx(np.pi / d.dt_s, rel=1e-3)
