@@ -145,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
     if out:
         out.mkdir(parents=True, exist_ok=True)
         (out / "metrics.json").write_text(json.dumps(_clean(payload), indent=2), encoding="utf-8")
-        (out / "report.md").write_text(render(sections, variants), encoding="utf-8")
+        (out / "report.md").write_text(render(sections, variants, _stability()), encoding="utf-8")
         print(f"wrote {out}/report.md, metrics.json and figures", file=sys.stderr)
     if args.json:
         print(json.dumps(_clean(payload), indent=2))
@@ -175,6 +175,23 @@ def _variants(scenario) -> list[tuple[str, dict]]:
         ("k_e = 40 m", replace(base, k_e_m=40.0), "smc"),
     ]
     return [(label, replace(scenario, flight=cfg).run(c)[0]) for label, cfg, c in cases]
+
+
+def _stability() -> list:
+    from autopilot.flight import FlightConfig
+
+    from .stability import spectral_radius
+
+    d = FlightConfig()
+    cases = [
+        ("ppf defaults, SMC, 50 Hz", d),
+        ("ppf defaults, LADRC, 50 Hz", replace(d, controller="ladrc")),
+        ("law as printed, 50 Hz", FlightConfig.as_printed()),
+        ("defaults without the input-lag model", _no_lag(d)),
+        ("ppf defaults, SMC, 1 Hz", replace(d, control_rate_hz=1.0)),
+        ("ppf defaults, LADRC, 1 Hz", replace(d, controller="ladrc", control_rate_hz=1.0)),
+    ]
+    return [(label, spectral_radius("lateral", c), spectral_radius("longitudinal", c)) for label, c in cases]
 
 
 def _no_lag(cfg):

@@ -7,16 +7,18 @@ import math
 from .scenarios import PAPER
 
 PROTOCOL = """\
-## Tuning protocol
+## Tuning protocol (status: manual, not yet scripted)
 
 Both controllers share everything but the control law: the same LESO per channel (bandwidth
 ω_o, nominal gain b0, modelled input lag), the same guidance (k_e = 20 m), the same reference
-prefilter, the same actuator rate limits. The SMC's law gains are the paper's Table 2,
-untouched. The free choices were made by one rule for both, on closed-loop runs of this model:
-the largest observer bandwidth per channel without a limit cycle (saturation fraction and
-chattering after 100 s), then, for LADRC, the largest ω_c (per channel) on the same grid that
-keeps the loop free of limit cycles. The resulting values are the defaults of
-`autopilot.flight.FlightConfig`; `FlightConfig.as_printed()` is the law as printed.
+prefilter and the same actuator rate limits. The SMC's law gains are the paper's Table 2,
+untouched. The shared choices were made by one rule: per channel, the observer bandwidth and
+lag model for which both laws' linear closed loops are stable (table above) and the SMC's
+circle run shows no limit cycle (saturation fraction ≤ 5 %, smallest chattering), from grids
+of ω_o ∈ {1, 2.5, 5, 10, 20} and lag ∈ {0, 0.5, 0.9, 1.0, 1.5} s. LADRC's ω_c (0.5 lateral,
+0.2 longitudinal) is the largest of {0.1, 0.2, 0.5, 1.0, 1.5} that keeps the circle free of
+limit cycles. These grid runs were made by hand; a scripted `ppf experiment tune` that
+reproduces them is still to be written, so treat the LADRC side as provisional.
 """
 
 UNITS = """\
@@ -75,7 +77,26 @@ def scenario_table(name: str, results: dict[str, dict]) -> str:
     return "\n".join(rows)
 
 
-def render(sections: dict[str, dict[str, dict]], variants: list[tuple[str, dict]] | None = None) -> str:
+def stability_table(rows: list[tuple[str, tuple[float, float], tuple[float, float]]]) -> str:
+    out = [
+        "## Linear closed-loop stability (experiments.stability)",
+        "",
+        "Spectral radius of the discrete closed loop, model linearised at level flight (< 1 is stable),",
+        "and the frequency of its dominant mode. The k2·sgn(σ) relay is left out of the linear analysis.",
+        "",
+        "| configuration | lateral ρ | at rad/s | longitudinal ρ | at rad/s |",
+        "|---|---|---|---|---|",
+    ]
+    for label, (r_lat, f_lat), (r_lon, f_lon) in rows:
+        out.append(f"| {label} | {r_lat:.4g} | {f_lat:.3g} | {r_lon:.4g} | {f_lon:.3g} |")
+    return "\n".join(out) + "\n"
+
+
+def render(
+    sections: dict[str, dict[str, dict]],
+    variants: list[tuple[str, dict]] | None = None,
+    stability: list | None = None,
+) -> str:
     out = ["# ppf experiments: the paper's scenarios on the 8-DOF model", ""]
     for name, results in sections.items():
         out += [f"## {name}", "", scenario_table(name, results), ""]
@@ -93,5 +114,7 @@ def render(sections: dict[str, dict[str, dict]], variants: list[tuple[str, dict]
         for label, m in variants:
             out.append(f"| {label} | " + " | ".join(_fmt(m.get(k)) for k in columns) + " |")
         out.append("")
+    if stability:
+        out.append(stability_table(stability))
     out += [UNITS, CHANGES, PROTOCOL]
     return "\n".join(out)
