@@ -7,16 +7,16 @@ import json
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="speed benchmarks (model, and later the experiments and the GCS)")
+    p = sub.add_parser("bench", help="speed benchmarks (model, experiments)")
     p.add_argument("--json", action="store_true", help="print JSON: {group: {metric: value}}")
     p.add_argument("--quick", action="store_true", help="shorter runs (noisier figures)")
     p.set_defaults(handler=run_bench)
 
 
 def run_bench(args: argparse.Namespace) -> int:
-    from benchmarks import model
+    from benchmarks import experiment, model
 
-    results = {"model": model.run(quick=args.quick)}
+    results = {"model": model.run(quick=args.quick), "experiment": experiment.run(quick=args.quick)}
     if args.json:
         print(json.dumps(results, indent=2))
         return 0

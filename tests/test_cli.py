@@ -86,3 +86,5 @@ def test_bench_json_keys():
     for key in ("rhs_calls_per_s", "rk4_steps_per_s", "realtime_factor", "compile_s", "compile_cached_s"):
         assert m[key] > 0
     assert m["realtime_factor"] == pytest.approx(m["rk4_steps_per_s"] * 0.01)
+    e = json.loads(out.stdout)["experiment"]
+    assert e["circle_wall_s"] > 0 and e["monte_carlo_10_wall_s"] > 0
