@@ -67,13 +67,14 @@ class FlightConfig:
     startup_delay_s: float = 20.0  # the paper: zero inputs for the first 20 s
     controller: str = "smc"
     # Lateral channel: ξ1 = payload heading (attitude) or course over ground (GPS velocity).
-    # Defaults: the remedy found so far (see the module docstring); Table 2 gains unchanged.
+    # Observer settings and LADRC's ω_c in both channels: the choice of the tuning protocol
+    # (`ppf experiment tune`, experiments/tuning.py); the SMC gains are Table 2, unchanged.
     lateral: ChannelConfig = field(
         default_factory=lambda: ChannelConfig(
-            omega_o=2.5,  # above ~3 rad/s the k2·sgn(σ) chatter grows into a limit cycle
+            omega_o=4.0,
             b0=0.8,
             smc=SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer_e1=0.1),
-            ladrc=LadrcGains(omega_c=0.5),
+            ladrc=LadrcGains(omega_c=0.7),
             input_lag_s=0.5,
         )
     )
@@ -84,7 +85,7 @@ class FlightConfig:
     # Longitudinal channel: ξ1 = altitude above home, u = thrust / thrust_unit_N.
     longitudinal: ChannelConfig = field(
         default_factory=lambda: ChannelConfig(
-            omega_o=20.0,
+            omega_o=10.0,
             b0=0.12,
             smc=SmcGains(c0=0.05, k1=0.45, k2=0.1, ks=0.1, boundary_layer_e1=10.0),
             ladrc=LadrcGains(omega_c=0.2),

@@ -9,13 +9,13 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-NAMES = ("circle", "s-path", "monte-carlo", "hil", "all")
+NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "experiment",
-        help="the paper's scenarios in-process (circle, s-path, monte-carlo, hil, all)",
+        help="the paper's scenarios in-process (circle, s-path, monte-carlo, hil, all; tune)",
         description="Fly the paper's scenarios with the flight computer and the 8-DOF model in one "
         "process, deterministically, and report the tracking metrics.",
     )
@@ -106,6 +106,8 @@ def run(args: argparse.Namespace) -> int:
     from . import montecarlo
     from .report import render
 
+    if args.name == "tune":
+        return _tune(args)
     controllers = ("smc", "ladrc") if args.controller == "both" else (args.controller,)
     names = ("circle", "s-path", "monte-carlo", "hil") if args.name == "all" else (args.name,)
     out = Path(args.out) if args.out else None
@@ -155,6 +157,24 @@ def run(args: argparse.Namespace) -> int:
             for c, m in per.items():
                 shown = {k: v for k, v in m.items() if not isinstance(v, list)}
                 print(f"  {c}: " + ", ".join(f"{k}={_short(v)}" for k, v in shown.items()))
+    return 0
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from .tuning import defaults_match, tune
+
+    result = tune(args.workers)
+    match = defaults_match(result["choice"])
+    if args.json:
+        print(json.dumps({"choice": result["choice"], "defaults_match": match}, indent=2))
+        return 0
+    for channel, c in result["choice"].items():
+        verdict = "matches the defaults" if match[channel] else "DIFFERS from FlightConfig's defaults"
+        print(
+            f"{channel}: observer ω_o = {c['omega_o']} rad/s, input lag {c['input_lag_s']} s, "
+            f"LADRC ω_c = {c['ladrc_omega_c']} rad/s "
+            f"(cost SMC {c['cost_smc']:.3f}, LADRC {c['cost_ladrc']:.3f}); {verdict}"
+        )
     return 0
 
 

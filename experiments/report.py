@@ -7,18 +7,17 @@ import math
 from .scenarios import PAPER
 
 PROTOCOL = """\
-## Tuning protocol (status: manual, not yet scripted)
+## Tuning protocol
 
-Both controllers share everything but the control law: the same LESO per channel (bandwidth
-ω_o, nominal gain b0, modelled input lag), the same guidance (k_e = 20 m), the same reference
-prefilter and the same actuator rate limits. The SMC's law gains are the paper's Table 2,
-untouched. The shared choices were made by one rule: per channel, the observer bandwidth and
-lag model for which both laws' linear closed loops are stable (table above) and the SMC's
-circle run shows no limit cycle (saturation fraction ≤ 5 %, smallest chattering), from grids
-of ω_o ∈ {1, 2.5, 5, 10, 20} and lag ∈ {0, 0.5, 0.9, 1.0, 1.5} s. LADRC's ω_c (0.5 lateral,
-0.2 longitudinal) is the largest of {0.1, 0.2, 0.5, 1.0, 1.5} that keeps the circle free of
-limit cycles. These grid runs were made by hand; a scripted `ppf experiment tune` that
-reproduces them is still to be written, so treat the LADRC side as provisional.
+`ppf experiment tune` (experiments/tuning.py) runs it and says whether the defaults are its
+choice. Only the law differs between the controllers: both share each channel's observer
+(ω_o, modelled input lag), guidance (k_e = 20 m), prefilter and actuator limits; the SMC's law
+gains are Table 2 and are never searched. The tuning flight is not an acceptance scenario: a
+straight line 40 m east of the start at 160 m with a (−1.5, 1, 0) m/s wind step at 150 s. Per
+channel, for each observer on the grid, the SMC and LADRC (at each ω_c) are flown; the
+observer minimising SMC cost + best LADRC cost is chosen, then LADRC's best ω_c on it. Costs
+combine RMS error, the post-wind peak or the settling time, and penalties for saturation,
+chattering and non-convergence.
 """
 
 UNITS = """\
