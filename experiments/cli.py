@@ -73,7 +73,7 @@ def build(name: str, args: argparse.Namespace):
             raise ValueError("--radius: the s-path has no circle")
         kw["radius_m"] = args.radius
         kw["center_ne"] = (0.0, args.radius)
-    scenario = BUILDERS["hil" if name == "hil" else name if name != "monte-carlo" else "circle"](**kw)
+    scenario = BUILDERS["circle" if name == "monte-carlo" else name](**kw)  # monte-carlo varies the circle
     flight = FlightConfig.as_printed() if args.as_printed else scenario.flight
     if args.law:
         flight = flight.with_law(args.law)

@@ -31,7 +31,7 @@ class SensorConfig:
 
 @dataclass
 class FlightLog:
-    """Per control tick: time, truth state, measurement fed, command, guidance, internals."""
+    """Per control tick: time, truth state, command, guidance output and references."""
 
     t_s: list[float] = field(default_factory=list)
     states: list[np.ndarray] = field(default_factory=list)
@@ -40,7 +40,6 @@ class FlightLog:
     alt_ref_m: list[float] = field(default_factory=list)
     alt_target_m: list[float] = field(default_factory=list)
     segment: list[int] = field(default_factory=list)
-    internals: list[dict] = field(default_factory=list)
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {

@@ -17,7 +17,6 @@ other states zero; controls zero for the first 20 s; reference altitude 160 m; 4
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass, field, replace
 
 from autopilot.flight import FlightConfig
@@ -92,7 +91,3 @@ def hil(gps_noise_m: float = 0.0, **kw) -> Scenario:
 
 
 BUILDERS = {"circle": circle, "s-path": s_path, "hil": hil}
-
-
-def final_errors_ok(m: dict) -> bool:
-    return metrics.converged(m) and not math.isnan(m["final_cross_track_m"])

@@ -413,18 +413,12 @@ def brakes(delta_a: float, delta_s: float) -> tuple[float, float]:
     return delta_s + max(-delta_a, 0.0), delta_s + max(delta_a, 0.0)
 
 
-_CONSTANTS_CACHE: dict[int, tuple[Params, np.ndarray]] = {}
-
-
 def cached_constants(params: Params) -> np.ndarray:
-    """constants(params), remembered per Params object (they are frozen)."""
-    hit = _CONSTANTS_CACHE.get(id(params))
-    if hit is not None and hit[0] is params:
-        return hit[1]
-    cs = constants(params)
-    if len(_CONSTANTS_CACHE) > 64:
-        _CONSTANTS_CACHE.clear()
-    _CONSTANTS_CACHE[id(params)] = (params, cs)
+    """constants(params), computed once per Params object and kept on it (Params is frozen, so
+    the record can never go stale; the same idiom as its cached_property fields)."""
+    cs = params.__dict__.get("_constants_record")
+    if cs is None:
+        cs = params.__dict__["_constants_record"] = constants(params)
     return cs
 
 
