@@ -81,6 +81,8 @@ class FlightConfig:
     lateral_feedback: str = "heading"
     crab_compensation: bool = True
     crab_filter_s: float = 0.0  # 0: the crab (course − heading) is used as measured
+    crab_rate_compensation: bool = False
+    crab_rate_filter_s: float = 2.0  # time constant of the crab-rate estimate
     k_e_m: float = 20.0
     # Longitudinal channel: ξ1 = altitude above home, u = thrust / thrust_unit_N.
     longitudinal: ChannelConfig = field(
@@ -106,7 +108,15 @@ class FlightConfig:
             raise ValueError(f"controller: must be smc or ladrc, got {self.controller!r}")
         if self.lateral_feedback not in LATERAL_FEEDBACKS:
             raise ValueError(f"lateral_feedback: must be course or heading, got {self.lateral_feedback!r}")
-        for name in ("control_rate_hz", "thrust_unit_N", "thrust_max_N", "k_e_m", "hold_radius_m"):
+        positive = (
+            "control_rate_hz",
+            "thrust_unit_N",
+            "thrust_max_N",
+            "k_e_m",
+            "hold_radius_m",
+            "crab_rate_filter_s",
+        )
+        for name in positive:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: must be > 0, got {value!r}")
@@ -237,6 +247,7 @@ class FlightComputer:
         self.alt_target_m: float | None = None
         self._xi_lat: float | None = None
         self._crab = 0.0
+        self._crab_rate = 0.0
         self.alt_ref = (math.nan, 0.0, 0.0)
 
     # ---- mode and mission changes ---------------------------------------------------------------
@@ -306,10 +317,15 @@ class FlightComputer:
 
         # Lateral: course (or crab-compensated heading) toward ψ_d.
         course_cmd = g.course_cmd_rad
+        rate_cmd = g.course_cmd_rate_rad_s
         if c.lateral_feedback == "heading" and c.crab_compensation:
             course_cmd -= self._crab
+            if c.crab_rate_compensation:
+                # The observer's z2 is a heading rate: compare it with the heading reference's rate
+                # (course rate − crab rate), not the course rate, which differ on a circle in wind.
+                rate_cmd -= self._crab_rate
         e1_lat = wrap_pi(xi_lat - course_cmd)
-        delta_a = self.lateral.control(xi_lat, e1_lat, g.course_cmd_rate_rad_s, 0.0)
+        delta_a = self.lateral.control(xi_lat, e1_lat, rate_cmd, 0.0)
 
         # Longitudinal: altitude toward the prefiltered reference.
         h_d, h_d_dot, h_d_ddot = self.prefilter.step(g.alt_ref_m, c.dt_s)
@@ -332,7 +348,12 @@ class FlightComputer:
                 if self.config.crab_filter_s <= 0
                 else min(1.0, self.config.dt_s / self.config.crab_filter_s)
             )
+            previous = self._crab
             self._crab += alpha * (wrap_pi(course - yaw) - self._crab)
+            if self._xi_lat is not None:  # filtered derivative of the crab angle
+                beta = min(1.0, self.config.dt_s / self.config.crab_rate_filter_s)
+                rate = wrap_pi(self._crab - previous) / self.config.dt_s
+                self._crab_rate += beta * (rate - self._crab_rate)
         if self._xi_lat is None:
             self._xi_lat = raw
         else:

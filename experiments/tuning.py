@@ -7,7 +7,8 @@ Rules (the same for both controllers, so the comparison is fair):
 2. The tuning flight is not an acceptance scenario: a straight line 40 m east of the start,
    flown north at 160 m, with a wind step of (−1.5, 1, 0) m/s at 150 s, 300 s long — so no
    gain is fitted to the circle, the S-path or their numbers.
-3. Per channel, on a grid: for every observer setting, fly the SMC and LADRC at each of its ω_c;
+3. Per channel, on a grid: for every shared setting (observer ω_o and input lag; laterally also
+   whether the heading-rate reference subtracts the crab rate), fly the SMC and LADRC at each ω_c;
    the observer chosen minimises SMC cost + best LADRC cost (neither law gets the observer
    that suits only it); LADRC's ω_c is then its best on that observer.
 4. Costs (from the flight's metrics): lateral = RMS e_p + ½ max|e_p| after the wind +
@@ -39,8 +40,18 @@ TUNING = Scenario(
 )
 
 GRID = {
-    "lateral": {"omega_o": (1.5, 2.5, 4.0, 6.0), "input_lag_s": (0.0, 0.5), "omega_c": (0.3, 0.5, 0.7, 1.0)},
-    "longitudinal": {"omega_o": (5.0, 10.0, 20.0), "input_lag_s": (0.5, 1.0), "omega_c": (0.1, 0.2, 0.3)},
+    "lateral": {
+        "omega_o": (1.5, 2.5, 4.0, 6.0),
+        "input_lag_s": (0.0, 0.5),
+        "omega_c": (0.3, 0.5, 0.7, 1.0),
+        "crab_rate": (False, True),
+    },
+    "longitudinal": {
+        "omega_o": (5.0, 10.0, 20.0),
+        "input_lag_s": (0.5, 1.0),
+        "omega_c": (0.1, 0.2, 0.3),
+        "crab_rate": (False,),
+    },
 }
 
 
@@ -64,18 +75,21 @@ def cost(channel: str, m: dict) -> float:
 
 
 def _config(
-    base: FlightConfig, channel: str, omega_o: float, lag: float, omega_c: float | None
+    base: FlightConfig, channel: str, omega_o: float, lag: float, crab_rate: bool, omega_c: float | None
 ) -> FlightConfig:
     ch = base.lateral if channel == "lateral" else base.longitudinal
     ch = replace(ch, omega_o=omega_o, input_lag_s=lag)
     if omega_c is not None:
         ch = replace(ch, ladrc=LadrcGains(omega_c))
-    return replace(base, **{channel: ch})
+    changes: dict = {channel: ch}
+    if channel == "lateral":
+        changes["crab_rate_compensation"] = crab_rate
+    return replace(base, **changes)
 
 
 def _evaluate(job: tuple) -> tuple:
-    channel, omega_o, lag, controller, omega_c = job
-    flight = _config(FlightConfig(), channel, omega_o, lag, omega_c)
+    channel, omega_o, lag, crab_rate, controller, omega_c = job
+    flight = _config(FlightConfig(), channel, omega_o, lag, crab_rate, omega_c)
     m, _ = replace(TUNING, flight=flight).run(controller)
     return job, cost(channel, m)
 
@@ -84,9 +98,9 @@ def tune(workers: int | None = None) -> dict:
     """Run the protocol; returns the choice per channel and every evaluated cost."""
     jobs = []
     for channel, g in GRID.items():
-        for omega_o, lag in itertools.product(g["omega_o"], g["input_lag_s"]):
-            jobs.append((channel, omega_o, lag, "smc", None))
-            jobs += [(channel, omega_o, lag, "ladrc", wc) for wc in g["omega_c"]]
+        for omega_o, lag, crab in itertools.product(g["omega_o"], g["input_lag_s"], g["crab_rate"]):
+            jobs.append((channel, omega_o, lag, crab, "smc", None))
+            jobs += [(channel, omega_o, lag, crab, "ladrc", wc) for wc in g["omega_c"]]
     workers = workers or os.cpu_count() or 1
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
@@ -97,17 +111,21 @@ def tune(workers: int | None = None) -> dict:
     choice = {}
     for channel, g in GRID.items():
         best = None
-        for omega_o, lag in itertools.product(g["omega_o"], g["input_lag_s"]):
-            smc = costs[(channel, omega_o, lag, "smc", None)]
-            wc, lad = min(
-                ((wc, costs[(channel, omega_o, lag, "ladrc", wc)]) for wc in g["omega_c"]), key=lambda p: p[1]
-            )
-            total = smc + lad
-            if best is None or total < best[0]:
-                best = (total, omega_o, lag, wc, smc, lad)
-        total, omega_o, lag, wc, smc, lad = best
-        choice[channel] = {"omega_o": omega_o, "input_lag_s": lag, "ladrc_omega_c": wc, "cost_smc": smc,
-                           "cost_ladrc": lad}  # fmt: skip
+        for omega_o, lag, crab in itertools.product(g["omega_o"], g["input_lag_s"], g["crab_rate"]):
+            smc = costs[(channel, omega_o, lag, crab, "smc", None)]
+            ladrc = [(wc, costs[(channel, omega_o, lag, crab, "ladrc", wc)]) for wc in g["omega_c"]]
+            wc, lad = min(ladrc, key=lambda p: p[1])
+            if best is None or smc + lad < best[0]:
+                best = (smc + lad, omega_o, lag, crab, wc, smc, lad)
+        _, omega_o, lag, crab, wc, smc, lad = best
+        choice[channel] = {
+            "omega_o": omega_o,
+            "input_lag_s": lag,
+            "crab_rate_compensation": crab,
+            "ladrc_omega_c": wc,
+            "cost_smc": smc,
+            "cost_ladrc": lad,
+        }
     return {"choice": choice, "evaluated": [{"job": list(j), "cost": c} for j, c in results]}
 
 
@@ -117,7 +135,12 @@ def defaults_match(choice: dict) -> dict[str, bool]:
     out = {}
     for channel, c in choice.items():
         ch = d.lateral if channel == "lateral" else d.longitudinal
-        out[channel] = (ch.omega_o, ch.input_lag_s, ch.ladrc.omega_c) == (
-            c["omega_o"], c["input_lag_s"], c["ladrc_omega_c"]
-        )  # fmt: skip
+        same = (ch.omega_o, ch.input_lag_s, ch.ladrc.omega_c) == (
+            c["omega_o"],
+            c["input_lag_s"],
+            c["ladrc_omega_c"],
+        )
+        if channel == "lateral":
+            same = same and d.crab_rate_compensation == c["crab_rate_compensation"]
+        out[channel] = same
     return out
