@@ -8,11 +8,8 @@ from experiments.tuning import GRID, cost, defaults_match, tune
 def test_defaults_are_the_protocols_choice():
     result = tune(workers=2)
     assert defaults_match(result["choice"]) == {"lateral": True, "longitudinal": True}
-    n_lat = (
-        len(GRID["lateral"]["omega_o"])
-        * len(GRID["lateral"]["input_lag_s"])
-        * (1 + len(GRID["lateral"]["omega_c"]))
-    )
+    g = GRID["lateral"]
+    n_lat = len(g["omega_o"]) * len(g["input_lag_s"]) * len(g["crab_rate"]) * (1 + len(g["omega_c"]))
     assert sum(1 for e in result["evaluated"] if e["job"][0] == "lateral") == n_lat
     # The choice is interior where it matters: not at the top of the LADRC ω_c grid.
     assert result["choice"]["lateral"]["ladrc_omega_c"] < max(GRID["lateral"]["omega_c"])
