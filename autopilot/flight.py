@@ -300,7 +300,12 @@ class FlightComputer:
             self.longitudinal.idle()
             return NEUTRAL
         guidance = self._hold_guidance if self.mode is Mode.HOLD else self.guidance
-        assert guidance is not None
+        if guidance is None:  # the mission was cleared while flying it
+            self.events.append((m.t_s, "auto: no mission loaded: idle"))
+            self.mode = Mode.IDLE
+            self.lateral.idle()
+            self.longitudinal.idle()
+            return NEUTRAL
         g = guidance.step(m.position_ned_m[0], m.position_ned_m[1], vn, ve)
         self.last_guidance = g
         if g.switched:

@@ -72,6 +72,14 @@ def test_modes():
     assert g is not None and abs(g.cross_track_m) < 1e-6  # the hold circle starts under the vehicle
 
 
+def test_clearing_the_mission_in_flight_goes_idle_without_an_error():
+    fc = FlightComputer(FlightConfig(startup_delay_s=0.0), OFFSET_LINE)
+    fc.step(_m())
+    fc.set_mission(None)
+    assert fc.step(_m(t=30.02)) == NEUTRAL and fc.mode is Mode.IDLE
+    assert "no mission" in fc.events[-1][1]
+
+
 def test_config_validation():
     with pytest.raises(ValueError, match="controller"):
         FlightConfig(controller="pid")
