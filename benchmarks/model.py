@@ -17,11 +17,11 @@ import time
 import numpy as np
 from numba import njit
 
-from sitl.model import default_params
+from sitl.model import PAPER_INITIAL_STATE, default_params
 from sitl.model.dynamics import N_AUX, N_STATE, N_UNKNOWN, cached_constants, derivatives, rhs
 from sitl.model.integrator import integrate
 
-PAPER_IC = np.array([0, 0, -230.0, 0, 0, 0, 0, 0, 8.0, 0, 1.5, 0, 0, 0, 0, 0])
+PAPER_IC = np.array(PAPER_INITIAL_STATE)
 
 
 @njit(cache=True)
@@ -49,9 +49,9 @@ def _best(fn, repeats: int) -> float:
 _COMPILE_PROBE = """
 import time, numpy as np
 t0 = time.perf_counter()
-from sitl.model import default_params, simulate
+from sitl.model import PAPER_INITIAL_STATE, default_params, simulate
 t1 = time.perf_counter()
-simulate(default_params(), np.array([0, 0, -230.0, 0, 0, 0, 0, 0, 8.0, 0, 1.5, 0, 0, 0, 0, 0]), 0.01)
+simulate(default_params(), np.array(PAPER_INITIAL_STATE), 0.01)
 t2 = time.perf_counter()
 print(t1 - t0, t2 - t1)
 """

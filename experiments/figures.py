@@ -17,7 +17,7 @@ from missions.geometry import Arc, Line, Path
 STYLES = {"smc": dict(ls="--", color="tab:red"), "ladrc": dict(ls=":", color="tab:blue")}
 
 
-def path_points(path: Path, until_s: float | None = None) -> np.ndarray:
+def path_points(path: Path) -> np.ndarray:
     """(N, E) points along the path; loiters drawn as one full circle."""
     pts = []
     for seg in path.segments:

@@ -21,13 +21,12 @@ from dataclasses import dataclass, field, replace
 
 from autopilot.flight import FlightConfig
 from missions.geometry import Line, Path, circle_entry
-from sitl.model import default_params
+from sitl.model import PAPER_INITIAL_STATE, default_params
 from sitl.wind import StepWind
 
 from . import metrics
 from .runner import FlightSetup, SensorConfig, fly
 
-PAPER_X0 = (0, 0, -230.0, 0, 0, 0, 0, 0, 8.0, 0, 1.5, 0, 0, 0, 0, 0)
 REFERENCE_ALT_M = 160.0
 CONTROLLERS = ("smc", "ladrc")
 
@@ -61,7 +60,7 @@ class Scenario:
             wind = StepWind([(self.wind_time_s, self.wind_ned_m_s)])
         params = default_params(payload_mass_kg=self.payload_mass_kg)
         sensors = SensorConfig(rate_hz=self.sensor_rate_hz, gps_noise_m=self.gps_noise_m, seed=self.seed)
-        return FlightSetup(self.path, PAPER_X0, self.duration_s, flight, params, sensors, wind)
+        return FlightSetup(self.path, PAPER_INITIAL_STATE, self.duration_s, flight, params, sensors, wind)
 
     def run(self, controller: str) -> tuple[dict, dict]:
         """Fly it; returns (metrics, log arrays)."""

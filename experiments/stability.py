@@ -34,13 +34,16 @@ def _zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray
     return E[:n, :n], E[:n, n:]
 
 
-def _plant(channel: str, params: Params, T: float, unit: float) -> tuple[np.ndarray, np.ndarray, float]:
+def _plant(
+    channel: str, params: Params, T: float, unit: float
+) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
+    """(Φ, Γ, ground speed, continuous A) of the channel's plant at level trim."""
     trim = level_trim(params)
     A, B = linearize(params, np.array(trim.state), (0.0, 0.0, trim.thrust_N))
     speed = trim.horizontal_speed_m_s
     if channel == "lateral":
         Phi, Gam = _zoh(A, B[:, [0]], T)
-        return Phi, Gam[:, 0], speed
+        return Phi, Gam[:, 0], speed, A
     tau = params.thrust_lag_s  # engine lag as one more state
     Ac = np.zeros((17, 17))
     Ac[:16, :16], Ac[:16, 16] = A, B[:, 2]
@@ -50,7 +53,7 @@ def _plant(channel: str, params: Params, T: float, unit: float) -> tuple[np.ndar
     else:  # no lag: the thrust state follows the command within the sample
         Ac[16, 16], Bc[16, 0] = -1e3, 1e3 * unit
     Phi, Gam = _zoh(Ac, Bc, T)
-    return Phi, Gam[:, 0], speed
+    return Phi, Gam[:, 0], speed, A
 
 
 def spectral_radius(
@@ -65,14 +68,10 @@ def spectral_radius(
     cfg = flight.lateral if channel == "lateral" else flight.longitudinal
     cfg = replace(cfg, smc=replace(cfg.smc, k2=0.0))
     unit = 1.0 if channel == "lateral" else flight.thrust_unit_N
-    Phi, Gam, speed = _plant(channel, params, T, unit)
+    Phi, Gam, speed, A_lin = _plant(channel, params, T, unit)
     npl = Phi.shape[0]
     ch = _Channel(cfg, flight.controller, T, -math.inf, math.inf, math.inf)
     ch.started = True
-    A_lin = None
-    if channel == "lateral":
-        trim = level_trim(params)
-        A_lin, _ = linearize(params, np.array(trim.state), (0.0, 0.0, trim.thrust_N))
 
     def tick(s: np.ndarray) -> np.ndarray:
         xp = s[:npl]

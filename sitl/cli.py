@@ -14,9 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-#: The paper's initial state (model.md §7.7): h = 230 m, heading north, V_p = [8, 0, 1.5] m/s.
-PAPER_INITIAL_STATE = (0, 0, -230.0, 0, 0, 0, 0, 0, 8.0, 0, 1.5, 0, 0, 0, 0, 0)
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("trim", help="steady-state numbers of the model (glide, level flight, turns)")
@@ -68,7 +65,7 @@ def run_trim(args: argparse.Namespace) -> int:
 
 
 def run_simulate(args: argparse.Namespace) -> int:
-    from sitl.model import simulate
+    from sitl.model import PAPER_INITIAL_STATE, simulate
     from sitl.model.dynamics import velocity_ned
     from sitl.wind import parse_wind
 

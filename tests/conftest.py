@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sitl.model import default_params
+from sitl.model import PAPER_INITIAL_STATE, default_params
 
-PAPER_IC = np.array([0, 0, -230.0, 0, 0, 0, 0, 0, 8.0, 0, 1.5, 0, 0, 0, 0, 0])
+PAPER_IC = np.array(PAPER_INITIAL_STATE)
 
 
 @pytest.fixture(scope="session")

@@ -11,8 +11,9 @@ import pytest
 from autopilot.flight import NEUTRAL, FlightComputer, FlightConfig, Measurement, Mode
 from experiments.runner import FlightSetup, fly
 from missions.geometry import Line, Path
+from sitl.model import PAPER_INITIAL_STATE
 
-X0 = (0, 0, -230.0, 0, 0, 0, 0, 0, 8.0, 0, 1.5, 0, 0, 0, 0, 0)
+X0 = PAPER_INITIAL_STATE
 # A line 30 m to the east of the start, flown north, at 160 m.
 OFFSET_LINE = Path((Line((0.0, 30.0), (5000.0, 30.0), 160.0, 160.0),))
 

@@ -7,13 +7,22 @@ Public contract::
     xdot = derivatives(t, x, (delta_a, delta_s, thrust_N), wind_ned, p)
 """
 
-from .dynamics import AUX_NAMES, CONTROL_NAMES, STATE_NAMES, canopy_outputs, derivatives, evaluate
+from .dynamics import (
+    AUX_NAMES,
+    CONTROL_NAMES,
+    PAPER_INITIAL_STATE,
+    STATE_NAMES,
+    canopy_outputs,
+    derivatives,
+    evaluate,
+)
 from .integrator import LinesSlackWarning, SimulationDivergedError, Simulator, Trajectory, simulate
 from .params import AeroCoefficients, Params, default_params, load_params
 
 __all__ = [
     "AUX_NAMES",
     "CONTROL_NAMES",
+    "PAPER_INITIAL_STATE",
     "STATE_NAMES",
     "AeroCoefficients",
     "LinesSlackWarning",

@@ -62,6 +62,8 @@ AUX_NAMES = (
     "line_tension_N",
 )
 N_STATE, N_UNKNOWN, N_AUX = 16, 17, len(AUX_NAMES)
+#: The paper's initial state (model.md §7.7): h = 230 m, heading north, V_p = [8, 0, 1.5] m/s.
+PAPER_INITIAL_STATE = (0.0, 0.0, -230.0, 0.0, 0.0, 0.0, 0.0, 0.0, 8.0, 0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 _SCALARS = (
     "m_p",
@@ -451,28 +453,26 @@ def derivatives(
     return evaluate(x, u, wind_ned, params)[0]
 
 
-def velocity_ned(states: np.ndarray) -> np.ndarray:
-    """Payload velocity over ground in NED (m/s) for states (..., 16): C_pnᵀ V_p."""
-    s = np.asarray(states, dtype=float)
-    phi, theta, psi = s[..., 3], s[..., 4], s[..., 5]
-    u, v, w = s[..., 8], s[..., 9], s[..., 10]
-    cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
-    n = ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w
-    e = ct * sp * u + (sf * st * sp + cf * cp) * v + (cf * st * sp - sf * cp) * w
-    d = -st * u + sf * ct * v + cf * ct * w
-    return np.stack([n, e, d], axis=-1)
-
-
-def velocity_ned_of(x: Sequence[float]) -> tuple[float, float, float]:
-    """:func:`velocity_ned` for one state, in plain floats (cheap in a per-tick loop)."""
-    cf, sf, ct, st = math.cos(x[3]), math.sin(x[3]), math.cos(x[4]), math.sin(x[4])
-    cp, sp = math.cos(x[5]), math.sin(x[5])
-    u, v, w = x[8], x[9], x[10]
+def _body_to_ned(phi, theta, psi, u, v, w, cos, sin):
+    """C_pnᵀ [u, v, w] (model.md §1.3), with the trig functions of the caller's number type."""
+    cf, sf, ct, st, cp, sp = cos(phi), sin(phi), cos(theta), sin(theta), cos(psi), sin(psi)
     return (
         ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w,
         ct * sp * u + (sf * st * sp + cf * cp) * v + (cf * st * sp - sf * cp) * w,
         -st * u + sf * ct * v + cf * ct * w,
     )
+
+
+def velocity_ned(states: np.ndarray) -> np.ndarray:
+    """Payload velocity over ground in NED (m/s) for states (..., 16): C_pnᵀ V_p."""
+    s = np.asarray(states, dtype=float)
+    n, e, d = _body_to_ned(s[..., 3], s[..., 4], s[..., 5], s[..., 8], s[..., 9], s[..., 10], np.cos, np.sin)
+    return np.stack([n, e, d], axis=-1)
+
+
+def velocity_ned_of(x: Sequence[float]) -> tuple[float, float, float]:
+    """:func:`velocity_ned` for one state, in plain floats (cheap in a per-tick loop)."""
+    return _body_to_ned(x[3], x[4], x[5], x[8], x[9], x[10], math.cos, math.sin)
 
 
 def canopy_outputs(

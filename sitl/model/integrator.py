@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from .dynamics import N_AUX, N_STATE, N_UNKNOWN, STATE_NAMES, cached_constants, check_inputs, rhs
+from .dynamics import N_AUX, N_STATE, N_UNKNOWN, STATE_NAMES, brakes, cached_constants, check_inputs, rhs
 from .params import Params
 
 WindFn = Callable[[float, np.ndarray], np.ndarray]
@@ -164,67 +164,55 @@ class Simulator:
         return self.advance_commands(commands)
 
     def hold(self, command: tuple[float, float, float], n_steps: int) -> None:
-        """Like :meth:`advance` but returns nothing and allocates nothing: the closed-loop fast path
-        (the caller logs what it needs from :attr:`x` and :attr:`actuators`)."""
+        """Like :meth:`advance` but returns nothing and reuses its buffers: the closed-loop fast
+        path (the caller logs what it needs from :attr:`x` and :attr:`actuators`)."""
         if not (n_steps >= 1 and all(math.isfinite(v) for v in command)):
             raise ValueError(
                 f"command: expected 3 finite values and n_steps >= 1, got {command!r}, {n_steps!r}"
             )
         buf = self._buffers.get(n_steps)
         if buf is None:
-            buf = self._buffers[n_steps] = (
-                np.empty((n_steps, 3)), np.zeros((n_steps, 3)), np.empty((n_steps + 1, N_STATE)),
-                np.empty((n_steps, 3)), np.empty(n_steps),
-            )  # fmt: skip
-        commands, winds, states, applied, tension = buf
-        commands[:] = command
+            buf = self._buffers[n_steps] = self._allocate(n_steps)
+        buf[0][:] = command
+        self._run(*buf)
+
+    def advance_commands(self, commands: np.ndarray) -> Trajectory:
+        """Integrate one step per row of ``commands`` (n, 3)."""
+        n = commands.shape[0]
+        times = self.t_s + self.dt_s * np.arange(n + 1)
+        _, winds, states, applied, tension = buf = self._allocate(n)
+        buf[0][:] = commands
+        self._run(*buf)
+        return Trajectory(times, states, applied, winds, tension)
+
+    @staticmethod
+    def _allocate(n: int) -> tuple[np.ndarray, ...]:
+        """(commands, winds, states, applied, tension) arrays for n steps."""
+        return (np.empty((n, 3)), np.zeros((n, 3)), np.empty((n + 1, N_STATE)), np.empty((n, 3)), np.empty(n))
+
+    def _run(self, commands, winds, states, applied, tension) -> None:
+        """Sample the wind, integrate len(commands) steps into the arrays, check, and advance."""
+        n = commands.shape[0]
         if self.wind is not None:
             pos = self.x[0:3].copy()
-            for k in range(n_steps):
+            for k in range(n):
                 winds[k] = self.wind(self.t_s + k * self.dt_s, pos)
             if not np.all(np.isfinite(winds)):
                 raise ValueError(f"wind: the wind field returned a non-finite value near t={self.t_s:.3f} s")
         done = integrate(
             self.x, self.actuators, commands, winds, self.dt_s, self._cs, states, applied, tension
         )
-        if done < n_steps:
-            t_bad = self.t_s + (done + 1) * self.dt_s
-            raise SimulationDivergedError(f"the state became non-finite at t = {t_bad:.3f} s")
-        if tension.min() <= 0.0 or self._slack:
-            self._note_tension(tension, self.t_s + self.dt_s * np.arange(n_steps))
-        self.x = states[-1].copy()
-        self.actuators = applied[-1].copy()
-        self.steps += n_steps
-        self.t_s = self._t0 + self.steps * self.dt_s
-
-    def advance_commands(self, commands: np.ndarray) -> Trajectory:
-        """Integrate one step per row of ``commands`` (n, 3)."""
-        n = commands.shape[0]
-        times = self.t_s + self.dt_s * np.arange(n + 1)
-        winds = np.zeros((n, 3))
-        if self.wind is not None:
-            pos = self.x[0:3].copy()
-            for k in range(n):
-                winds[k] = self.wind(float(times[k]), pos)
-            if not np.all(np.isfinite(winds)):
-                raise ValueError(f"wind: the wind field returned a non-finite value near t={times[0]:.3f} s")
-        states = np.empty((n + 1, N_STATE))
-        applied = np.empty((n, 3))
-        tension = np.empty(n)
-        done = integrate(
-            self.x, self.actuators, commands, winds, self.dt_s, self._cs, states, applied, tension
-        )
         if done < n:
-            t_bad = times[done + 1]
+            t_bad = self.t_s + (done + 1) * self.dt_s
             raise SimulationDivergedError(
                 f"the state became non-finite at t = {t_bad:.3f} s (step {self.steps + done + 1})"
             )
-        self._note_tension(tension, times)
+        if self._slack or tension.min() <= 0.0:
+            self._note_tension(tension, self.t_s + self.dt_s * np.arange(n))
         self.x = states[-1].copy()
         self.actuators = applied[-1].copy()
         self.steps += n
         self.t_s = self._t0 + self.steps * self.dt_s
-        return Trajectory(times, states, applied, winds, tension)
 
     def _note_tension(self, tension: np.ndarray, times: np.ndarray) -> None:
         slack = tension <= 0.0
@@ -255,9 +243,10 @@ def simulate(
         raise ValueError(f"duration_s: must cover at least one step of {dt_s} s, got {duration_s!r}")
     if actuators0 is None:
         d_a, d_s, thrust = (float(v) for v in command)
+        left, right = brakes(d_a, d_s)
         actuators0 = (
-            min(1.0, max(0.0, d_s + max(-d_a, 0.0))),
-            min(1.0, max(0.0, d_s + max(d_a, 0.0))),
+            min(1.0, max(0.0, left)),
+            min(1.0, max(0.0, right)),
             min(params.thrust_max, max(0.0, thrust)),
         )
     sim = Simulator(params, x0, wind=wind, dt_s=dt_s, actuators0=actuators0)
