@@ -17,16 +17,20 @@ closed-loop runs on the 8-DOF model:
   rate changes, ḧ peaks ~1 s after a step; brake: the canopy must roll and yaw first). A LESO
   built on ξ̈ = b0 u + ξ3 books the missing response as disturbance, and −z3/b0 in the law then
   cancels the input: positive feedback around a lag, a 0.3 Hz thrust limit cycle between 0
-  and T_max. The observer is therefore fed the applied input through a first-order model of
-  that lag (``input_lag_s``), which keeps z3 a true disturbance estimate.
+  and T_max. The altitude observer is therefore fed the applied input through a first-order
+  model of that lag (``input_lag_s``), which keeps z3 a true disturbance estimate; the
+  heading observer, at the tuning protocol's ω_o = 2.5 rad/s, needs none.
 - The relay integral ∫k_s sgn(e1) limit-cycles against the same lag; ``boundary_layer_e1``
   makes it a linear integral within ±φ_e of the reference (k_s and the sgn(σ) term unchanged).
 - −β2 ε1 in eq. 12 cancels the observer's correction of z2 (``law="no_beta2"`` drops it).
 - The commands respect the actuators' rate limits, so the observer's input is what the
   servos really deliver.
 - Course over ground as ξ1 destabilises the heading loop (the course lags the heading by the
-  payload's lateral pendulum); heading feedback with the measured crab angle (course −
-  heading) added to the error keeps the fast loop on the heading and the tracking on course.
+  payload's lateral pendulum); heading feedback with the crab angle added to the error keeps
+  the fast loop on the heading and the tracking on course. The crab is either measured
+  (course − heading) or taken from the wind triangle of a low-passed wind estimate
+  (``crab_source``); the tuning protocol picks the measured one, which sees a wind step at
+  once, while the wind triangle (with its rate) tracks a steady wind on a circle better.
 """
 
 from __future__ import annotations
@@ -42,6 +46,7 @@ from .guidance import Guidance, GuidanceOutput
 
 CONTROLLERS = ("smc", "ladrc")
 LATERAL_FEEDBACKS = ("course", "heading")
+CRAB_SOURCES = ("measured", "wind")
 
 
 class Mode(str, Enum):
@@ -71,26 +76,31 @@ class FlightConfig:
     # (`ppf experiment tune`, experiments/tuning.py); the SMC gains are Table 2, unchanged.
     lateral: ChannelConfig = field(
         default_factory=lambda: ChannelConfig(
-            omega_o=4.0,
+            omega_o=2.5,
             b0=0.8,
             smc=SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer_e1=0.1),
-            ladrc=LadrcGains(omega_c=0.7),
-            input_lag_s=0.5,
+            ladrc=LadrcGains(omega_c=1.0),
+            input_lag_s=0.0,
         )
     )
     lateral_feedback: str = "heading"
     crab_compensation: bool = True
-    crab_filter_s: float = 0.0  # 0: the crab (course − heading) is used as measured
+    # "measured": the crab is course − heading as measured (filtered by crab_filter_s);
+    # "wind": the wind triangle for the commanded course, from a low-passed wind estimate.
+    crab_source: str = "measured"
+    crab_filter_s: float = 0.0  # 0: the measured crab is used unfiltered
+    airspeed_m_s: float = 7.9  # nominal horizontal airspeed (level-flight trim) for the wind triangle
+    wind_filter_s: float = 10.0  # time constant of the wind estimate
     crab_rate_compensation: bool = False
     crab_rate_filter_s: float = 2.0  # time constant of the crab-rate estimate
     k_e_m: float = 20.0
     # Longitudinal channel: ξ1 = altitude above home, u = thrust / thrust_unit_N.
     longitudinal: ChannelConfig = field(
         default_factory=lambda: ChannelConfig(
-            omega_o=10.0,
+            omega_o=20.0,
             b0=0.12,
             smc=SmcGains(c0=0.05, k1=0.45, k2=0.1, ks=0.1, boundary_layer_e1=10.0),
-            ladrc=LadrcGains(omega_c=0.2),
+            ladrc=LadrcGains(omega_c=0.3),
             input_lag_s=1.0,
         )
     )
@@ -108,6 +118,8 @@ class FlightConfig:
             raise ValueError(f"controller: must be smc or ladrc, got {self.controller!r}")
         if self.lateral_feedback not in LATERAL_FEEDBACKS:
             raise ValueError(f"lateral_feedback: must be course or heading, got {self.lateral_feedback!r}")
+        if self.crab_source not in CRAB_SOURCES:
+            raise ValueError(f"crab_source: must be measured or wind, got {self.crab_source!r}")
         positive = (
             "control_rate_hz",
             "thrust_unit_N",
@@ -115,6 +127,8 @@ class FlightConfig:
             "k_e_m",
             "hold_radius_m",
             "crab_rate_filter_s",
+            "airspeed_m_s",
+            "wind_filter_s",
         )
         for name in positive:
             value = getattr(self, name)
@@ -248,6 +262,7 @@ class FlightComputer:
         self._xi_lat: float | None = None
         self._crab = 0.0
         self._crab_rate = 0.0
+        self.wind_ne_m_s = (0.0, 0.0)  # low-passed v_ground − V_a·(cos ψ, sin ψ)
         self.alt_ref = (math.nan, 0.0, 0.0)
 
     # ---- mode and mission changes ---------------------------------------------------------------
@@ -291,6 +306,7 @@ class FlightComputer:
         vn, ve, _ = m.velocity_ned_m_s
         h = -m.position_ned_m[2]
         xi_lat = self._lateral_measurement(m)
+        self._estimate_wind(m)
         self.lateral.observe(xi_lat)
         self.longitudinal.observe(h)
 
@@ -324,11 +340,14 @@ class FlightComputer:
         course_cmd = g.course_cmd_rad
         rate_cmd = g.course_cmd_rate_rad_s
         if c.lateral_feedback == "heading" and c.crab_compensation:
-            course_cmd -= self._crab
+            crab, crab_rate = (
+                (self._crab, self._crab_rate) if c.crab_source == "measured" else self._wind_crab(g)
+            )
+            course_cmd -= crab
             if c.crab_rate_compensation:
                 # The observer's z2 is a heading rate: compare it with the heading reference's rate
                 # (course rate − crab rate), not the course rate, which differ on a circle in wind.
-                rate_cmd -= self._crab_rate
+                rate_cmd -= crab_rate
         e1_lat = wrap_pi(xi_lat - course_cmd)
         delta_a = self.lateral.control(xi_lat, e1_lat, rate_cmd, 0.0)
 
@@ -338,6 +357,28 @@ class FlightComputer:
         u_thrust = self.longitudinal.control(h, h - h_d, h_d_dot, h_d_ddot)
 
         return Command(max(-delta_a, 0.0), max(delta_a, 0.0), u_thrust * c.thrust_unit_N)
+
+    def _wind_crab(self, g: GuidanceOutput) -> tuple[float, float]:
+        """Crab angle (rad) and its rate for the commanded course, from the wind triangle:
+        heading = course − asin(W⊥ / V_a), W⊥ the estimated wind to the right of the course."""
+        chi = g.course_cmd_rad
+        wn, we = self.wind_ne_m_s
+        va = self.config.airspeed_m_s
+        w_right = -wn * math.sin(chi) + we * math.cos(chi)
+        w_along = wn * math.cos(chi) + we * math.sin(chi)
+        crab = math.asin(max(-0.9, min(0.9, w_right / va)))  # |crab| ≤ 64°: beyond, no course is held
+        return crab, -w_along * g.course_cmd_rate_rad_s / (va * math.cos(crab))
+
+    def _estimate_wind(self, m: Measurement) -> None:
+        vn, ve, _ = m.velocity_ned_m_s
+        yaw = m.attitude_rad[2]
+        va = self.config.airspeed_m_s
+        a = min(1.0, self.config.dt_s / self.config.wind_filter_s)
+        wn, we = self.wind_ne_m_s
+        self.wind_ne_m_s = (
+            wn + a * (vn - va * math.cos(yaw) - wn),
+            we + a * (ve - va * math.sin(yaw) - we),
+        )
 
     def _lateral_measurement(self, m: Measurement) -> float:
         """ξ1 of the lateral channel, unwrapped so the observer sees a continuous angle."""
@@ -381,4 +422,6 @@ class FlightComputer:
             "cross_track_m": g.cross_track_m if g else math.nan,
             "alt_ref_m": self.alt_ref[0],
             "crab_rad": self._crab,
+            "wind_n_m_s": self.wind_ne_m_s[0],
+            "wind_e_m_s": self.wind_ne_m_s[1],
         }

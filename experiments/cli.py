@@ -9,13 +9,13 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune")
+NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune", "wind-bound")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "experiment",
-        help="the paper's scenarios in-process (circle, s-path, monte-carlo, hil, all; tune)",
+        help="the paper's scenarios in-process (circle, s-path, monte-carlo, hil, all; tune, wind-bound)",
         description="Fly the paper's scenarios with the flight computer and the 8-DOF model in one "
         "process, deterministically, and report the tracking metrics.",
     )
@@ -109,11 +109,13 @@ def run(args: argparse.Namespace) -> int:
     if args.name == "tune":
         return _tune(args)
     controllers = ("smc", "ladrc") if args.controller == "both" else (args.controller,)
+    if args.name == "wind-bound":
+        return _wind_bound(args, controllers)
     names = ("circle", "s-path", "monte-carlo", "hil") if args.name == "all" else (args.name,)
     out = Path(args.out) if args.out else None
     results: dict[str, dict] = {}
     sections: dict[str, dict] = {}
-    variants = None
+    variants = bound = None
     for name in names:
         scenario = build(name, args)
         if name == "monte-carlo":
@@ -142,12 +144,16 @@ def run(args: argparse.Namespace) -> int:
 
             scenario_figures(name, scenario.path, logs, out)
             if name == "circle":
+                from .bound import wind_step_bound
+
                 variants = _variants(scenario)
+                if scenario.wind_ned_m_s is not None:
+                    bound = wind_step_bound(scenario, controllers, seed=args.seed)
     payload = results[names[0]] if len(names) == 1 else results
     if out:
         out.mkdir(parents=True, exist_ok=True)
         (out / "metrics.json").write_text(json.dumps(_clean(payload), indent=2), encoding="utf-8")
-        (out / "report.md").write_text(render(sections, variants, _stability()), encoding="utf-8")
+        (out / "report.md").write_text(render(sections, variants, _stability(), bound), encoding="utf-8")
         print(f"wrote {out}/report.md, metrics.json and figures", file=sys.stderr)
     if args.json:
         print(json.dumps(_clean(payload), indent=2))
@@ -157,6 +163,23 @@ def run(args: argparse.Namespace) -> int:
             for c, m in per.items():
                 shown = {k: v for k, v in m.items() if not isinstance(v, list)}
                 print(f"  {c}: " + ", ".join(f"{k}={_short(v)}" for k, v in shown.items()))
+    return 0
+
+
+def _wind_bound(args: argparse.Namespace, controllers: tuple[str, ...]) -> int:
+    from .bound import wind_step_bound
+
+    result = wind_step_bound(build("circle", args), controllers, seed=args.seed)
+    if args.json:
+        print(json.dumps(_clean(result), indent=2))
+        return 0
+    flown = ", ".join(f"{c} {v:.2f} m" for c, v in result["lateral_max_after_wind_m"].items())
+    print(
+        f"wind step {result['wind_m_s']:.2f} m/s: no brake schedule found keeps |e_p| below "
+        f"{result['bound_lateral_max_after_wind_m']:.2f} m (starts: "
+        + ", ".join(f"{v:.2f}" for v in result["bound_starts_m"])
+        + f"); flown: {flown}; the paper: 0.65 / 0.97 m"
+    )
     return 0
 
 
@@ -191,6 +214,12 @@ def _variants(scenario) -> list[tuple[str, dict]]:
         ("LESO without the input-lag model", _no_lag(base), "smc"),
         ("lateral feedback: course over ground", replace(base, lateral_feedback="course"), "smc"),
         ("heading without crab compensation", replace(base, crab_compensation=False), "smc"),
+        ("crab from the wind triangle", replace(base, crab_source="wind"), "smc"),
+        (
+            "crab from the wind triangle, with its rate",
+            replace(base, crab_source="wind", crab_rate_compensation=True),
+            "smc",
+        ),
         ("k_e = 10 m", replace(base, k_e_m=10.0), "smc"),
         ("k_e = 40 m", replace(base, k_e_m=40.0), "smc"),
     ]
@@ -208,10 +237,20 @@ def _stability() -> list:
         ("ppf defaults, LADRC, 50 Hz", replace(d, controller="ladrc")),
         ("law as printed, 50 Hz", FlightConfig.as_printed()),
         ("defaults without the input-lag model", _no_lag(d)),
+        ("ppf defaults, SMC, 10 Hz", replace(d, control_rate_hz=10.0)),
+        ("ppf defaults, SMC, 2 Hz", replace(d, control_rate_hz=2.0)),
         ("ppf defaults, SMC, 1 Hz", replace(d, control_rate_hz=1.0)),
         ("ppf defaults, LADRC, 1 Hz", replace(d, controller="ladrc", control_rate_hz=1.0)),
+        ("LADRC, 1 Hz, altitude ω_o = 0.3, ω_c = 0.2", _slow_altitude(d)),
     ]
     return [(label, spectral_radius("lateral", c), spectral_radius("longitudinal", c)) for label, c in cases]
+
+
+def _slow_altitude(cfg):
+    from autopilot.control import LadrcGains
+
+    lon = replace(cfg.longitudinal, omega_o=0.3, ladrc=LadrcGains(0.2))
+    return replace(cfg, controller="ladrc", control_rate_hz=1.0, longitudinal=lon)
 
 
 def _no_lag(cfg):

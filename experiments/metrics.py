@@ -12,7 +12,8 @@ as on the paper's plots. Inputs are per-control-tick arrays from :class:`FlightL
 - ``altitude_overshoot_m``: the largest excursion below h_target after first reaching it.
 - RMS e_p and RMS altitude error over t ≥ ``steady_from_s``; per channel the saturation
   fraction and the chattering (mean |Δu| per control step) over the same window; the final
-  errors (max over the last 10 s) used for the convergence checks.
+  errors (max over the last 10 s) used for the convergence checks; ``tracking_max_m``, the
+  largest |e_p| over the last 100 s (steady tracking, what the tuning protocol scores).
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ STEADY_FROM_S = 100.0
 ALT_BAND_M = 1.4
 LATERAL_BAND_M = 1.0
 FINAL_WINDOW_S = 10.0
+TRACKING_WINDOW_S = 100.0
 
 
 def settling_time(t: np.ndarray, error: np.ndarray, band: float, until: float | None = None) -> float:
@@ -88,6 +90,7 @@ def compute(
         "rms_cross_track_m": float(np.sqrt(np.mean(e_p[steady] ** 2))),
         "rms_altitude_error_m": float(np.sqrt(np.mean((h - h_target)[steady] ** 2))),
         "final_cross_track_m": float(np.max(np.abs(e_p[final]))),
+        "tracking_max_m": float(np.max(np.abs(e_p[t >= t[-1] - TRACKING_WINDOW_S]))),
         "final_altitude_error_m": float(np.max(np.abs((h - h_target)[final]))),
         "saturation_fraction_lateral": float(np.mean(np.abs(u[steady, 0]) >= 1.0 - 1e-9)),
         "saturation_fraction_thrust": float(

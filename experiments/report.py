@@ -11,13 +11,24 @@ PROTOCOL = """\
 
 `ppf experiment tune` (experiments/tuning.py) runs it and says whether the defaults are its
 choice. Only the law differs between the controllers: both share each channel's observer
-(ω_o, modelled input lag), guidance (k_e = 20 m), prefilter and actuator limits; the SMC's law
-gains are Table 2 and are never searched. The tuning flight is not an acceptance scenario: a
-straight line 40 m east of the start at 160 m with a (−1.5, 1, 0) m/s wind step at 150 s. Per
-channel, for each observer on the grid, the SMC and LADRC (at each ω_c) are flown; the
-observer minimising SMC cost + best LADRC cost is chosen, then LADRC's best ω_c on it. Costs
-combine RMS error, the post-wind peak or the settling time, and penalties for saturation,
-chattering and non-convergence.
+(ω_o, modelled input lag), the crab compensation, guidance (k_e = 20 m), prefilter and
+actuator limits; the SMC's law gains are Table 2 and are never searched. The tuning flights
+are not acceptance scenarios: a straight line 40 m east of the start, and a 200 m circle
+flown counter-clockwise, both at 160 m with a (−1.5, 1, 0) m/s wind step at 150 s. Per
+channel, for each shared setting on the grid, the SMC and LADRC (at each ω_c) are flown;
+the setting minimising SMC cost + best LADRC cost is chosen, then LADRC's best ω_c on it.
+Costs combine RMS error, the post-wind peak, the largest error over the last 100 s or the
+settling time, and penalties for saturation, chattering and non-convergence.
+"""
+
+BOUND = """\
+## The wind step: what any brake command can do (`ppf experiment wind-bound`)
+
+From the circle's truth state at the wind step, the brake is chosen by open-loop
+optimisation with perfect foresight of the wind (piecewise-constant δa per 0.5 s, the model's
+own brake lag and 1/s slew). A brake deflection first rolls and yaws the system the wrong
+way (the payload swings out for ~1.5 s) and the brake slews at 1/s, so the crosswind
+carries the vehicle off the path before the heading can take up the new crab angle.
 """
 
 UNITS = """\
@@ -37,8 +48,9 @@ CHANGES = """\
 1. The plant's response lags the input (thrust: the payload pitches first, ḧ peaks ~1 s after
    a step; brake: the canopy must roll and yaw). A LESO built on ξ̈ = b0 u + ξ3 books the
    missing response as disturbance and −z3/b0 then cancels the input: positive feedback
-   around a lag, seen as a 0.3 Hz thrust limit cycle between 0 and T_max. The LESO is fed
-   the applied input through a first-order model of that lag (1.0 s thrust, 0.5 s brake).
+   around a lag, seen as a 0.3 Hz thrust limit cycle between 0 and T_max. The altitude LESO
+   is fed the applied thrust through a first-order model of that lag (1.0 s); the heading
+   LESO, at the protocol's lower ω_o = 2.5 rad/s, does best without one.
 2. ∫k_s sgn(e1) is a relay integrator; against the same lag it limit-cycles. A boundary
    layer on e1 alone (φ = 10 m, 0.1 rad) makes it linear near the reference.
 3. −β2 ε1 cancels the observer's own correction of z2 (law "no_beta2" drops it).
@@ -46,6 +58,9 @@ CHANGES = """\
    input is what the actuators deliver.
 5. Course over ground as ξ1 destabilises the heading loop: the course lags the heading
    through the payload's lateral pendulum (~1.1 rad/s).
+6. Crab compensation: the heading reference is the course reference minus the crab angle,
+   either measured (course − heading) or from the wind triangle of a low-passed wind
+   estimate, whose rate can also feed the heading-rate reference. The protocol chooses.
 """
 
 
@@ -91,10 +106,21 @@ def stability_table(rows: list[tuple[str, tuple[float, float], tuple[float, floa
     return "\n".join(out) + "\n"
 
 
+def bound_section(bound: dict) -> str:
+    flown = ", ".join(f"{c.upper()} {v:.2f} m" for c, v in bound["lateral_max_after_wind_m"].items())
+    starts = ", ".join(f"{v:.2f}" for v in bound["bound_starts_m"])
+    return (
+        BOUND + f"\nWind step {bound['wind_m_s']:.2f} m/s: the best schedule found keeps |e_p| ≤ "
+        f"{bound['bound_lateral_max_after_wind_m']:.2f} m (starts: {starts} m). Flown: {flown}. "
+        "The paper: SMC 0.65 m, LADRC 0.97 m.\n"
+    )
+
+
 def render(
     sections: dict[str, dict[str, dict]],
     variants: list[tuple[str, dict]] | None = None,
     stability: list | None = None,
+    bound: dict | None = None,
 ) -> str:
     out = ["# ppf experiments: the paper's scenarios on the 8-DOF model", ""]
     for name, results in sections.items():
@@ -113,6 +139,8 @@ def render(
         for label, m in variants:
             out.append(f"| {label} | " + " | ".join(_fmt(m.get(k)) for k in columns) + " |")
         out.append("")
+    if bound:
+        out.append(bound_section(bound))
     if stability:
         out.append(stability_table(stability))
     out += [UNITS, CHANGES, PROTOCOL]

@@ -40,6 +40,7 @@ class FlightLog:
     alt_ref_m: list[float] = field(default_factory=list)
     alt_target_m: list[float] = field(default_factory=list)
     segment: list[int] = field(default_factory=list)
+    final_internals: dict[str, float] = field(default_factory=dict)  # the flight computer's, at the end
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {
@@ -113,6 +114,7 @@ def fly(setup: FlightSetup) -> FlightLog:
         log.alt_target_m.append(fc.alt_target_m if fc.alt_target_m is not None else math.nan)
         log.segment.append(g.segment if g else 0)
         sim.hold((delta_a, 0.0, thrust), steps_per_tick)
+    log.final_internals = fc.internals()
     return log
 
 

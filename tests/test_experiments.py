@@ -118,3 +118,15 @@ def test_experiment_cli_json_and_report(tmp_path):
 def test_experiment_cli_errors_are_one_line(args, message):
     out = ppf(*args)
     assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr
+
+
+def test_wind_step_bound_is_below_what_the_controller_flies():
+    """The optimiser knows the wind in advance, so it must find a smaller peak than feedback
+    does; and its first move is a large brake change away from the turn's trim brake (the
+    crosswind has to be answered at once, at full authority)."""
+    from experiments.bound import wind_step_bound
+    from experiments.scenarios import circle
+
+    r = wind_step_bound(circle(), ("smc",), horizon_s=10.0, starts=1)
+    assert 0.0 < r["bound_lateral_max_after_wind_m"] < r["lateral_max_after_wind_m"]["smc"]
+    assert abs(r["bound_delta_a"][0] - r["delta_a_at_step"]) > 0.5

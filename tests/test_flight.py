@@ -87,3 +87,26 @@ def test_config_validation():
     with pytest.raises(ValueError, match="k_e_m"):
         FlightConfig(k_e_m=0.0)
     assert FlightConfig.as_printed().lateral.smc.law == "paper"
+
+
+def test_wind_estimate_and_wind_triangle_crab():
+    """On a circle in a steady (1, 2) m/s wind the low-passed wind estimate converges to it.
+    Tolerance 0.4 m/s: the estimate assumes the nominal airspeed (7.9 m/s); the true one differs
+    by a few percent with thrust and bank, an error of that size along the heading that the
+    circle averages only partly."""
+    from experiments.scenarios import circle
+
+    sc = circle(wind_time_s=0.0, duration_s=300.0)
+    flight = replace(sc.flight, crab_source="wind", crab_rate_compensation=True)
+    log = fly(replace(sc.setup("smc"), flight=flight))
+    wn, we = log.final_internals["wind_n_m_s"], log.final_internals["wind_e_m_s"]
+    assert math.hypot(wn - 1.0, we - 2.0) < 0.4
+    e_p = np.asarray(log.cross_track_m)
+    assert np.max(np.abs(e_p[np.asarray(log.t_s) > 200.0])) < 1.0  # and the track is held
+
+
+def test_crab_source_is_validated():
+    with pytest.raises(ValueError, match="crab_source"):
+        FlightConfig(crab_source="guess")
+    with pytest.raises(ValueError, match="wind_filter_s"):
+        FlightConfig(wind_filter_s=0.0)
