@@ -239,17 +239,23 @@ class _Channel:
         self.e1 = self.u_raw = 0.0
 
 
+def _channels(c: FlightConfig) -> tuple[_Channel, _Channel]:
+    """(lateral, longitudinal) channels for a configuration."""
+    lateral = _Channel(c.lateral, c.controller, c.dt_s, -1.0, 1.0, c.brake_rate_per_s)
+    unit = c.thrust_unit_N
+    longitudinal = _Channel(
+        c.longitudinal, c.controller, c.dt_s, 0.0, c.thrust_max_N / unit, c.thrust_rate_N_s / unit
+    )
+    return lateral, longitudinal
+
+
 class FlightComputer:
     """Guidance + both channels + modes. ``step`` is called at ``config.control_rate_hz``."""
 
     def __init__(self, config: FlightConfig | None = None, path: Path | None = None) -> None:
         self.config = config or FlightConfig()
         c = self.config
-        self.lateral = _Channel(c.lateral, c.controller, c.dt_s, -1.0, 1.0, c.brake_rate_per_s)
-        unit = c.thrust_unit_N
-        self.longitudinal = _Channel(
-            c.longitudinal, c.controller, c.dt_s, 0.0, c.thrust_max_N / unit, c.thrust_rate_N_s / unit
-        )
+        self.lateral, self.longitudinal = _channels(c)
         self.prefilter = Prefilter(c.prefilter_omega, 1.0, c.prefilter_rate_max_m_s)
         self.mode = Mode.AUTO if path is not None else Mode.IDLE
         self.path = path
@@ -264,6 +270,34 @@ class FlightComputer:
         self._crab_rate = 0.0
         self.wind_ne_m_s = (0.0, 0.0)  # low-passed v_ground − V_a·(cos ψ, sin ψ)
         self.alt_ref = (math.nan, 0.0, 0.0)
+        self._hold_guidance: Guidance | None = None
+
+    # ---- live reconfiguration (MAVLink parameters) ----------------------------------------------
+
+    def reconfigure(self, config: FlightConfig) -> None:
+        """Apply new settings in flight: the observers keep their estimates, the laws their
+        state where the law type is unchanged, the prefilter its reference, guidance its
+        segment. The control rate cannot change in flight."""
+        if config.control_rate_hz != self.config.control_rate_hz:
+            raise ValueError("control_rate_hz: cannot change in flight")
+        lateral, longitudinal = _channels(config)
+        for new, old in ((lateral, self.lateral), (longitudinal, self.longitudinal)):
+            new.leso.z1, new.leso.z2, new.leso.z3 = old.leso.z1, old.leso.z2, old.leso.z3
+            new.u_applied, new.u_effective, new.started = old.u_applied, old.u_effective, old.started
+            if isinstance(new.law, SlidingMode) and isinstance(old.law, SlidingMode):
+                new.law.integral, new.law.sigma = old.law.integral, old.law.sigma
+        prefilter = Prefilter(config.prefilter_omega, 1.0, config.prefilter_rate_max_m_s)
+        old = self.prefilter
+        prefilter.r, prefilter.r_dot, prefilter.r_ddot = old.r, old.r_dot, old.r_ddot
+        for g in (self.guidance, self._hold_guidance):
+            if g is not None:
+                g.k_e_m = config.k_e_m
+        self.config, self.lateral, self.longitudinal, self.prefilter = (
+            config,
+            lateral,
+            longitudinal,
+            prefilter,
+        )
 
     # ---- mode and mission changes ---------------------------------------------------------------
 

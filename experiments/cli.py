@@ -43,6 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run monte-carlo on a dask cluster")
     p.set_defaults(handler=run)
 
+    from .fly import register as register_fly
+
+    register_fly(sub)
+
 
 def _vector(text: str, name: str) -> tuple[float, float, float]:
     try:

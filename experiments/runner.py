@@ -1,10 +1,12 @@
 """Closed-loop, in-process flights: the model (``sitl``) and the flight computer (``autopilot``)
 joined by a sensor model, on sim time.
 
-Owns: the sensor sampling (position, velocity and attitude from the truth state at the
-sensor rate, held between samples, optional seeded GPS noise) and the loop. At each control
-tick k the flight computer sees the latest sensor sample, and its command is held over the
-model steps to the next tick (zero-order hold, RK4 at 100 Hz inside).
+Owns the loop. The sensors are the SITL's own (:class:`sitl.sensors.Sensors`: truth sampled at
+the sensor rate and held, optional seeded GPS noise); with ``mavlink_home`` set, measurements
+and commands also take MAVLink's quantisation, through the same encode/decode functions the
+SITL and the autopilot use. At each control tick k the flight computer sees the latest
+sensor sample, and its command is held over the model steps to the next tick (zero-order
+hold, RK4 at 100 Hz inside).
 """
 
 from __future__ import annotations
@@ -15,18 +17,22 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from autopilot.flight import Command, FlightComputer, FlightConfig, Measurement
+from autopilot.link.backends import hil_controls
+from autopilot.link.decode import attitude_from, position_from_global_int
+from missions.geo import Home
 from missions.geometry import Path
 from sitl.model import Params, Simulator, default_params
-from sitl.model.dynamics import velocity_ned_of
+from sitl.sensors import (
+    SensorConfig,
+    Sensors,
+    SensorSample,
+    attitude_fields,
+    f32,
+    global_position_fields,
+    time_boot_ms,
+)
+from sitl.vehicle import command_from_hil_controls
 from sitl.wind import WindField
-
-
-@dataclass(frozen=True)
-class SensorConfig:
-    rate_hz: float = 50.0  # sample rate of position, velocity and attitude
-    gps_noise_m: float = 0.0  # 1-σ horizontal and vertical position noise
-    gps_velocity_noise_m_s: float = 0.0
-    seed: int = 0
 
 
 @dataclass
@@ -64,27 +70,9 @@ class FlightSetup:
     sensors: SensorConfig = field(default_factory=SensorConfig)
     wind: WindField | None = None
     dt_s: float = 0.01
-
-
-class _Sensors:
-    def __init__(self, cfg: SensorConfig) -> None:
-        self.cfg = cfg
-        self.rng = np.random.default_rng(cfg.seed)
-        self.period = 1.0 / cfg.rate_hz
-        self.next_t = -math.inf
-        self.last: Measurement | None = None
-
-    def sample(self, t: float, x: np.ndarray) -> Measurement:
-        if self.last is None or t >= self.next_t - 1e-9:
-            v = velocity_ned_of(x)
-            pos = (float(x[0]), float(x[1]), float(x[2]))
-            if self.cfg.gps_noise_m > 0:
-                pos = tuple(pos + self.rng.normal(0.0, self.cfg.gps_noise_m, 3))
-            if self.cfg.gps_velocity_noise_m_s > 0:
-                v = tuple(v + self.rng.normal(0.0, self.cfg.gps_velocity_noise_m_s, 3))
-            self.last = Measurement(t, pos, v, (float(x[3]), float(x[4]), float(x[5])))
-            self.next_t = (self.next_t if math.isfinite(self.next_t) else t) + self.period
-        return self.last
+    # Set: measurements and commands take MAVLink's path about this home (1e-7° lat/lon, mm,
+    # cm/s, float32 attitude and controls, ms stamps), exactly as ``ppf fly`` carries them.
+    mavlink_home: Home | None = None
 
 
 def fly(setup: FlightSetup) -> FlightLog:
@@ -95,16 +83,20 @@ def fly(setup: FlightSetup) -> FlightLog:
         raise ValueError(f"control period {cfg.dt_s} s must be a multiple of the model step {setup.dt_s} s")
     sim = Simulator(setup.params, np.array(setup.x0), wind=setup.wind, dt_s=setup.dt_s)
     fc = FlightComputer(cfg, setup.path)
-    sensors = _Sensors(setup.sensors)
+    sensors = Sensors(setup.sensors)
+    home = setup.mavlink_home
     log = FlightLog()
     n_ticks = round(setup.duration_s / cfg.dt_s)
     thrust_max = setup.params.thrust_max
     for _ in range(n_ticks):
         t = sim.t_s
-        m = sensors.sample(t, sim.x)
-        cmd: Command = fc.step(m)
-        delta_a = cmd.delta_a
-        thrust = min(thrust_max, cmd.thrust_N)
+        sample = sensors.sample(t, sim.x)
+        if home is None:
+            m = Measurement(t, sample.position_ned_m, sample.velocity_ned_m_s, sample.attitude_rad)
+            cmd: Command = fc.step(m)
+            delta_a, thrust = cmd.delta_a, min(thrust_max, cmd.thrust_N)
+        else:
+            delta_a, thrust = _mavlink_step(fc, sample, home, setup.params.thrust_max)
         log.t_s.append(t)
         log.states.append(sim.x)
         log.commands.append((delta_a, 0.0, thrust))
@@ -116,6 +108,20 @@ def fly(setup: FlightSetup) -> FlightLog:
         sim.hold((delta_a, 0.0, thrust), steps_per_tick)
     log.final_internals = fc.internals()
     return log
+
+
+def mavlink_measurement(sample: SensorSample, home: Home) -> Measurement:
+    """What the autopilot measures from the SITL's ATTITUDE and GLOBAL_POSITION_INT."""
+    t_ms = time_boot_ms(sample.t_s)
+    position, velocity = position_from_global_int(global_position_fields(t_ms, sample, home), home)
+    return Measurement(t_ms / 1000.0, position, velocity, attitude_from(attitude_fields(t_ms, sample)))
+
+
+def _mavlink_step(fc: FlightComputer, sample: SensorSample, home: Home, thrust_max_N: float):
+    cmd = fc.step(mavlink_measurement(sample, home))
+    controls = [f32(c) for c in hil_controls(cmd, fc.config.thrust_max_N)]
+    (delta_a, _, thrust), _ = command_from_hil_controls(controls, thrust_max_N)
+    return delta_a, thrust
 
 
 def _cross_track_before_control(path: Path, x: np.ndarray) -> float:

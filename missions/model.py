@@ -34,15 +34,12 @@ FRAME_GLOBAL_TERRAIN_ALT = 10
 AMSL_FRAMES = (FRAME_GLOBAL, FRAME_GLOBAL_INT)
 RELATIVE_FRAMES = (FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT, FRAME_GLOBAL_TERRAIN_ALT)
 
-# MAV_MISSION_RESULT values.
+# MAV_MISSION_RESULT values (common.xml).
 MISSION_ACCEPTED, MISSION_ERROR, MISSION_UNSUPPORTED_FRAME, MISSION_UNSUPPORTED = 0, 1, 2, 3
-MISSION_INVALID_PARAM1, MISSION_INVALID_PARAM3, MISSION_INVALID_PARAM5_X, MISSION_INVALID_PARAM6_Y = (
-    5,
-    7,
-    9,
-    10,
-)
-MISSION_INVALID_PARAM7 = 11
+MISSION_NO_SPACE, MISSION_INVALID = 4, 5
+MISSION_INVALID_PARAM1, MISSION_INVALID_PARAM3 = 6, 8
+MISSION_INVALID_PARAM5_X, MISSION_INVALID_PARAM6_Y, MISSION_INVALID_PARAM7 = 10, 11, 12
+MISSION_INVALID_SEQUENCE, MISSION_DENIED, MISSION_OPERATION_CANCELLED = 13, 14, 15
 
 NOMINAL_GROUND_SPEED_M_S = 8.0
 DEFAULT_LOITER_RADIUS_M = 60.0
@@ -110,9 +107,21 @@ def mission_to_path(
     start_alt_m: float | None = None,
 ) -> Path:
     """The path the mission describes, flown from ``start_ne`` (local metres from home)."""
+    return mission_path(items, home, start_ne, start_alt_m)[0]
+
+
+def mission_path(
+    items: Sequence[MissionItem],
+    home: Home,
+    start_ne: tuple[float, float] = (0.0, 0.0),
+    start_alt_m: float | None = None,
+) -> tuple[Path, tuple[int, ...]]:
+    """(path, the mission item index of each path segment): a loiter's entry leg belongs to
+    the loiter item, so MISSION_CURRENT can report items while guidance flies segments."""
     if not items:
         raise MissionError("the mission is empty", MISSION_ERROR)
     segments = []
+    owners: list[int] = []
     prev = start_ne
     prev_alt = items[0].height_above_home_m(home) if start_alt_m is None else start_alt_m
     for seq, item in enumerate(items):
@@ -122,10 +131,12 @@ def mission_to_path(
         if item.command == NAV_WAYPOINT:
             if math.hypot(n - prev[0], e - prev[1]) >= MIN_LEG_M:
                 segments.append(Line(prev, (n, e), prev_alt, alt))
+                owners.append(seq)
             prev = (n, e)
         elif item.command == NAV_ARC_WAYPOINT:
             try:
                 segments.append(arc_through(prev, (n, e), math.radians(item.param1), prev_alt, alt))
+                owners.append(seq)
             except ValueError as exc:
                 raise MissionError(str(exc), MISSION_INVALID_PARAM1, seq) from None
             prev = (n, e)
@@ -141,9 +152,11 @@ def mission_to_path(
             entry = circle.start_ne
             if math.hypot(entry[0] - prev[0], entry[1] - prev[1]) >= MIN_LEG_M:
                 segments.append(Line(prev, entry, prev_alt, alt))
+                owners.append(seq)
             segments.append(circle)
+            owners.append(seq)
             prev = circle.end_ne
         prev_alt = alt
     if not segments:
         raise MissionError("the mission has no leg to fly (every point is where the vehicle starts)")
-    return Path(tuple(segments))
+    return Path(tuple(segments)), tuple(owners)

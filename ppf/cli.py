@@ -16,8 +16,10 @@ from ppf import __version__
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from autopilot import app as autopilot_app
     from benchmarks import cli as bench_cli
     from experiments import cli as experiment_cli
+    from sitl import app as sitl_app
     from sitl import cli as sitl_cli
 
     parser = argparse.ArgumentParser(
@@ -27,6 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     sitl_cli.register(sub)
+    sitl_app.register(sub)
+    autopilot_app.register(sub)
     experiment_cli.register(sub)
     bench_cli.register(sub)
     return parser

@@ -136,9 +136,9 @@ def test_mission_to_path_lines_circles_arcs():
     [
         (MissionItem(22, 49.1, 8.7, 100.0), 3),  # takeoff: unsupported command
         (MissionItem(16, 49.1, 8.7, 100.0, frame=1), 2),  # local frame: unsupported
-        (MissionItem(16, 95.0, 8.7, 100.0), 9),
-        (MissionItem(36, 49.101, 8.7, 100.0, param1=0.0), 5),
-        (MissionItem(16, 49.1, 8.7, math.nan), 11),
+        (MissionItem(16, 95.0, 8.7, 100.0), 10),  # MAV_MISSION_INVALID_PARAM5_X
+        (MissionItem(36, 49.101, 8.7, 100.0, param1=0.0), 6),  # MAV_MISSION_INVALID_PARAM1
+        (MissionItem(16, 49.1, 8.7, math.nan), 12),  # MAV_MISSION_INVALID_PARAM7
     ],
 )
 def test_bad_items_are_rejected_with_the_mission_result(item, result):

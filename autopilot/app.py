@@ -1,0 +1,162 @@
+"""``ppf autopilot``: the flight computer as a process between a vehicle and any GCS.
+
+Owns the process: the two links (vehicle: the SITL or a flight controller; GCS: MAVProxy,
+MAVSDK, QGroundControl or ``ppf gcs``), one selector loop over both, the state directory
+(parameters and the mission persist there and survive a restart), and the MCAP log: every
+frame in and out on both links, decoded, plus the controller internals per control step and
+the track as foxglove.LocationFix, all stamped with vehicle (sim) time.
+
+The decisions are :class:`autopilot.core.Autopilot`'s; this module only moves bytes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import selectors
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from telemetry import TelemetryLog
+from telemetry.link import Link, LinkError
+
+from .core import COMPID, SYSID, Autopilot, AutopilotOptions
+from .flight import CONTROLLERS
+from .mission_server import MissionServer
+from .params import Parameters
+
+VEHICLE_IDS = (255, 191)  # how the autopilot appears on the vehicle link (a GCS-like companion)
+
+
+def default_state_dir() -> Path:
+    base = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"), ".local", "state")
+    return Path(base) / "ppf"
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "autopilot",
+        help="the flight computer: flies missions from a GCS on a vehicle (the SITL or a Pixhawk)",
+        description="Fly line/arc missions with the LESO + sliding-mode controller. The autopilot is "
+        "the vehicle on the GCS link (sysid 1, compid 1) and drives the flight controller on the "
+        "vehicle link.",
+    )
+    p.add_argument("--vehicle", default="udpin:0.0.0.0:14560", help="vehicle link URL (default %(default)s)")
+    p.add_argument("--gcs", default="udpout:127.0.0.1:14550", help="GCS link URL (default %(default)s)")
+    p.add_argument("--baud", type=int, default=115200, help="serial baud rate of the vehicle link")
+    p.add_argument("--controller", choices=CONTROLLERS, help="control law (default: parameter CTRL_TYPE)")
+    p.add_argument(
+        "--state-dir", metavar="DIR", help=f"parameters and mission (default {default_state_dir()})"
+    )
+    p.add_argument("--log", metavar="MCAP", help="log file (default: STATE_DIR/logs/autopilot-<time>.mcap)")
+    p.add_argument("--no-log", action="store_true", help="do not write a log")
+    p.add_argument(
+        "--wait-for-auto",
+        action="store_true",
+        help="lockstep: hold the simulation at its first tick until a mission is started",
+    )
+    p.set_defaults(handler=run)
+
+
+@dataclass
+class Links:
+    vehicle: Link
+    gcs: Link
+
+
+def run(args: argparse.Namespace) -> int:
+    state = Path(args.state_dir) if args.state_dir else default_state_dir()
+    params = Parameters(path=state / "params.json")
+    if args.controller:
+        params.set("CTRL_TYPE", float(CONTROLLERS.index(args.controller)))
+    missions = MissionServer(state / "mission.json")
+    autopilot = Autopilot(params, missions, AutopilotOptions(lockstep=True, wait_for_auto=args.wait_for_auto))
+    try:
+        vehicle = Link(args.vehicle, *VEHICLE_IDS, baud=args.baud)
+        gcs = Link(args.gcs, SYSID, COMPID)
+    except LinkError as exc:
+        raise ValueError(str(exc)) from None
+    log = None
+    if not args.no_log:
+        path = Path(args.log) if args.log else state / "logs" / time.strftime("autopilot-%Y%m%d-%H%M%S.mcap")
+        log = TelemetryLog(path, source="ppf autopilot")
+        print(f"ppf autopilot: logging to {path}", file=sys.stderr)
+    signal.signal(signal.SIGTERM, _interrupt)
+    print(f"ppf autopilot: vehicle {args.vehicle}, GCS {args.gcs}", file=sys.stderr)
+    try:
+        Loop(autopilot, Links(vehicle, gcs), log).run()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if log is not None:
+            log.close()
+        vehicle.close()
+        gcs.close()
+    return 0
+
+
+def _interrupt(signum, frame):  # SIGTERM ends the run like Ctrl-C: the log gets its footer
+    raise KeyboardInterrupt
+
+
+class Loop:
+    def __init__(self, autopilot: Autopilot, links: Links, log: TelemetryLog | None) -> None:
+        self.ap, self.links, self.log = autopilot, links, log
+        self.selector = selectors.DefaultSelector()
+        self.selector.register(links.vehicle.fileno(), selectors.EVENT_READ, "vehicle")
+        self.selector.register(links.gcs.fileno(), selectors.EVENT_READ, "gcs")
+        self.last_logged_step = -1
+
+    def t_ns(self) -> int:
+        return max(0, self.ap.vehicle.time_ms) * 1_000_000
+
+    def send(self, link_name: str, msgs: list) -> None:
+        if not msgs:
+            return
+        frames = getattr(self.links, link_name).send(msgs)
+        if self.log is not None:
+            t = self.t_ns()
+            for raw, msg in zip(frames, msgs, strict=True):
+                self.log.frame(link_name, "out", t, raw, msg)
+
+    def _logged(self, link_name: str, msgs: list) -> list:
+        if self.log is not None:
+            t = self.t_ns()
+            for msg in msgs:
+                self.log.frame(link_name, "in", t, msg.get_msgbuf(), msg)
+        return msgs
+
+    def run(self) -> None:
+        ap = self.ap
+        while True:
+            now = time.monotonic()
+            self.send("gcs", ap.streams(now, time.time_ns() // 1000))
+            self.send("gcs", ap.missions.poll(now))
+            for key, _ in self.selector.select(timeout=0.02):
+                if key.data == "vehicle":
+                    for msg in self._logged("vehicle", self.links.vehicle.receive()):
+                        self.send("vehicle", ap.on_vehicle(msg))
+                        self._log_step()
+                else:
+                    now = time.monotonic()
+                    for msg in self._logged("gcs", self.links.gcs.receive()):
+                        self.send("gcs", ap.on_gcs(msg, now))
+                    self.send("vehicle", ap.resume_lockstep())
+                    self._log_step()
+
+    def _log_step(self) -> None:
+        ap = self.ap
+        if self.log is None or ap.last_step_ms == self.last_logged_step:
+            return
+        self.last_logged_step = ap.last_step_ms
+        t = ap.last_step_ms * 1_000_000
+        internals = ap.fc.internals()
+        internals["mode"] = ap.fc.mode.value
+        self.log.json("/autopilot/internals", t, internals)
+        v = ap.vehicle
+        if v.home is not None and v.position_ned_m is not None and ap.last_step_ms % 100 == 0:
+            lat, lon, alt = v.home.to_global(*v.position_ned_m)
+            self.log.location("/autopilot/track", t, lat, lon, alt)

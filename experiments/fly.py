@@ -1,0 +1,313 @@
+"""``ppf fly [MISSION]``: the full stack on one command, flown the way a user would fly it.
+
+Owns the orchestration: start ``ppf sitl`` and ``ppf autopilot`` as processes on free loopback
+ports (lockstep; the autopilot holds the simulation at its first tick until the mission
+starts, so every run is the same), act as the GCS — upload the mission over the GCS link with
+the mission protocol, start it with MAV_CMD_DO_SET_MODE as MAVSDK does — wait for the end,
+stop the processes so their logs are closed, and summarise the flight from the SITL's truth
+log with the experiments' metric names (and a PNG).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.core import MODE_ENCODING
+from autopilot.flight import CONTROLLERS, FlightConfig, Mode
+from autopilot.guidance import Guidance
+from gcs.transfer import MissionUpload
+from missions.examples import example_path
+from missions.formats import load_mission
+from missions.geo import DEFAULT_HOME, Home
+from missions.geometry import Path as FlightPath
+from missions.model import MissionItem, mission_path
+from sitl.model import default_params
+from telemetry import read_log
+from telemetry.link import Link, free_udp_port
+
+from . import metrics
+
+PAPER_WIND = "1,2,0@200"
+GCS_IDS = (255, 190)
+
+
+@dataclass
+class FlyOptions:
+    mission: Path
+    controller: str = "smc"
+    duration_s: float = 400.0
+    speedup: float = 0.0
+    realtime: bool = False
+    wind: list[str] = field(default_factory=list)
+    out: Path = Path("ppf-logs")
+    quiet: bool = False
+
+
+@dataclass
+class FlightResult:
+    controller: str
+    metrics: dict
+    logs: list[str]
+    wall_s: float  # from the mission upload to the end of the flight
+    startup_s: float  # from starting the processes to the autopilot's first heartbeat
+    plot: str | None = None
+
+
+class FlyError(ChildProcessError):
+    """A full-stack flight that could not be flown (an OSError, so the CLI prints one line)."""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "fly",
+        help="fly a mission on the full stack (ppf sitl + ppf autopilot, over MAVLink) and summarise it",
+        description="Start the simulator and the autopilot as processes, upload MISSION over the GCS "
+        "link as a ground station would, fly it, and print the tracking metrics from the truth log.",
+    )
+    p.add_argument("mission", nargs="?", help="QGC .plan or WPL 110 file (default: the paper's circle)")
+    p.add_argument("--controller", choices=(*CONTROLLERS, "both"), default="smc")
+    p.add_argument(
+        "--duration", type=float, default=400.0, metavar="S", help="sim seconds to fly (default 400)"
+    )
+    p.add_argument("--speedup", type=float, default=0.0, help="sim time / wall time; 0 = flat out (default)")
+    p.add_argument("--realtime", action="store_true", help="free-running SITL on the wall clock")
+    p.add_argument(
+        "--wind", action="append", metavar="N,E,D[@T]", help=f"wind schedule (default mission: {PAPER_WIND})"
+    )
+    p.add_argument(
+        "--out", default="ppf-logs", metavar="DIR", help="logs and plot go here (default ppf-logs/)"
+    )
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise ValueError(f"--duration: must be > 0 s, got {args.duration!r}")
+    if not (math.isfinite(args.speedup) and args.speedup >= 0):
+        raise ValueError(f"--speedup: must be >= 0, got {args.speedup!r}")
+    mission = Path(args.mission) if args.mission else example_path("circle")
+    wind = args.wind if args.wind is not None else ([] if args.mission else [PAPER_WIND])
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
+    summary: dict = {"mission": str(mission), "logs": []}
+    for controller in controllers:
+        out = Path(args.out) / f"{stamp}-{controller}"
+        options = FlyOptions(
+            mission, controller, args.duration, args.speedup, args.realtime, wind, out, args.json
+        )
+        result = fly(options)
+        summary[controller] = result.metrics
+        summary["logs"] += result.logs
+        summary.setdefault("plots", []).append(result.plot)
+        summary.setdefault("wall_s", {})[controller] = result.wall_s
+        if not args.json:
+            shown = ", ".join(
+                f"{k}={_short(v)}" for k, v in result.metrics.items() if not isinstance(v, list)
+            )
+            print(f"{controller}: {shown}")
+            print(f"  logs: {', '.join(result.logs)}; plot: {result.plot}; {result.wall_s:.1f} s wall")
+    if args.json:
+        print(json.dumps(_clean(summary), indent=2))
+    return 0
+
+
+def _short(v) -> str:
+    return f"{v:.3g}" if isinstance(v, float) else str(v)
+
+
+def _clean(obj):
+    if isinstance(obj, dict):
+        return {k: _clean(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def _ppf(*args: str) -> list[str]:
+    return [sys.executable, "-m", "ppf", *args]
+
+
+def fly(o: FlyOptions) -> FlightResult:
+    """Fly one mission with one controller on the full stack; raises FlyError with one line."""
+    items, file_home = load_mission(o.mission)
+    home = DEFAULT_HOME if file_home is None else file_home
+    o.out.mkdir(parents=True, exist_ok=True)
+    vehicle_port, gcs_port = free_udp_port(), free_udp_port()
+    sitl_log, ap_log = o.out / "sitl.mcap", o.out / "autopilot.mcap"
+    sitl_cmd = _ppf(
+        "sitl", "--link", f"udpout:127.0.0.1:{vehicle_port}", "--duration", repr(o.duration_s),
+        "--log", str(sitl_log), "--home", f"{home.lat_deg!r},{home.lon_deg!r},{home.alt_m!r}",
+    )  # fmt: skip
+    sitl_cmd += ["--realtime"] if o.realtime else ["--speedup", repr(o.speedup)]
+    for w in o.wind:
+        sitl_cmd += ["--wind", w]
+    ap_cmd = _ppf(
+        "autopilot", "--vehicle", f"udpin:127.0.0.1:{vehicle_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
+        "--state-dir", str(o.out / "state"), "--log", str(ap_log), "--controller", o.controller,
+    )  # fmt: skip
+    if not o.realtime:
+        ap_cmd.append("--wait-for-auto")
+    gcs = Link(f"udpin:127.0.0.1:{gcs_port}", *GCS_IDS)
+    t_start = time.monotonic()
+    stderr = open(o.out / "processes.log", "wb")  # noqa: SIM115 - closed below
+    procs = [subprocess.Popen(cmd, stdout=stderr, stderr=stderr) for cmd in (ap_cmd, sitl_cmd)]
+    try:
+        startup_s = _wait_heartbeat(gcs, procs, t_start)
+        t_upload = time.monotonic()
+        _upload(gcs, items, procs)
+        _start(gcs, procs)
+        _wait_end(procs[1], o)
+        wall_s = time.monotonic() - t_upload
+    finally:
+        for p in procs:
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        stderr.close()
+        gcs.close()
+    m, arrays, path = truth_metrics(sitl_log, items, home)
+    plot = _plot(o, path, arrays)
+    return FlightResult(o.controller, m, [str(sitl_log), str(ap_log)], wall_s, startup_s, plot)
+
+
+def _check_alive(procs: list[subprocess.Popen]) -> None:
+    for p in procs:
+        if p.poll() is not None and p.returncode != 0:
+            name = p.args[3] if len(p.args) > 3 else "process"
+            raise FlyError(f"ppf {name} exited with code {p.returncode} (see processes.log)")
+
+
+def _receive(gcs: Link, timeout_s: float) -> list:
+    import select
+
+    select.select([gcs.fileno()], [], [], timeout_s)
+    return gcs.receive()
+
+
+def _wait_heartbeat(gcs: Link, procs, t0: float, timeout_s: float = 30.0) -> float:
+    while time.monotonic() - t0 < timeout_s:
+        _check_alive(procs)
+        for msg in _receive(gcs, 0.1):
+            if msg.get_type() == "HEARTBEAT" and msg.get_srcSystem() == 1:
+                return time.monotonic() - t0
+    raise FlyError(f"no heartbeat from ppf autopilot within {timeout_s:.0f} s")
+
+
+def _upload(gcs: Link, items: list[MissionItem], procs) -> None:
+    up = MissionUpload(items, (1, 1))
+    gcs.send(up.start(time.monotonic()))
+    while not up.done:
+        _check_alive(procs)
+        now = time.monotonic()
+        for msg in _receive(gcs, 0.05):
+            gcs.send(up.handle(msg, time.monotonic()))
+        gcs.send(up.poll(now))
+    if up.error:
+        raise FlyError(f"mission upload failed: {up.error}")
+
+
+def _start(gcs: Link, procs, timeout_s: float = 10.0) -> None:
+    mode = MODE_ENCODING[Mode.AUTO]
+    cmd = mavlink.MAVLink_command_long_message(
+        1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0,
+        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, (mode >> 16) & 0xFF, (mode >> 24) & 0xFF, 0, 0, 0, 0,
+    )  # fmt: skip
+    t0 = time.monotonic()
+    gcs.send([cmd])
+    next_send = t0 + 1.0
+    while time.monotonic() - t0 < timeout_s:
+        _check_alive(procs)
+        for msg in _receive(gcs, 0.05):
+            if msg.get_type() == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_DO_SET_MODE:
+                if msg.result == mavlink.MAV_RESULT_ACCEPTED:
+                    return
+                if msg.result != mavlink.MAV_RESULT_TEMPORARILY_REJECTED:
+                    raise FlyError(f"the autopilot refused to start the mission (MAV_RESULT {msg.result})")
+        if time.monotonic() >= next_send:  # e.g. no position yet: ask again
+            gcs.send([cmd])
+            next_send = time.monotonic() + 1.0
+    raise FlyError("the autopilot did not start the mission")
+
+
+def _wait_end(sitl: subprocess.Popen, o: FlyOptions) -> None:
+    pace = o.speedup if o.speedup > 0 else 20.0  # flat out is > 20× on any machine we know
+    limit = 60.0 + o.duration_s / (1.0 if o.realtime else pace)
+    try:
+        sitl.wait(timeout=limit)
+    except subprocess.TimeoutExpired:
+        raise FlyError(f"the flight did not end within {limit:.0f} s of wall time") from None
+    if sitl.returncode != 0:
+        raise FlyError(f"ppf sitl exited with code {sitl.returncode} (see processes.log)")
+
+
+# ---- the summary, from the truth log ------------------------------------------------------------
+
+
+def truth_arrays(sitl_log: Path) -> dict[str, np.ndarray]:
+    """Per tick: time, truth state (16), and the command (δa, 0, T) from the SITL's log."""
+    from sitl.model.dynamics import STATE_NAMES
+
+    rows = [r.decoded for r in read_log(sitl_log).records if r.topic == "/sitl/truth"]
+    if not rows:
+        raise FlyError(f"{sitl_log}: no truth records")
+    t = np.array([r["t_s"] for r in rows])
+    states = np.array([[r[n] for n in STATE_NAMES] for r in rows])
+    commands = np.array([[r["command_delta_a"], 0.0, r["command_thrust_N"]] for r in rows])
+    return {"t_s": t, "states": states, "commands": commands}
+
+
+def tracking(arrays: dict[str, np.ndarray], path: FlightPath, k_e_m: float, startup_s: float) -> dict:
+    """Cross-track error, altitude target and segment per tick from the truth positions, with
+    the autopilot's segment switching (guidance stepped from when control starts)."""
+    g = Guidance(path, k_e_m)
+    s = arrays["states"]
+    e_p, alt, seg = [], [], []
+    for t, x in zip(arrays["t_s"], s, strict=True):
+        if t < startup_s - 1e-9:
+            e_p.append(path.segments[0].project(x[0], x[1]).cross_track_m)
+            alt.append(math.nan)
+            seg.append(0)
+            continue
+        out = g.step(x[0], x[1], 0.0, 0.0)
+        e_p.append(out.cross_track_m)
+        alt.append(out.alt_ref_m)
+        seg.append(out.segment)
+    return {**arrays, "cross_track_m": np.array(e_p), "alt_target_m": np.array(alt), "segment": np.array(seg)}
+
+
+def truth_metrics(sitl_log: Path, items: list[MissionItem], home: Home, wind_time_s: float | None = 200.0):
+    arrays = truth_arrays(sitl_log)
+    x0 = arrays["states"][0]
+    path, _ = mission_path(items, home, start_ne=(float(x0[0]), float(x0[1])))
+    cfg = FlightConfig()
+    log = tracking(arrays, path, cfg.k_e_m, cfg.startup_delay_s)
+    wind_time = wind_time_s if wind_time_s is not None and log["t_s"][-1] > wind_time_s else None
+    return metrics.compute(log, default_params().thrust_max, wind_time), log, path
+
+
+def _plot(o: FlyOptions, path: FlightPath, log: dict) -> str | None:
+    from .figures import scenario_figures
+
+    files = scenario_figures("flight", path, {o.controller: log}, o.out)
+    return str(files[0]) if files else None

@@ -1,0 +1,1 @@
+"""The ground-station side: mission transfer, ``ppf fly`` (and, later, the terminal GCS)."""

@@ -1,0 +1,232 @@
+"""``ppf sitl``: the simulator process — a flight controller on a MAVLink link.
+
+Owns the process loop around :class:`~sitl.vehicle.SitlVehicle`: the link, the two timing
+modes, the truth log, and shutting down cleanly.
+
+- Lockstep (default): per control tick, send the bundle (one datagram), wait for the
+  autopilot's HIL_ACTUATOR_CONTROLS echoing the tick's time, integrate to the next tick.
+  The bundle is re-sent after 1 s of silence, and the simulation waits at its first tick
+  until someone answers, so a flight does not depend on how fast the processes start.
+  ``--speedup N`` paces sim time to N × wall time; 0 runs as fast as the two processes can.
+- Real time (``--realtime``): integrate on the wall clock and apply the latest command.
+
+The truth log (MCAP, sim-time stamps) holds every frame in and out, the truth state of both
+bodies with wind and actuators per tick, and the track as foxglove.LocationFix.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import selectors
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from missions.geo import DEFAULT_HOME, Home
+from sitl.model import PAPER_INITIAL_STATE, default_params, load_params
+from sitl.wind import parse_wind
+from telemetry import TelemetryLog
+from telemetry.link import Link, LinkError
+
+from .sensors import SensorConfig
+from .vehicle import SitlVehicle, VehicleConfig
+
+RESEND_S = 1.0
+
+
+@dataclass
+class SitlOptions:
+    link: str = "udpout:127.0.0.1:14560"
+    baud: int = 115200
+    speedup: float = 1.0
+    realtime: bool = False
+    duration_s: float = math.inf
+    log: Path | None = None
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sitl",
+        help="the simulator process: the 8-DOF model as a flight controller over MAVLink",
+        description="Run the parafoil model as a MAVLink flight controller (sysid 1) on a link; "
+        "the autopilot drives it with HIL_ACTUATOR_CONTROLS in lockstep.",
+    )
+    p.add_argument("--link", default="udpout:127.0.0.1:14560", help="vehicle link URL (default %(default)s)")
+    p.add_argument("--baud", type=int, default=115200, help="serial baud rate")
+    p.add_argument(
+        "--speedup", type=float, default=1.0, help="lockstep pace: sim time / wall time; 0 = flat out"
+    )
+    p.add_argument(
+        "--realtime", action="store_true", help="free-running on the wall clock instead of lockstep"
+    )
+    p.add_argument("--rate", type=float, default=50.0, help="control ticks per second (default 50)")
+    p.add_argument("--gps-rate", type=float, default=5.0, help="GPS_RAW_INT rate, 1-10 Hz (default 5)")
+    p.add_argument("--wind", action="append", default=[], metavar="N,E,D[@T]", help="wind schedule, m/s NED")
+    p.add_argument("--turbulence", choices=("light", "moderate", "severe"), help="Dryden turbulence")
+    p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="1-σ GPS position noise (m)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--home", metavar="LAT,LON,ALT", help="home (default 49.1,8.7,110)")
+    p.add_argument("--params", metavar="TOML", help="model parameters")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after this much sim time")
+    p.add_argument("--log", metavar="MCAP", help="truth log (default: none)")
+    p.set_defaults(handler=run)
+
+
+def _home(text: str | None) -> Home:
+    if text is None:
+        return DEFAULT_HOME
+    try:
+        lat, lon, alt = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"--home: expected LAT,LON,ALT, got {text!r}") from None
+    return Home(lat, lon, alt)
+
+
+def build(args: argparse.Namespace) -> tuple[SitlVehicle, SitlOptions]:
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise ValueError(f"--rate: must be > 0 Hz, got {args.rate!r}")
+    if not (math.isfinite(args.gps_rate) and 0 < args.gps_rate <= args.rate):
+        raise ValueError(f"--gps-rate: must be within 0..{args.rate:g} Hz, got {args.gps_rate!r}")
+    if not (math.isfinite(args.speedup) and args.speedup >= 0):
+        raise ValueError(f"--speedup: must be >= 0, got {args.speedup!r}")
+    params = load_params(args.params) if args.params else default_params()
+    wind = parse_wind(args.wind, args.turbulence, args.seed) if (args.wind or args.turbulence) else None
+    sensors = SensorConfig(rate_hz=args.rate, gps_noise_m=args.gps_noise, seed=args.seed)
+    vehicle = SitlVehicle(
+        params, PAPER_INITIAL_STATE, _home(args.home), wind, sensors, VehicleConfig(tick_hz=args.rate)
+    )
+    vehicle.intervals_us[24] = round(1e6 / args.gps_rate)  # GPS_RAW_INT
+    duration = math.inf if args.duration is None else args.duration
+    if not duration > 0:
+        raise ValueError(f"--duration: must be > 0 s, got {args.duration!r}")
+    options = SitlOptions(
+        args.link, args.baud, args.speedup, args.realtime, duration, Path(args.log) if args.log else None
+    )
+    return vehicle, options
+
+
+def run(args: argparse.Namespace) -> int:
+    vehicle, options = build(args)
+    try:
+        link = Link(options.link, 1, 1, options.baud)
+    except LinkError as exc:
+        raise ValueError(str(exc)) from None
+    log = TelemetryLog(options.log, source="ppf sitl") if options.log else None
+    _terminate_on_signals()
+    print(f"ppf sitl: {'real time' if options.realtime else 'lockstep'} on {options.link}", file=sys.stderr)
+    try:
+        Loop(vehicle, link, log, options).run()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if log is not None:
+            log.close()
+        link.close()
+    return 0
+
+
+def _terminate_on_signals() -> None:
+    def stop(signum, frame):  # SIGTERM ends the run like Ctrl-C: logs are closed, not torn
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
+
+
+class Loop:
+    def __init__(
+        self, vehicle: SitlVehicle, link: Link, log: TelemetryLog | None, options: SitlOptions
+    ) -> None:
+        self.vehicle, self.link, self.log, self.options = vehicle, link, log, options
+        self.selector = selectors.DefaultSelector()
+        self.selector.register(link.fileno(), selectors.EVENT_READ)
+        self.answered = False
+
+    def t_ns(self) -> int:
+        return round(self.vehicle.t_s * 1e9)
+
+    def send(self, msgs: list) -> None:
+        frames = self.link.send(msgs)
+        if self.log is not None:
+            t = self.t_ns()
+            for raw, msg in zip(frames, msgs, strict=True):
+                self.log.frame("vehicle", "out", t, raw, msg)
+
+    def receive(self) -> None:
+        for msg in self.link.receive():
+            if self.log is not None:
+                self.log.frame("vehicle", "in", self.t_ns(), msg.get_msgbuf(), msg)
+            if msg.get_type() == "HIL_ACTUATOR_CONTROLS":
+                if self.options.realtime or msg.time_usec == self.vehicle.time_us:
+                    self.vehicle.apply_hil_controls(msg)
+                    self.answered = True
+                continue
+            replies = self.vehicle.handle(msg)
+            if replies:
+                self.send(replies)
+        self.report()
+
+    def report(self) -> None:
+        for text in self.vehicle.warnings:
+            print(f"ppf sitl: {text}", file=sys.stderr)
+            if self.log is not None:
+                self.log.json("/sitl/events", self.t_ns(), {"text": text})
+        self.vehicle.warnings.clear()
+
+    def log_truth(self) -> None:
+        if self.log is None:
+            return
+        t = self.t_ns()
+        truth = self.vehicle.truth()
+        self.log.json("/sitl/truth", t, truth)
+        if self.vehicle.tick % 5 == 0:
+            lat, lon, alt = self.vehicle.home.to_global(truth["x_N_m"], truth["y_E_m"], truth["z_D_m"])
+            self.log.location("/sitl/track", t, lat, lon, alt)
+
+    def wait(self, timeout_s: float) -> None:
+        if self.selector.select(max(0.0, timeout_s)):
+            self.receive()
+
+    def done(self) -> bool:
+        return self.vehicle.ground_contact or self.vehicle.t_s >= self.options.duration_s - 1e-9
+
+    def run(self) -> None:
+        if self.options.realtime:
+            self.run_realtime()
+        else:
+            self.run_lockstep()
+        self.report()
+
+    def run_lockstep(self) -> None:
+        v, speedup = self.vehicle, self.options.speedup
+        wall0 = sim0 = None
+        while not self.done():
+            bundle = v.bundle()
+            self.log_truth()
+            self.answered = False
+            self.send(bundle)
+            resend_at = time.monotonic() + RESEND_S
+            while not self.answered:
+                self.wait(resend_at - time.monotonic())
+                if not self.answered and time.monotonic() >= resend_at:
+                    self.send(bundle)
+                    resend_at = time.monotonic() + RESEND_S
+            if wall0 is None:  # pacing starts at the first answer
+                wall0, sim0 = time.monotonic(), v.t_s
+            v.advance()
+            if speedup > 0:
+                lag = wall0 + (v.t_s - sim0) / speedup - time.monotonic()
+                if lag > 0:
+                    self.wait(lag)
+
+    def run_realtime(self) -> None:
+        v = self.vehicle
+        period = v.steps_per_tick * v.cfg.dt_s
+        wall0, sim0 = time.monotonic(), v.t_s
+        while not self.done():
+            self.send(v.bundle())
+            self.log_truth()
+            self.wait(wall0 + (v.t_s + period - sim0) - time.monotonic())
+            v.advance()

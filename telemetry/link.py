@@ -1,0 +1,129 @@
+"""A MAVLink 2 link over pymavlink's transports: open a URL, send bundles, drain what arrived.
+
+Owns the byte-level plumbing every ppf process shares: URL checking (one clear error for a
+bad one), packing a list of messages with the link's sysid/compid and sequence numbers into
+*one* write (a lockstep bundle is one UDP datagram), draining every complete message that
+has arrived without blocking, and the raw bytes of each frame in both directions for the
+log. What the messages mean is the caller's business.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import socket
+from collections.abc import Iterable
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink import mavutil
+
+_URL = re.compile(r"^(udpin|udpout|udp|udpbcast|tcp|tcpin):([^:]*):(\d+)$")
+
+
+class LinkError(ValueError):
+    pass
+
+
+def check_url(url: str) -> str:
+    """A pymavlink URL we accept: udpin/udpout/udp/tcp/tcpin:HOST:PORT, or a serial device
+    (``/dev/...`` or ``serial:/dev/...``); raises LinkError with a one-line reason."""
+    if url.startswith("serial:"):
+        url = url[len("serial:") :]
+    if url.startswith("/dev/") or url.startswith("COM"):
+        return url
+    m = _URL.match(url)
+    if not m:
+        raise LinkError(
+            f"link {url!r}: expected udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT or /dev/..."
+        )
+    if not 0 < int(m.group(3)) < 65536:
+        raise LinkError(f"link {url!r}: port must be 1..65535")
+    return url
+
+
+class Link:
+    """One MAVLink connection as a given (sysid, compid)."""
+
+    def __init__(self, url: str, source_system: int, source_component: int, baud: int = 115200) -> None:
+        device = check_url(url)
+        try:
+            self.conn = mavutil.mavlink_connection(
+                device,
+                baud=baud,
+                source_system=source_system,
+                source_component=source_component,
+                robust_parsing=True,
+                dialect="common",
+            )
+        except (OSError, socket.error) as exc:  # noqa: UP024 - pymavlink raises either
+            raise LinkError(f"link {url}: {exc}") from None
+        self.url = url
+        self.mav = self.conn.mav
+        self.bad_frames = 0
+
+    def fileno(self) -> int:
+        return self.conn.fd if getattr(self.conn, "fd", None) is not None else self.conn.port.fileno()
+
+    def pack(self, msgs: Iterable) -> list[bytes]:
+        """Frames for ``msgs`` with this link's ids and consecutive sequence numbers."""
+        frames = []
+        mav = self.mav
+        for m in msgs:
+            frames.append(m.pack(mav))
+            mav.seq = (mav.seq + 1) % 256
+            mav.total_packets_sent += 1
+        return frames
+
+    def send(self, msgs: Iterable) -> list[bytes]:
+        """Send ``msgs`` in one write; returns their frames (for the log)."""
+        frames = self.pack(msgs)
+        if frames:
+            data = b"".join(frames)
+            self.mav.total_bytes_sent += len(data)
+            self.conn.write(data)
+        return frames
+
+    def receive(self) -> list:
+        """Every complete message that has arrived (never blocks). Corrupt frames are counted
+        and skipped."""
+        out = []
+        while True:
+            try:
+                msg = self.conn.recv_msg()
+            except (OSError, ValueError) as exc:  # a transport hiccup or a frame pymavlink chokes on
+                self.bad_frames += 1
+                self.last_error = str(exc)
+                break
+            if msg is None:
+                break
+            if msg.get_type() == "BAD_DATA":
+                self.bad_frames += 1
+                continue
+            out.append(msg)
+        return out
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self.conn.close()
+
+
+def param_name(raw) -> str:
+    """A PARAM_* message's param_id as text (pymavlink gives str or NUL-padded bytes)."""
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return raw.rstrip("\x00")
+
+
+def republish(msg):
+    """A copy of a received message, to send under this process's own sysid/compid."""
+    fields = {k: v for k, v in msg.to_dict().items() if k != "mavpackettype"}
+    return type(msg)(**fields)
+
+
+def free_udp_port() -> int:
+    """A UDP port free on loopback now (for tests and ``ppf fly``)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]

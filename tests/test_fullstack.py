@@ -1,0 +1,104 @@
+"""The full stack as a user runs it: ``ppf fly`` (two processes, MAVLink over UDP) against the
+in-process flight on the same measurement path; logs that survive a kill; bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+from fullstack import running_stack
+from mcap.reader import make_reader
+
+from autopilot.flight import FlightConfig
+from experiments import metrics
+from experiments.fly import tracking, truth_arrays
+from experiments.runner import FlightSetup, fly, mavlink_measurement
+from missions.examples import example_path
+from missions.formats import load_mission
+from missions.geo import DEFAULT_HOME
+from missions.model import mission_path
+from sitl.model import PAPER_INITIAL_STATE, default_params
+from sitl.sensors import SensorConfig, Sensors
+from sitl.wind import parse_wind
+from telemetry import read_log
+
+
+def _in_process_circle(duration_s: float) -> dict:
+    """The paper's circle in one process, with MAVLink's quantisation applied in between."""
+    items, home = load_mission(example_path("circle"))
+    home = home or DEFAULT_HOME
+    first = Sensors(SensorConfig(50.0)).sample(0.0, np.array(PAPER_INITIAL_STATE))
+    path, _ = mission_path(items, home, start_ne=mavlink_measurement(first, home).position_ned_m[:2])
+    setup = FlightSetup(
+        path, PAPER_INITIAL_STATE, duration_s, FlightConfig(), default_params(), SensorConfig(50.0),
+        parse_wind(["1,2,0@200"]), mavlink_home=home,
+    )  # fmt: skip
+    return fly(setup).arrays(), path
+
+
+def test_ppf_fly_reproduces_the_in_process_circle(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "ppf", "fly", "--out", str(tmp_path), "--json"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    sitl_log = next(p for p in summary["logs"] if p.endswith("sitl.mcap"))
+    full = truth_arrays(sitl_log)
+    ref, path = _in_process_circle(400.0)
+    assert len(full["t_s"]) == len(ref["t_s"]) == 20000
+    # Same code on the same integers in the same order: the trajectories are bit-identical,
+    # so the bound is the issue's 1e-6 m only as a ceiling.
+    diff = np.max(np.linalg.norm(full["states"][:, :3] - ref["states"][:, :3], axis=1))
+    assert diff <= 1e-6
+    # The summary's metrics are those of the truth trajectory, under the experiments' names.
+    cfg = FlightConfig()
+    expected = metrics.compute(
+        tracking(full, path, cfg.k_e_m, cfg.startup_delay_s), default_params().thrust_max, 200.0
+    )
+    for key in ("lateral_max_after_wind_m", "altitude_settling_s", "final_cross_track_m"):
+        assert summary["smc"][key] == expected[key]
+    assert all(os.path.exists(p) for p in summary["logs"] + summary["plots"])
+
+
+def test_logs_open_with_the_standard_reader_and_survive_sigkill(tmp_path):
+    with running_stack(tmp_path, sitl_args=("--speedup", "1")) as stack:
+        time.sleep(4.0)
+        t_kill = time.monotonic()
+        stack.procs["autopilot"].send_signal(signal.SIGKILL)
+        stack.procs["autopilot"].wait(timeout=10)
+        time.sleep(1.5)  # the SITL stops advancing: lockstep waits for the dead autopilot
+    killed = read_log(stack.log)
+    assert not killed.complete and killed.records
+    stamps = [r.log_time_ns for r in killed.records]
+    assert stamps == sorted(stamps)  # sim-time stamps are monotonic
+    # The SITL (stopped cleanly with SIGTERM) has a complete log the standard reader opens.
+    with open(stack.sitl_log, "rb") as f:
+        truth = [m for _, c, m in make_reader(f).iter_messages() if c.topic == "/sitl/truth"]
+    last_tick_ns = truth[-1].log_time
+    # At speedup 1 sim time runs with wall time: the autopilot's log may miss at most the last
+    # second of the flight (its flush interval is 0.5 s).
+    assert last_tick_ns - stamps[-1] <= 1_000_000_000
+    assert time.monotonic() - t_kill > 1.0
+
+
+def test_ppf_fly_with_a_corrupted_mission_file_is_one_line_and_exit_2(tmp_path):
+    bad = tmp_path / "bad.plan"
+    bad.write_text('{"fileType": "Plan", "mission": {"items": [ {"command": 16,', encoding="utf-8")
+    out = subprocess.run(
+        [sys.executable, "-m", "ppf", "fly", str(bad), "--out", str(tmp_path)], capture_output=True, text=True
+    )
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "bad.plan" in lines[0] and "Traceback" not in out.stderr
+
+
+def test_bad_urls_are_one_line_errors():
+    for cmd in (["autopilot", "--vehicle", "udp:nowhere"], ["sitl", "--link", "carrier-pigeon"]):
+        out = subprocess.run([sys.executable, "-m", "ppf", *cmd], capture_output=True, text=True, timeout=60)
+        assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr

@@ -1,0 +1,65 @@
+"""MAVSDK 4 (the real native library) flies ppf: connect, MissionRaw upload/download/start, telemetry."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+
+import pytest
+from fullstack import running_stack
+
+from missions.examples import example_path
+from missions.formats import load_mission
+
+mavsdk = pytest.importorskip("mavsdk.asyncio")
+
+
+async def _fly_with_mavsdk(gcs_port: int, items) -> dict:
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+    from mavsdk.plugins.mission_raw import MissionItem
+
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as sdk:
+        await sdk.add_any_connection(f"udpin://127.0.0.1:{gcs_port}")
+        system = await sdk.first_autopilot(timeout_s=20.0)
+        assert system is not None, "MAVSDK found no autopilot"
+        mission = MissionRawAsync(system)
+        telemetry = TelemetryAsync(system)
+        uploaded = [
+            MissionItem(seq, i.frame, i.command, int(seq == 0), i.autocontinue, i.param1, i.param2, i.param3,
+                        i.param4, round(i.x * 1e7), round(i.y * 1e7), i.z, 0)
+            for seq, i in enumerate(items)
+        ]  # fmt: skip
+        await mission.upload_mission(uploaded)
+        downloaded = await mission.download_mission()
+        async for _ in telemetry.subscribe_position():  # as a pilot would: wait for a position
+            break
+        await mission.start_mission()
+        positions = []
+        async for p in telemetry.subscribe_position():
+            positions.append((p.latitude_deg, p.longitude_deg, p.relative_altitude_m))
+            if len(positions) >= 5:
+                break
+        progress = await mission.mission_progress()
+        return {"uploaded": uploaded, "downloaded": downloaded, "positions": positions, "progress": progress}
+
+
+def _fields(item) -> tuple:
+    return (item.seq, item.frame, item.command, item.autocontinue, item.param1, item.param2, item.param3,
+            item.param4, item.x, item.y, item.z)  # fmt: skip
+
+
+def test_mavsdk_uploads_downloads_starts_and_reads_position(tmp_path):
+    items, _ = load_mission(example_path("s-path"))
+    with running_stack(tmp_path, sitl_args=("--speedup", "4")) as stack:
+        result = asyncio.run(asyncio.wait_for(_fly_with_mavsdk(stack.gcs_port, items), timeout=90))
+        assert stack.procs["autopilot"].poll() is None
+    down = result["downloaded"]
+    assert [_fields(i) for i in down] == [_fields(i) for i in result["uploaded"]]
+    assert len(result["positions"]) == 5
+    lat, lon, alt = result["positions"][-1]
+    assert math.isfinite(lat) and abs(lat - 49.1) < 0.01 and abs(lon - 8.7) < 0.01
+    assert 100.0 < alt < 240.0  # the paper's start at 230 m, descending toward 160 m
+    assert result["progress"].total == len(items)

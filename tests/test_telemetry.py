@@ -1,0 +1,467 @@
+"""MCAP telemetry logs: round trips, Foxglove's expectations, a writer killed mid-flight, bad input."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import os
+import signal
+import struct
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+os.environ["MAVLINK20"] = "1"
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from pymavlink.dialects.v20 import common as mavlink
+
+from telemetry.log import TelemetryLog, mavlink_frames, read_log
+
+ROOT = Path(__file__).resolve().parents[1]
+NS = 1_000_000_000
+
+
+class ManualClock:
+    """A wall clock the test moves by hand, to pin down when the writer flushes."""
+
+    def __init__(self) -> None:
+        self.t_s = 0.0
+
+    def __call__(self) -> float:
+        return self.t_s
+
+
+def new_mav(srcSystem: int = 1, srcComponent: int = 1) -> mavlink.MAVLink:
+    return mavlink.MAVLink(None, srcSystem=srcSystem, srcComponent=srcComponent)
+
+
+SIGNING_KEY = bytes(range(32))
+
+
+def decode(raw: bytes, secret_key: bytes | None = None) -> mavlink.MAVLink_message:
+    """Parse a frame as a GCS would; with ``secret_key`` it checks the signature too."""
+    parser = new_mav(255, 190)
+    parser.signing.secret_key = secret_key
+    return parser.decode(bytearray(raw))
+
+
+def sample_frames() -> list[tuple[str, str, int, bytes, mavlink.MAVLink_message]]:
+    """Real frames: two links, both directions, a NaN field, a signed frame."""
+    vehicle = new_mav(1, 1)
+    gcs = new_mav(255, 190)
+    signed = new_mav(1, 1)
+    signed.signing.secret_key = SIGNING_KEY
+    signed.signing.link_id = 3
+    signed.signing.timestamp = 123_456
+    signed.signing.sign_outgoing = True
+
+    out = []
+    # pymavlink bumps seq in send(), not pack(): set it so the log has distinct ones to keep.
+    vehicle.seq = 41
+    att = vehicle.attitude_encode(1000, 0.1, float("nan"), 0.3, 0.01, 0.02, 0.03)
+    out.append(("vehicle", "in", 1 * NS, att.pack(vehicle), att))
+    vehicle.seq = 42
+    gpi = vehicle.global_position_int_encode(1020, 473_977_420, 85_455_940, 500_000, 20_000, 10, -20, 5, 9000)
+    out.append(("vehicle", "in", 1 * NS + 20_000_000, gpi.pack(vehicle), gpi))
+    act = gcs.hil_actuator_controls_encode(1_000_000, [0.2, 0.3, 0.7] + [0.0] * 13, 0, 2)
+    out.append(("vehicle", "out", 1 * NS + 25_000_000, act.pack(gcs), act))
+    hb = signed.heartbeat_encode(28, 0, 0, 0, 4)
+    out.append(("gcs", "out", 2 * NS, hb.pack(signed), hb))
+    text = vehicle.statustext_encode(6, b"mission started", 0, 0)
+    out.append(("gcs", "out", 2 * NS + 1, text.pack(vehicle), text))
+    return out
+
+
+def write_sample_log(target, clock=time.monotonic) -> list[tuple[str, str, int, bytes, object]]:
+    frames = sample_frames()
+    with TelemetryLog(target, source="ppf autopilot", clock=clock) as log:
+        for link, direction, t_ns, raw, msg in frames:
+            log.frame(link, direction, t_ns, raw, msg)
+        log.location("/vehicle/fix", 3 * NS + 5, 47.397742, 8.545594, 500.0)
+        log.json("/controller/lateral", 3 * NS + 6, {"e1": 0.25, "z3": float("nan"), "gains": [1.0, 2.5]})
+        log.frame("vehicle", "in", 4 * NS, frames[0][3])  # raw only, no decoded record
+    return frames
+
+
+def test_bytesio_log_opens_with_the_standard_reader_as_foxglove_expects_it():
+    buf = io.BytesIO()
+    frames = write_sample_log(buf)
+    reader = make_reader(io.BytesIO(buf.getvalue()))
+
+    assert "ppf autopilot" in reader.get_header().library
+    metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert metadata["ppf"]["source"] == "ppf autopilot"
+
+    got = list(reader.iter_messages(log_time_order=False))
+    topics = [channel.topic for _, channel, _ in got]
+    expected_topics = []
+    for link, direction, _, _, msg in frames:
+        expected_topics += [f"/mavlink/{link}/{direction}", f"/mavlink/{link}/{direction}/{msg.get_type()}"]
+    expected_topics += ["/vehicle/fix", "/controller/lateral", "/mavlink/vehicle/in"]
+    assert topics == expected_topics
+
+    for schema, channel, message in got:
+        assert message.log_time == message.publish_time
+        if channel.topic.count("/") == 3:
+            assert channel.message_encoding == "mavlink2"
+            assert schema is None
+        elif channel.topic == "/vehicle/fix":
+            assert channel.message_encoding == "json"
+            assert schema.name == "foxglove.LocationFix"
+            assert schema.encoding == "jsonschema"
+            props = json.loads(schema.data)["properties"]
+            assert set(props) == {
+                "timestamp",
+                "frame_id",
+                "latitude",
+                "longitude",
+                "altitude",
+                "position_covariance",
+                "position_covariance_type",
+            }
+            assert set(props["timestamp"]["properties"]) == {"sec", "nsec"}
+            assert props["position_covariance"]["minItems"] == props["position_covariance"]["maxItems"] == 9
+            fix = json.loads(message.data)
+            assert set(fix) == set(props)
+            assert fix["timestamp"] == {"sec": 3, "nsec": 5}
+            assert (fix["latitude"], fix["longitude"], fix["altitude"]) == (47.397742, 8.545594, 500.0)
+            assert fix["position_covariance"] == [0.0] * 9 and fix["position_covariance_type"] == 0
+        else:
+            assert channel.message_encoding == "json"
+            assert schema is None  # schemaless JSON: self-describing
+
+
+def test_file_round_trip_keeps_frames_byte_exact_and_decodes_them(tmp_path):
+    path = tmp_path / "runs" / "today" / "flight.mcap"  # parents do not exist yet
+    frames = write_sample_log(path)
+    log = read_log(path)
+    assert log.complete and log.stop_reason is None
+    assert log.source == "ppf autopilot"
+
+    raw_records = [r for r in log.records if r.message_encoding == "mavlink2"]
+    assert [r.data for r in raw_records] == [f[3] for f in frames] + [frames[0][3]]
+    assert [r.log_time_ns for r in raw_records] == [f[2] for f in frames] + [4 * NS]
+    for record in raw_records:
+        assert record.decoded is None and record.schema_name == ""
+
+    # Replay gets the exact bytes: header ids, sequence and signature survive.
+    replayed = list(mavlink_frames(path))
+    assert replayed == [(f[2], f[3]) for f in frames] + [(4 * NS, frames[0][3])]
+    assert list(mavlink_frames(path, link="gcs")) == [(f[2], f[3]) for f in frames[3:]]
+    assert list(mavlink_frames(path, link="vehicle", direction="out")) == [(frames[2][2], frames[2][3])]
+    hb = decode(replayed[3][1], SIGNING_KEY)
+    assert hb.get_type() == "HEARTBEAT" and hb.get_signed() and hb.get_link_id() == 3
+    assert len(frames[3][3]) == 12 + 9 + 13  # header + checksum, payload, signature
+    headers = [decode(raw).get_header() for _, raw in mavlink_frames(path, link="vehicle", direction="in")]
+    assert [(h.srcSystem, h.srcComponent, h.seq) for h in headers] == [(1, 1, 41), (1, 1, 42), (1, 1, 41)]
+    gcs_header = decode(next(mavlink_frames(path, link="vehicle", direction="out"))[1]).get_header()
+    assert (gcs_header.srcSystem, gcs_header.srcComponent) == (255, 190)
+
+    # Each decoded record is the frame's fields, as the pymavlink parser gives them.
+    decoded = {r.topic: r.decoded for r in log.records if r.topic.startswith("/mavlink/") and r.decoded}
+    for link, direction, _, raw, msg in frames:
+        fields = decoded[f"/mavlink/{link}/{direction}/{msg.get_type()}"]
+        parsed = decode(raw).to_dict()
+        assert set(fields) == set(parsed)
+        for name, value in parsed.items():
+            if isinstance(value, float) and math.isnan(value):
+                assert fields[name] is None
+            elif isinstance(value, (float, list)):
+                assert fields[name] == pytest.approx(value, rel=1e-6)
+            else:
+                assert fields[name] == value
+    assert decoded["/mavlink/gcs/out/STATUSTEXT"]["text"] == "mission started"
+
+    by_topic = {r.topic: r for r in log.records}
+    assert by_topic["/vehicle/fix"].schema_name == "foxglove.LocationFix"
+    assert by_topic["/controller/lateral"].decoded == {"e1": 0.25, "z3": None, "gains": [1.0, 2.5]}
+
+
+def test_nan_and_infinity_become_null_and_numpy_values_are_plain_json(tmp_path):
+    path = tmp_path / "nan.mcap"
+    mav = new_mav()
+    att = mav.attitude_encode(5, float("nan"), float("inf"), -float("inf"), 0.0, 0.0, 0.0)
+    raw = att.pack(mav)
+    with TelemetryLog(path, source="nan test") as log:
+        log.frame("vehicle", "in", 10, raw, att)
+        log.json(
+            "/truth",
+            11,
+            {
+                "a": float("nan"),
+                "nested": {"b": [1.0, float("inf"), {"c": -float("inf")}]},
+                "np_scalar": np.float32(0.5),
+                "np_nan": np.float64("nan"),
+                "np_int": np.int64(7),
+                "np_vec": np.array([1.0, np.nan, 3.0]),
+                "flag": True,
+                "none": None,
+                3: "int key",
+            },
+        )
+    records = read_log(path).records
+    att_json = next(r for r in records if r.topic == "/mavlink/vehicle/in/ATTITUDE")
+    assert b"NaN" not in att_json.data and b"Infinity" not in att_json.data
+    assert (att_json.decoded["roll"], att_json.decoded["pitch"], att_json.decoded["yaw"]) == (
+        None,
+        None,
+        None,
+    )
+    # The raw frame keeps the real NaN for replay.
+    assert math.isnan(decode(records[0].data).roll)
+    truth = next(r for r in records if r.topic == "/truth")
+    assert truth.decoded == {
+        "a": None,
+        "nested": {"b": [1.0, None, {"c": None}]},
+        "np_scalar": 0.5,
+        "np_nan": None,
+        "np_int": 7,
+        "np_vec": [1.0, None, 3.0],
+        "flag": True,
+        "none": None,
+        "3": "int key",
+    }
+
+
+def test_bytes_fields_become_text_like_pymavlink_renders_them():
+    buf = io.BytesIO()
+    mav = new_mav()
+    msg = mav.param_value_encode(b"SMC_K", 1.5, 9, 10, 0)  # char field held as bytes
+    raw = msg.pack(mav)
+    with TelemetryLog(buf, source="bytes test") as log:
+        log.frame("gcs", "out", 0, bytearray(raw), msg)
+        log.json("/blob", 1, {"raw": b"ab\x00\x00", "arr": bytearray(b"\xff")})
+    values = [
+        json.loads(m.data)
+        for _, c, m in make_reader(io.BytesIO(buf.getvalue())).iter_messages()
+        if c.message_encoding == "json"
+    ]
+    assert values[0]["param_id"] == "SMC_K"
+    assert values[1] == {"raw": "ab", "arr": "\\xff"}
+
+
+@pytest.mark.parametrize("stamp", [-1, 1.5, 2.0, True, "5", None, 2**64, float("nan")])
+def test_bad_stamps_are_refused_and_nothing_is_written(stamp):
+    buf = io.BytesIO()
+    mav = new_mav()
+    msg = mav.heartbeat_encode(28, 0, 0, 0, 4)
+    raw = msg.pack(mav)
+    with TelemetryLog(buf, source="stamp test") as log:
+        with pytest.raises(ValueError, match="t_ns"):
+            log.frame("vehicle", "in", stamp, raw, msg)
+        with pytest.raises(ValueError, match="t_ns"):
+            log.json("/x", stamp, {"a": 1})
+        with pytest.raises(ValueError, match="t_ns"):
+            log.location("/fix", stamp, 47.0, 8.0, 400.0)
+        log.json("/x", np.int64(7), {"a": 1})  # numpy integers are integers
+    got = [(c.topic, m.log_time) for _, c, m in make_reader(io.BytesIO(buf.getvalue())).iter_messages()]
+    assert got == [("/x", 7)]
+
+
+def test_bad_arguments_raise_value_error(tmp_path):
+    mav = new_mav()
+    msg = mav.heartbeat_encode(28, 0, 0, 0, 4)
+    raw = msg.pack(mav)
+    with pytest.raises(ValueError, match="source"):
+        TelemetryLog(io.BytesIO(), source="")
+    with pytest.raises(ValueError, match="flush_interval_s"):
+        TelemetryLog(io.BytesIO(), source="x", flush_interval_s=0.0)
+    with pytest.raises(ValueError, match="flush_interval_s"):
+        TelemetryLog(io.BytesIO(), source="x", flush_interval_s=float("inf"))
+    with TelemetryLog(io.BytesIO(), source="x") as log:
+        with pytest.raises(ValueError, match="direction"):
+            log.frame("vehicle", "sideways", 0, raw)
+        with pytest.raises(ValueError, match="link"):
+            log.frame("vehicle/1", "in", 0, raw)
+        with pytest.raises(ValueError, match="MAVLink 2"):
+            log.frame("vehicle", "in", 0, b"\xfe" + raw[1:])  # a MAVLink 1 start byte
+        with pytest.raises(ValueError, match="announces"):
+            log.frame("vehicle", "in", 0, raw[:-1])
+        with pytest.raises(ValueError, match="announces"):
+            log.frame("vehicle", "in", 0, raw + raw)
+        with pytest.raises(ValueError, match="pymavlink"):
+            log.frame("vehicle", "in", 0, raw, {"not": "a message"})
+        with pytest.raises(ValueError, match="mapping"):
+            log.json("/x", 0, [1, 2])
+        with pytest.raises(ValueError, match="cannot log"):
+            log.json("/x", 0, {"when": object()})
+        with pytest.raises(ValueError, match="lat_deg"):
+            log.location("/fix", 0, 91.0, 8.0, 400.0)
+        with pytest.raises(ValueError, match="alt_m"):
+            log.location("/fix", 0, 47.0, 8.0, float("nan"))
+        with pytest.raises(ValueError, match="position_covariance"):
+            log.location("/fix", 0, 47.0, 8.0, 400.0, position_covariance=(1.0, 2.0))
+        log.location("/fix", 0, 47.0, 8.0, 400.0)
+        with pytest.raises(ValueError, match="already"):
+            log.json("/fix", 1, {"a": 1})  # a LocationFix topic cannot take other JSON
+    not_mcap = tmp_path / "notes.txt"
+    not_mcap.write_bytes(b"hello, not a log")
+    with pytest.raises(ValueError, match="not an MCAP file"):
+        read_log(not_mcap)
+    with pytest.raises(ValueError, match="direction"):
+        list(mavlink_frames(not_mcap, direction="both"))
+
+
+def test_close_is_idempotent_and_writing_after_close_is_refused(tmp_path):
+    path = tmp_path / "closed.mcap"
+    mav = new_mav()
+    msg = mav.heartbeat_encode(28, 0, 0, 0, 4)
+    log = TelemetryLog(path, source="close test")
+    log.json("/x", 1, {"a": 1})
+    log.close()
+    log.close()
+    assert log.closed
+    for write in (
+        lambda: log.frame("vehicle", "in", 2, msg.pack(mav), msg),
+        lambda: log.json("/x", 2, {"a": 2}),
+        lambda: log.location("/fix", 2, 47.0, 8.0, 400.0),
+        log.flush,
+    ):
+        with pytest.raises(ValueError, match="closed"):
+            write()
+    contents = read_log(path)
+    assert contents.complete and [r.decoded for r in contents.records] == [{"a": 1}]
+
+
+def test_flush_happens_after_the_interval_of_wall_time(tmp_path):
+    path = tmp_path / "live.mcap"
+    clock = ManualClock()
+    log = TelemetryLog(path, source="clock test", flush_interval_s=0.5, clock=clock)
+    try:
+        for i in range(10):
+            clock.t_s = 0.04 * i
+            log.json("/tick", i, {"i": i})
+        # Still in the open chunk: a kill now would lose these ten, and only these.
+        live = read_log(path)
+        assert not live.complete and live.source == "clock test" and live.records == ()
+        clock.t_s = 0.5
+        log.json("/tick", 10, {"i": 10})
+        live = read_log(path)
+        assert not live.complete
+        assert [r.decoded["i"] for r in live.records] == list(range(11))
+        # The interval restarts at the flush.
+        clock.t_s = 0.9
+        log.json("/tick", 11, {"i": 11})
+        assert len(read_log(path).records) == 11
+        # A frozen clock still cannot build a big chunk: chunks close at 64 KiB, so only the
+        # open chunk and the file object's 8 KiB buffer are missing from the file. (Random
+        # padding, or zstd would shrink the closed chunks to nothing.)
+        for i in range(12, 400):
+            log.json("/tick", i, {"i": i, "pad": os.urandom(200).hex()})
+        missing = 400 - len(read_log(path).records)
+        assert 0 < missing <= (64 + 8) * 1024 // 400 + 1
+    finally:
+        log.close()
+    assert [r.decoded["i"] for r in read_log(path).records] == list(range(400))
+
+
+def test_a_log_cut_at_any_byte_reads_as_a_prefix_without_raising(tmp_path):
+    full = tmp_path / "full.mcap"
+    clock = ManualClock()
+    mav = new_mav()
+    with TelemetryLog(full, source="cut test", clock=clock) as log:
+        for i in range(30):
+            clock.t_s = 0.1 * i  # a flush every 5 records: many small chunks
+            msg = mav.attitude_encode(i, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
+            log.frame("vehicle", "in", i * 1000, msg.pack(mav), msg)
+            log.location("/fix", i * 1000, 47.0 + i * 1e-5, 8.0, 400.0)
+    whole = read_log(full)
+    assert whole.complete and len(whole.records) == 90
+    data = full.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    seen_counts = set()
+    for size in range(0, len(data), 5):
+        cut.write_bytes(data[:size])
+        part = read_log(cut)
+        assert not part.complete and part.stop_reason
+        assert part.records == whole.records[: len(part.records)]
+        seen_counts.add(len(part.records))
+    assert len(seen_counts) > 5  # the cut points really fell between many chunks
+    assert max(seen_counts) == 90  # cut inside the summary: every message is still there
+
+
+KILLED_WRITER = textwrap.dedent(
+    """
+    import os, sys, time
+    os.environ["MAVLINK20"] = "1"
+    sys.path.insert(0, sys.argv[1])
+    from pymavlink.dialects.v20 import common as mavlink
+    from telemetry.log import TelemetryLog
+
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    log = TelemetryLog(sys.argv[2], source="kill test")
+    print("ready", flush=True)
+    period_s = 0.005
+    next_s = time.monotonic()
+    i = 0
+    while True:
+        t_ns = i * 20_000_000  # sim time runs 4x faster than the wall clock here
+        log.json("/test/tick", t_ns, {"i": i, "wall_s": time.monotonic()})
+        msg = mav.attitude_encode(i, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
+        log.frame("vehicle", "in", t_ns, msg.pack(mav), msg)
+        i += 1
+        next_s += period_s
+        time.sleep(max(0.0, next_s - time.monotonic()))
+    """
+)
+
+
+def kill_writer_after(path: Path, run_s: float) -> float:
+    """Run a real writer process, SIGKILL it after ``run_s``; return the kill's monotonic time."""
+    proc = subprocess.Popen(
+        [sys.executable, "-c", KILLED_WRITER, str(ROOT), str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert proc.stdout.readline().strip() == "ready", proc.stderr.read()
+        time.sleep(run_s)
+        killed_at_s = time.monotonic()
+        proc.send_signal(signal.SIGKILL)
+        assert proc.wait(timeout=10) == -signal.SIGKILL
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return killed_at_s
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs SIGKILL")
+def test_a_writer_killed_with_sigkill_loses_at_most_about_a_second(tmp_path):
+    path = tmp_path / "killed.mcap"
+    killed_at_s = kill_writer_after(path, run_s=2.0)
+
+    # The normal reader refuses the footerless file (with whatever it finds where the footer
+    # should be: EndOfFile, RecordLengthLimitExceeded, struct.error, UnicodeDecodeError, ...)...
+    with open(path, "rb") as f, pytest.raises((McapError, struct.error, ValueError, OSError)):
+        list(make_reader(f).iter_messages())
+    # ...the fallback recovers it.
+    log = read_log(path)
+    assert not log.complete and log.stop_reason
+    assert log.source == "kill test"
+    ticks = [r for r in log.records if r.topic == "/test/tick"]
+    assert len(ticks) > 100
+    assert [t.decoded["i"] for t in ticks] == list(range(len(ticks)))  # no hole before the break
+    stamps = [r.log_time_ns for r in log.records]
+    assert stamps == sorted(stamps)
+    lost_s = killed_at_s - ticks[-1].decoded["wall_s"]
+    assert 0.0 <= lost_s <= 1.0, f"newest recovered record is {lost_s:.3f} s older than the kill"
+
+    frames = list(mavlink_frames(path, link="vehicle", direction="in"))
+    assert len(ticks) - 1 <= len(frames) <= len(ticks)
+    assert [decode(raw).time_boot_ms for _, raw in frames] == list(range(len(frames)))
+
+
+def test_an_empty_file_is_an_incomplete_log_with_no_records(tmp_path):
+    path = tmp_path / "empty.mcap"
+    path.write_bytes(b"")
+    log = read_log(path)
+    assert not log.complete and log.records == ()
