@@ -109,6 +109,7 @@ class Loop:
         self.selector.register(links.vehicle.fileno(), selectors.EVENT_READ, "vehicle")
         self.selector.register(links.gcs.fileno(), selectors.EVENT_READ, "gcs")
         self.last_logged_step = -1
+        self.latency_ms = float("nan")  # vehicle datagram read → actuator command sent, last step
 
     def t_ns(self) -> int:
         return max(0, self.ap.vehicle.time_ms) * 1_000_000
@@ -137,8 +138,12 @@ class Loop:
             self.send("gcs", ap.missions.poll(now))
             for key, _ in self.selector.select(timeout=0.02):
                 if key.data == "vehicle":
+                    t_rx = time.perf_counter()
                     for msg in self._logged("vehicle", self.links.vehicle.receive()):
-                        self.send("vehicle", ap.on_vehicle(msg))
+                        reply = ap.on_vehicle(msg)
+                        if reply:
+                            self.send("vehicle", reply)
+                            self.latency_ms = 1000.0 * (time.perf_counter() - t_rx)
                         self._log_step()
                 else:
                     now = time.monotonic()
@@ -155,6 +160,7 @@ class Loop:
         t = ap.last_step_ms * 1_000_000
         internals = ap.fc.internals()
         internals["mode"] = ap.fc.mode.value
+        internals["latency_ms"] = self.latency_ms
         self.log.json("/autopilot/internals", t, internals)
         v = ap.vehicle
         if v.home is not None and v.position_ned_m is not None and ap.last_step_ms % 100 == 0:

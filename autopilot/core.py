@@ -414,6 +414,8 @@ class Autopilot:
         if name == "SYS_STATUS":
             sensors = mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
             healthy = sensors if v.gps_fix_type >= 3 else mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+            # No geofence, so none is breached: MAVProxy reads a clear health bit as a breach.
+            healthy |= mavlink.MAV_SYS_STATUS_GEOFENCE
             return [
                 mavlink.MAVLink_sys_status_message(sensors, sensors, healthy, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)
             ]

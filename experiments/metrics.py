@@ -80,9 +80,15 @@ def compute(
     e_p = log["cross_track_m"]
     h = -log["states"][:, 2]
     h_target = log["alt_target_m"]
-    h_target = np.where(np.isfinite(h_target), h_target, h_target[np.isfinite(h_target)][0])
+    finite = np.isfinite(h_target)
+    # Before control starts there is no target; a flight too short to start has none at all.
+    h_target = (
+        np.where(finite, h_target, h_target[finite][0]) if finite.any() else np.full_like(h_target, np.nan)
+    )
     u = log["commands"]
     steady = t >= steady_from_s
+    if not steady.any():  # a flight shorter than the steady window: score all of it
+        steady = np.ones_like(t, dtype=bool)
     final = t >= t[-1] - FINAL_WINDOW_S
     m: dict[str, float | list[float]] = {
         "altitude_settling_s": settling_time(t, h - h_target, ALT_BAND_M, until=wind_time_s),

@@ -11,6 +11,11 @@ Supported items (the navigation subset a parafoil flies):
 Frames: 0/5 (global, altitude AMSL), 3/6 (relative to home), 10 (terrain: flat ground at the
 home altitude is assumed). Altitudes in the path are heights above home (h = −down).
 Anything else is rejected with the MAV_MISSION_RESULT a mission server would send.
+
+ArduPilot's convention puts home at seq 0, and MAVProxy uploads a WPL file's home line as
+item 0 to any vehicle. A first item that is a waypoint *at* home and 0 m above it is that
+placeholder (no parafoil flies to the ground at home), so it is kept in the mission (a
+download returns it) but not flown: :func:`is_home_placeholder`.
 """
 
 from __future__ import annotations
@@ -100,6 +105,18 @@ class MissionItem:
         return self.z - home.alt_m if self.frame in AMSL_FRAMES else self.z
 
 
+HOME_PLACEHOLDER_TOLERANCE_M = 1.0
+
+
+def is_home_placeholder(item: MissionItem, home: Home) -> bool:
+    """Whether ``item`` (as seq 0) is ArduPilot's home entry rather than a place to fly to."""
+    if item.command != NAV_WAYPOINT:
+        return False
+    n, e, _ = home.to_local(item.x, item.y, home.alt_m)
+    tol = HOME_PLACEHOLDER_TOLERANCE_M
+    return math.hypot(n, e) <= tol and abs(item.height_above_home_m(home)) <= tol
+
+
 def mission_to_path(
     items: Sequence[MissionItem],
     home: Home,
@@ -123,9 +140,12 @@ def mission_path(
     segments = []
     owners: list[int] = []
     prev = start_ne
-    prev_alt = items[0].height_above_home_m(home) if start_alt_m is None else start_alt_m
+    first = items[1] if len(items) > 1 and is_home_placeholder(items[0], home) else items[0]
+    prev_alt = first.height_above_home_m(home) if start_alt_m is None else start_alt_m
     for seq, item in enumerate(items):
         item.validate(seq)
+        if seq == 0 and len(items) > 1 and is_home_placeholder(item, home):
+            continue
         n, e, _ = home.to_local(item.x, item.y, home.alt_m)
         alt = item.height_above_home_m(home)
         if item.command == NAV_WAYPOINT:

@@ -13,12 +13,14 @@ import contextlib
 import os
 import re
 import socket
+import time
 from collections.abc import Iterable
 
 os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink import mavutil
 
+_MIN_FRAME = 8  # pymavlink's initial expected length: a MAVLink 1 header + CRC
 _URL = re.compile(r"^(udpin|udpout|udp|udpbcast|tcp|tcpin):([^:]*):(\d+)$")
 
 
@@ -88,6 +90,8 @@ class Link:
     def receive(self) -> list:
         """Every complete message that has arrived (never blocks). Corrupt frames are counted
         and skipped."""
+        if isinstance(self.conn, mavutil.mavudp):
+            return self._receive_datagrams()
         out = []
         while True:
             try:
@@ -102,6 +106,39 @@ class Link:
                 self.bad_frames += 1
                 continue
             out.append(msg)
+        return out
+
+    def _receive_datagrams(self) -> list:
+        """UDP fast path: parse each whole datagram at once (a lockstep bundle is one), and keep
+        pymavlink's peer bookkeeping so its writes still reach the peers it has heard from."""
+        conn, out = self.conn, []
+        while True:
+            try:
+                data, addr = conn.port.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except ConnectionRefusedError:  # an ICMP error from an earlier send: the peer is not there yet
+                continue
+            if conn.udp_server:
+                conn.clients.add(addr)
+                conn.clients_last_alive[addr] = time.time()
+            elif conn.broadcast:
+                conn.last_address = addr
+            mav = self.mav
+            if mav.buf_len() > 0:  # a frame never spans datagrams: a leftover is a broken frame
+                self.bad_frames += 1
+            mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, _MIN_FRAME
+            try:
+                msgs = mav.parse_buffer(data) or []
+            except Exception as exc:
+                self.bad_frames += 1
+                self.last_error = str(exc)
+                continue
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":
+                    self.bad_frames += 1
+                else:
+                    out.append(msg)
         return out
 
     def close(self) -> None:

@@ -150,3 +150,19 @@ def test_bad_items_are_rejected_with_the_mission_result(item, result):
 def test_zero_length_leg_is_skipped_but_an_empty_path_is_an_error():
     with pytest.raises(MissionError, match="no leg"):
         mission_to_path([_item(NAV_WAYPOINT, 0, 0)], DEFAULT_HOME)
+
+
+def test_ardupilot_home_at_item_0_is_kept_but_not_flown():
+    """MAVProxy uploads a WPL file's home line as item 0 (ArduPilot's convention)."""
+    from missions.model import mission_path
+
+    home_item = MissionItem(
+        NAV_WAYPOINT, DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_m, frame=0
+    )
+    legs = [_item(NAV_WAYPOINT, 300, 0), _item(NAV_WAYPOINT, 300, 300)]
+    path, owners = mission_path([home_item, *legs], DEFAULT_HOME)
+    assert len(path) == 2 and owners == (1, 2)
+    assert path.segments[0].start_alt_m == pytest.approx(160.0)  # not 0 m: the placeholder is skipped
+    # A real first waypoint over home, at flying height, is flown (here: a zero-length start leg).
+    over_home = MissionItem(NAV_WAYPOINT, DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, 160.0)
+    assert mission_path([over_home, *legs], DEFAULT_HOME, start_ne=(-50.0, 0.0))[1] == (0, 1, 2)
