@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     state = Path(args.state_dir) if args.state_dir else default_state_dir()
     params = Parameters(path=state / "params.json")
     if args.controller:
-        params.set("CTRL_TYPE", float(CONTROLLERS.index(args.controller)))
+        params.override("CTRL_TYPE", float(CONTROLLERS.index(args.controller)))
     missions = MissionServer(state / "mission.json")
     autopilot = Autopilot(params, missions, AutopilotOptions(lockstep=True, wait_for_auto=args.wait_for_auto))
     try:

@@ -102,6 +102,7 @@ class Autopilot:
         self.fc = FlightComputer(self.params.config)
         self.vehicle = VehicleState()
         self.segment_items: tuple[int, ...] = ()
+        self.mission_done = False
         self.command: Command = NEUTRAL
         self.last_step_ms = -1
         self.pending_tick_ms: int | None = None  # lockstep tick not yet answered
@@ -180,12 +181,15 @@ class Autopilot:
             self.say(mavlink.MAV_SEVERITY_INFO, text)
         self.events_seen = len(events)
         g = self.fc.last_guidance
-        if g is not None and self.segment_items and self.fc.mode is Mode.AUTO:
-            item = self.segment_items[min(g.segment, len(self.segment_items) - 1)]
-            if item != self.missions.current:
-                for done in range(self.missions.current, item):
-                    self.reached.add(done)
-                self.missions.current = item
+        if g is None or not self.segment_items:
+            return
+        item = self.segment_items[min(g.segment, len(self.segment_items) - 1)]
+        if item > self.missions.current and self.fc.mode is Mode.AUTO:
+            self.reached.update(range(self.missions.current, item))
+            self.missions.current = item
+        if g.finished and not self.mission_done:  # the last item is reached; the flight computer holds
+            self.mission_done = True
+            self.reached.add(self.segment_items[-1])
 
     # ---- modes ---------------------------------------------------------------------------------
 
@@ -202,6 +206,7 @@ class Autopilot:
         except MissionError as exc:
             return str(exc)
         self.segment_items = tuple(first + i for i in owners)
+        self.mission_done = False
         self.missions.current = first
         self.fc.set_mission(path)
         self.fc.set_mode(Mode.AUTO, m)
@@ -209,8 +214,8 @@ class Autopilot:
         return None
 
     def set_mode(self, mode: Mode) -> str | None:
-        if mode is Mode.AUTO:
-            return self.start_mission(self.missions.current)
+        if mode is Mode.AUTO:  # resume at the current item; a finished mission starts over
+            return self.start_mission(0 if self.mission_done else self.missions.current)
         m = self.vehicle.measurement()
         if mode is Mode.HOLD and m is None:
             return "no position from the vehicle yet"

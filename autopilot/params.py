@@ -159,6 +159,11 @@ class Parameters:
         except ValueError as exc:
             raise ParamError(f"{name}: {exc}") from None
 
+    def override(self, name: str, value: float) -> FlightConfig:
+        """Apply one value for this run only (a command-line choice): checked, not saved."""
+        self.config = self._checked(name, value)
+        return self.config
+
     def save(self) -> None:
         if self.path is None:
             return

@@ -11,7 +11,9 @@ modes, the truth log, and shutting down cleanly.
 - Real time (``--realtime``): integrate on the wall clock and apply the latest command.
 
 The truth log (MCAP, sim-time stamps) holds every frame in and out, the truth state of both
-bodies with wind and actuators per tick, and the track as foxglove.LocationFix.
+bodies with wind and actuators per tick (``/sitl/truth``), joint loads, line tension and
+canopy air data (``/sitl/loads``) and the track as foxglove.LocationFix, both at 1/5 of the
+tick rate.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from pathlib import Path
 
 from missions.geo import DEFAULT_HOME, Home
 from sitl.model import PAPER_INITIAL_STATE, default_params, load_params
-from sitl.wind import parse_wind
+from sitl.wind import Gust1Cos, parse_wind
 from telemetry import TelemetryLog
 from telemetry.link import Link, LinkError
 
@@ -66,6 +68,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gps-rate", type=float, default=5.0, help="GPS_RAW_INT rate, 1-10 Hz (default 5)")
     p.add_argument("--wind", action="append", default=[], metavar="N,E,D[@T]", help="wind schedule, m/s NED")
     p.add_argument("--turbulence", choices=("light", "moderate", "severe"), help="Dryden turbulence")
+    p.add_argument(
+        "--gust",
+        action="append",
+        default=[],
+        metavar="N,E,D@T:S",
+        help="1-cos gust of peak N,E,D m/s at T for S s",
+    )
     p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="1-σ GPS position noise (m)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--home", metavar="LAT,LON,ALT", help="home (default 49.1,8.7,110)")
@@ -85,6 +94,16 @@ def _home(text: str | None) -> Home:
     return Home(lat, lon, alt)
 
 
+def _gust(spec: str) -> Gust1Cos:
+    try:
+        vector, _, timing = spec.partition("@")
+        start, _, duration = timing.partition(":")
+        n, e, d = (float(v) for v in vector.split(","))
+        return Gust1Cos(float(start), float(duration), (n, e, d))
+    except ValueError as exc:
+        raise ValueError(f"--gust {spec!r}: expected N,E,D@T:S, e.g. 0,3,0@120:8 ({exc})") from None
+
+
 def build(args: argparse.Namespace) -> tuple[SitlVehicle, SitlOptions]:
     if not (math.isfinite(args.rate) and args.rate > 0):
         raise ValueError(f"--rate: must be > 0 Hz, got {args.rate!r}")
@@ -94,6 +113,9 @@ def build(args: argparse.Namespace) -> tuple[SitlVehicle, SitlOptions]:
         raise ValueError(f"--speedup: must be >= 0, got {args.speedup!r}")
     params = load_params(args.params) if args.params else default_params()
     wind = parse_wind(args.wind, args.turbulence, args.seed) if (args.wind or args.turbulence) else None
+    for spec in args.gust:
+        gust = _gust(spec)
+        wind = gust if wind is None else wind + gust
     sensors = SensorConfig(rate_hz=args.rate, gps_noise_m=args.gps_noise, seed=args.seed)
     vehicle = SitlVehicle(
         params, PAPER_INITIAL_STATE, _home(args.home), wind, sensors, VehicleConfig(tick_hz=args.rate)
@@ -181,7 +203,8 @@ class Loop:
         t = self.t_ns()
         truth = self.vehicle.truth()
         self.log.json("/sitl/truth", t, truth)
-        if self.vehicle.tick % 5 == 0:
+        if self.vehicle.tick % 5 == 0:  # 10 Hz at the default tick rate
+            self.log.json("/sitl/loads", t, self.vehicle.loads())
             lat, lon, alt = self.vehicle.home.to_global(truth["x_N_m"], truth["y_E_m"], truth["z_D_m"])
             self.log.location("/sitl/track", t, lat, lon, alt)
 

@@ -293,6 +293,23 @@ class SitlVehicle:
             self.ground_contact = True
             self.warnings.append(f"ground contact at t = {self.t_s:.2f} s: the simulation stops")
 
+    def loads(self) -> dict:
+        """Joint loads and canopy air data for the log (model.md: F_c on the canopy, c-axes)."""
+        from sitl.model.dynamics import canopy_outputs
+
+        left, right, thrust = self.sim.actuators
+        x = self.sim.x
+        out = canopy_outputs(
+            x, (right - left, min(left, right), thrust), self._wind(self.t_s, x[0:3]), self.params
+        )
+        fx, fy, fz = (float(v) for v in out["joint_force_c_N"])
+        return {
+            "joint_force_x_N": fx, "joint_force_y_N": fy, "joint_force_z_N": fz,
+            "joint_moment_x_N_m": float(out["m_x_N_m"]), "joint_moment_z_N_m": float(out["m_z_N_m"]),
+            "line_tension_N": float(out["line_tension_N"]), "airspeed_m_s": float(out["airspeed_m_s"]),
+            "alpha_rad": float(out["alpha_rad"]), "beta_rad": float(out["beta_rad"]),
+        }  # fmt: skip
+
     def truth(self) -> dict:
         """Truth record for the log: both bodies' state, wind, actuators."""
         from sitl.model.dynamics import STATE_NAMES
