@@ -20,10 +20,14 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink.dialects.v20 import common as mavlink
+
 from telemetry import TelemetryLog
 from telemetry.link import Link, LinkError
 
-from .core import COMPID, SYSID, Autopilot, AutopilotOptions
+from .core import COMPID, SYSID, Autopilot, AutopilotOptions, home_request
 from .flight import CONTROLLERS
 from .mission_server import MissionServer
 from .params import Parameters
@@ -84,10 +88,11 @@ def run(args: argparse.Namespace) -> int:
         path = Path(args.log) if args.log else state / "logs" / time.strftime("autopilot-%Y%m%d-%H%M%S.mcap")
         log = TelemetryLog(path, source="ppf autopilot")
         print(f"ppf autopilot: logging to {path}", file=sys.stderr)
-    signal.signal(signal.SIGTERM, _interrupt)
+    loop = Loop(autopilot, Links(vehicle, gcs), log)
+    signal.signal(signal.SIGTERM, loop.request_stop)  # leave the loop between messages, never mid-write
     print(f"ppf autopilot: vehicle {args.vehicle}, GCS {args.gcs}", file=sys.stderr)
     try:
-        Loop(autopilot, Links(vehicle, gcs), log).run()
+        loop.run()
     except KeyboardInterrupt:
         pass
     finally:
@@ -98,10 +103,6 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _interrupt(signum, frame):  # SIGTERM ends the run like Ctrl-C: the log gets its footer
-    raise KeyboardInterrupt
-
-
 class Loop:
     def __init__(self, autopilot: Autopilot, links: Links, log: TelemetryLog | None) -> None:
         self.ap, self.links, self.log = autopilot, links, log
@@ -110,6 +111,25 @@ class Loop:
         self.selector.register(links.gcs.fileno(), selectors.EVENT_READ, "gcs")
         self.last_logged_step = -1
         self.latency_ms = float("nan")  # vehicle datagram read → actuator command sent, last step
+        self.stopping = False
+        self.next_home_request_s = 0.0
+        self.errors = 0
+
+    def request_stop(self, signum=None, frame=None) -> None:
+        self.stopping = True
+
+    def _guarded(self, handler, msg, *args) -> list:
+        """One message's handling; a failure is one line on stderr and a STATUSTEXT, and the loop
+        goes on with the next message (a bad frame or a bug must not take the vehicle down)."""
+        try:
+            return handler(msg, *args)
+        except Exception as exc:
+            self.errors += 1
+            text = f"error handling {msg.get_type()}: {type(exc).__name__}: {exc}"
+            if self.errors <= 20 or self.errors % 1000 == 0:
+                print(f"ppf autopilot: {text}", file=sys.stderr)
+            self.ap.say(mavlink.MAV_SEVERITY_ERROR, text)
+            return []
 
     def t_ns(self) -> int:
         return max(0, self.ap.vehicle.time_ms) * 1_000_000
@@ -132,15 +152,19 @@ class Loop:
 
     def run(self) -> None:
         ap = self.ap
-        while True:
+        while not self.stopping:
             now = time.monotonic()
             self.send("gcs", ap.streams(now, time.time_ns() // 1000))
             self.send("gcs", ap.missions.poll(now))
+            if ap.vehicle.home is None and now >= self.next_home_request_s:
+                # A flight controller sends HOME_POSITION on request (ArduPilot only then).
+                self.next_home_request_s = now + 2.0
+                self.send("vehicle", [home_request()])
             for key, _ in self.selector.select(timeout=0.02):
                 if key.data == "vehicle":
                     t_rx = time.perf_counter()
                     for msg in self._logged("vehicle", self.links.vehicle.receive()):
-                        reply = ap.on_vehicle(msg)
+                        reply = self._guarded(ap.on_vehicle, msg)
                         if reply:
                             self.send("vehicle", reply)
                             self.latency_ms = 1000.0 * (time.perf_counter() - t_rx)
@@ -148,7 +172,7 @@ class Loop:
                 else:
                     now = time.monotonic()
                     for msg in self._logged("gcs", self.links.gcs.receive()):
-                        self.send("gcs", ap.on_gcs(msg, now))
+                        self.send("gcs", self._guarded(ap.on_gcs, msg, now))
                     self.send("vehicle", ap.resume_lockstep())
                     self._log_step()
 

@@ -67,6 +67,7 @@ STREAMS_S = {
     "SERVO_OUTPUT_RAW": 0.25,
     "NAMED_VALUE_FLOAT": 0.2,
 }
+MIN_STREAM_PERIOD_S = 0.01  # 100 Hz per stream at most: a GCS link is not a firehose
 INTERNALS = {  # NAMED_VALUE_FLOAT name (≤ 10 chars): FlightComputer.internals() key
     "lat_e1": "lat_e1",
     "lat_sigma": "lat_sigma",
@@ -103,6 +104,7 @@ class Autopilot:
         self.vehicle = VehicleState()
         self.segment_items: tuple[int, ...] = ()
         self.mission_done = False
+        self.warned_rate = False
         self.command: Command = NEUTRAL
         self.last_step_ms = -1
         self.pending_tick_ms: int | None = None  # lockstep tick not yet answered
@@ -137,6 +139,8 @@ class Autopilot:
             self.dropped += 1
             return []
         self.vehicle.update(msg)
+        if kind == "HOME_POSITION" and self.vehicle.home is not None:
+            self.missions.home = self.vehicle.home  # check uploads against the vehicle's own home
         if kind == "SYSTEM_TIME" and self.options.lockstep:
             return self._tick(msg.time_boot_ms)
         period_ms = 1000.0 * self.fc.config.dt_s
@@ -151,12 +155,29 @@ class Autopilot:
     def _tick(self, t_ms: int) -> list:
         if t_ms == self.last_step_ms:  # a re-sent bundle: answer again, do not step twice
             return self.reply
-        if t_ms < self.last_step_ms:
+        if t_ms < self.last_step_ms:  # the vehicle rebooted: start the controllers afresh
             self.say(
-                mavlink.MAV_SEVERITY_WARNING, f"vehicle time went back ({self.last_step_ms} → {t_ms} ms)"
+                mavlink.MAV_SEVERITY_WARNING, f"vehicle time went back ({self.last_step_ms} -> {t_ms} ms)"
             )
+            mode = self.fc.mode
             self.fc = FlightComputer(self.fc.config, self.fc.path)
-        if self.options.lockstep and self.options.wait_for_auto and self.fc.mode is Mode.IDLE:
+            self.fc.mode = mode if (mode is not Mode.AUTO or self.fc.path is not None) else Mode.IDLE
+            self.events_seen, self.vehicle.time_ms, self.last_step_ms = 0, t_ms, -1
+        elif self.last_step_ms >= 0 and not self.warned_rate:
+            period_ms = 1000.0 * self.fc.config.dt_s
+            if abs((t_ms - self.last_step_ms) - period_ms) > 0.5:
+                self.warned_rate = True
+                gap = t_ms - self.last_step_ms
+                self.say(
+                    mavlink.MAV_SEVERITY_WARNING, f"vehicle ticks every {gap} ms, control at {period_ms:g} ms"
+                )
+        # --wait-for-auto holds only the first tick: later IDLE periods must not freeze the sim.
+        if (
+            self.options.lockstep
+            and self.options.wait_for_auto
+            and self.fc.mode is Mode.IDLE
+            and self.last_step_ms < 0
+        ):
             self.pending_tick_ms = t_ms
             return []
         return self._step(t_ms)
@@ -215,6 +236,8 @@ class Autopilot:
 
     def set_mode(self, mode: Mode) -> str | None:
         if mode is Mode.AUTO:  # resume at the current item; a finished mission starts over
+            if self.fc.mode is Mode.AUTO and not self.mission_done:
+                return None  # already flying it (a GCS retry): do not restart the item
             return self.start_mission(0 if self.mission_done else self.missions.current)
         m = self.vehicle.measurement()
         if mode is Mode.HOLD and m is None:
@@ -244,7 +267,7 @@ class Autopilot:
             out = self.missions.handle(msg, now_s)
             self._mission_events()
             return out
-        if kind == "COMMAND_LONG":
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
             if getattr(msg, "target_component", COMPID) not in (0, COMPID):
                 return []
             return self._command(msg)
@@ -264,9 +287,12 @@ class Autopilot:
                 else:
                     error = self.start_mission(0)
                     if error:
-                        self.say(mavlink.MAV_SEVERITY_WARNING, f"new mission not started: {error}")
+                        self.say(mavlink.MAV_SEVERITY_WARNING, f"new mission not started: {error}; holding")
+                        self.set_mode(Mode.HOLD)
             elif event == "current" and self.fc.mode is Mode.AUTO:
-                self.start_mission(self.missions.current)
+                error = self.start_mission(self.missions.current)
+                if error:
+                    self.say(mavlink.MAV_SEVERITY_WARNING, f"set current: {error}")
 
     def _command(self, msg) -> list:
         c = msg.command
@@ -321,11 +347,16 @@ class Autopilot:
         name = cls.msgname if cls is not None else None
         if name not in STREAMS_S or not math.isfinite(interval_us):
             return mavlink.MAV_RESULT_DENIED
-        if interval_us == -1:
+        if interval_us == -1:  # off
             self.next_stream_s[name] = math.inf
-        elif interval_us > 0:
-            self.stream_period_override[name] = interval_us / 1e6
+        elif interval_us == 0:  # back to the default rate
+            self.stream_period_override.pop(name, None)
             self.next_stream_s.pop(name, None)
+        elif interval_us > 0:
+            self.stream_period_override[name] = max(interval_us / 1e6, MIN_STREAM_PERIOD_S)
+            self.next_stream_s.pop(name, None)
+        else:
+            return mavlink.MAV_RESULT_DENIED
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _requested_message(self, msg_id: int):
@@ -363,6 +394,9 @@ class Autopilot:
                 self.fc.reconfigure(config)
             except (ParamError, ValueError) as exc:
                 self.say(mavlink.MAV_SEVERITY_WARNING, f"parameter refused: {exc}")
+            for note in p.warnings:
+                self.say(mavlink.MAV_SEVERITY_WARNING, note)
+            p.warnings.clear()
             return [self._param_value(name)]  # the value now in force, accepted or not
         return []
 
@@ -440,6 +474,8 @@ class Autopilot:
         _, _, d = m.position_ned_m
         vn, ve, vd = m.velocity_ned_m_s
         yaw = m.attitude_rad[2]
+        if not m.finite():
+            return []
         if name == "VFR_HUD":
             throttle = round(100 * self.command.thrust_N / self.fc.config.thrust_max_N)
             heading = round(math.degrees(yaw)) % 360
@@ -463,12 +499,27 @@ class Autopilot:
         return []
 
 
+def home_request():
+    """MAV_CMD_REQUEST_MESSAGE(HOME_POSITION) for the flight controller (sysid 1, compid 1)."""
+    return mavlink.MAVLink_command_long_message(
+        1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0
+    )
+
+
 def _statustext(severity: int, text: str, text_id: int) -> list:
     """STATUSTEXT in 50-byte chunks; MAVLink 2's id and chunk_seq let a GCS join them."""
     data = text.encode("utf-8", "replace")
     if len(data) <= 50:
         return [mavlink.MAVLink_statustext_message(severity, data)]
-    chunks = [data[i : i + 50] for i in range(0, len(data), 50)]
+    chunks, start = [], 0
+    while start < len(data):
+        end = min(start + 50, len(data))
+        while end < len(data) and (data[end] & 0xC0) == 0x80:  # never split a UTF-8 character
+            end -= 1
+        chunks.append(data[start:end])
+        start = end
+    if len(chunks[-1]) == 50:  # a full last chunk has no NUL: an empty chunk ends the text
+        chunks.append(b"")
     return [mavlink.MAVLink_statustext_message(severity, c, text_id, k) for k, c in enumerate(chunks)]
 
 

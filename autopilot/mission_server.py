@@ -54,6 +54,7 @@ class MissionServer:
         self.items: list[MissionItem] = []
         self.current = 0
         self.upload: _Upload | None = None
+        self.completed: tuple[int, int, int] | None = None  # (sysid, compid, count) of the last upload
         self.events: list[str] = []
         self.notes: list[str] = []
         if path is not None and path.exists():
@@ -64,11 +65,14 @@ class MissionServer:
     def _save(self) -> None:
         if self.path is None:
             return
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_suffix(".tmp")
         data = {"current": self.current, "items": [asdict(i) for i in self.items]}
-        tmp.write_text(json.dumps(data, indent=1), encoding="utf-8")
-        os.replace(tmp, self.path)  # atomic: a crash leaves the old mission or the new one
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = self.path.with_suffix(".tmp")
+            tmp.write_text(json.dumps(data, indent=1), encoding="utf-8")
+            os.replace(tmp, self.path)  # atomic: a crash leaves the old mission or the new one
+        except OSError as exc:  # the mission still flies; only the copy on disk is stale
+            self.notes.append(f"mission not saved to {self.path}: {exc}")
 
     def _load(self, path: Path) -> None:
         try:
@@ -132,6 +136,8 @@ class MissionServer:
         if msg.count == 0:
             self.clear()
             return [self._ack(*src, mavlink.MAV_MISSION_ACCEPTED)]
+        if self.upload is not None and src != (self.upload.system, self.upload.component):
+            return [self._ack(*src, mavlink.MAV_MISSION_DENIED)]  # another GCS is uploading
         if msg.count > MAX_ITEMS:
             self.notes.append(f"mission upload refused: {msg.count} items (at most {MAX_ITEMS})")
             return [self._ack(*src, mavlink.MAV_MISSION_NO_SPACE)]
@@ -146,8 +152,17 @@ class MissionServer:
 
     def _item(self, msg, lat: float, lon: float, now_s: float) -> list:
         up = self.upload
-        if up is None or getattr(msg, "mission_type", MISSION) != MISSION:
+        if getattr(msg, "mission_type", MISSION) != MISSION:
             return []
+        if up is None:
+            # The last item again after we accepted: our ACK was lost, so say it again.
+            done = self.completed
+            src = (msg.get_srcSystem(), msg.get_srcComponent())
+            if done is not None and src == done[:2] and msg.seq == done[2] - 1:
+                return [self._ack(*src, mavlink.MAV_MISSION_ACCEPTED)]
+            return []
+        if (msg.get_srcSystem(), msg.get_srcComponent()) != (up.system, up.component):
+            return []  # another GCS's item: not part of this transfer
         if msg.seq != len(up.items):  # duplicate or out of order: ask again for the one we need
             return [self._request(up, now_s)]
         item = MissionItem(
@@ -167,6 +182,7 @@ class MissionServer:
         except MissionError as exc:
             return self._refuse(up, exc)
         self.items, self.current, self.upload = up.items, 0, None
+        self.completed = (up.system, up.component, up.count)
         self._save()
         self.events.append("uploaded")
         self.notes.append(f"mission accepted: {len(self.items)} items")

@@ -167,10 +167,13 @@ class Parameters:
     def save(self) -> None:
         if self.path is None:
             return
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_suffix(".tmp")
-        tmp.write_text(json.dumps({n: self.value(n) for n in self.names}, indent=1), encoding="utf-8")
-        os.replace(tmp, self.path)  # atomic: a crash leaves the old file or the new one
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = self.path.with_suffix(".tmp")
+            tmp.write_text(json.dumps({n: self.value(n) for n in self.names}, indent=1), encoding="utf-8")
+            os.replace(tmp, self.path)  # atomic: a crash leaves the old file or the new one
+        except OSError as exc:  # the value is in force; only the copy on disk is stale
+            self.warnings.append(f"parameters not saved to {self.path}: {exc}")
 
     def _load(self, path: Path) -> None:
         try:

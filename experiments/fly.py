@@ -149,7 +149,10 @@ def fly(o: FlyOptions) -> FlightResult:
     items, file_home = load_mission(o.mission)
     home = DEFAULT_HOME if file_home is None else file_home
     o.out.mkdir(parents=True, exist_ok=True)
-    vehicle_port, gcs_port = free_udp_port(), free_udp_port()
+    vehicle_port = free_udp_port()
+    gcs_port = free_udp_port()
+    while gcs_port == vehicle_port:
+        gcs_port = free_udp_port()
     sitl_log, ap_log = o.out / "sitl.mcap", o.out / "autopilot.mcap"
     sitl_cmd = _ppf(
         "sitl", "--link", f"udpout:127.0.0.1:{vehicle_port}", "--duration", repr(o.duration_s),
@@ -167,13 +170,15 @@ def fly(o: FlyOptions) -> FlightResult:
     gcs = Link(f"udpin:127.0.0.1:{gcs_port}", *GCS_IDS)
     t_start = time.monotonic()
     stderr = open(o.out / "processes.log", "wb")  # noqa: SIM115 - closed below
-    procs = [subprocess.Popen(cmd, stdout=stderr, stderr=stderr) for cmd in (ap_cmd, sitl_cmd)]
+    procs: list[subprocess.Popen] = []
     try:
+        for cmd in (ap_cmd, sitl_cmd):
+            procs.append(subprocess.Popen(cmd, stdout=stderr, stderr=stderr))
         startup_s = _wait_heartbeat(gcs, procs, t_start)
         t_upload = time.monotonic()
         _upload(gcs, items, procs)
         _start(gcs, procs)
-        _wait_end(procs[1], o)
+        _wait_end(procs, o)
         wall_s = time.monotonic() - t_upload
     finally:
         for p in procs:
@@ -227,7 +232,7 @@ def _upload(gcs: Link, items: list[MissionItem], procs) -> None:
         raise FlyError(f"mission upload failed: {up.error}")
 
 
-def _start(gcs: Link, procs, timeout_s: float = 10.0) -> None:
+def _start(gcs: Link, procs, timeout_s: float = 30.0) -> None:
     mode = MODE_ENCODING[Mode.AUTO]
     cmd = mavlink.MAVLink_command_long_message(
         1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0,
@@ -250,13 +255,20 @@ def _start(gcs: Link, procs, timeout_s: float = 10.0) -> None:
     raise FlyError("the autopilot did not start the mission")
 
 
-def _wait_end(sitl: subprocess.Popen, o: FlyOptions) -> None:
-    pace = o.speedup if o.speedup > 0 else 20.0  # flat out is > 20× on any machine we know
+def _wait_end(procs: list[subprocess.Popen], o: FlyOptions) -> None:
+    """Until the SITL ends the flight (its --duration); the autopilot must stay up meanwhile."""
+    pace = o.speedup if o.speedup > 0 else 5.0  # flat out is well above 5× on any machine we know
     limit = 60.0 + o.duration_s / (1.0 if o.realtime else pace)
-    try:
-        sitl.wait(timeout=limit)
-    except subprocess.TimeoutExpired:
-        raise FlyError(f"the flight did not end within {limit:.0f} s of wall time") from None
+    autopilot, sitl = procs
+    deadline = time.monotonic() + limit
+    while sitl.poll() is None:
+        if autopilot.poll() is not None:
+            raise FlyError(
+                f"ppf autopilot exited with code {autopilot.returncode} mid-flight (see processes.log)"
+            )
+        if time.monotonic() > deadline:
+            raise FlyError(f"the flight did not end within {limit:.0f} s of wall time")
+        time.sleep(0.1)
     if sitl.returncode != 0:
         raise FlyError(f"ppf sitl exited with code {sitl.returncode} (see processes.log)")
 

@@ -137,10 +137,11 @@ def run(args: argparse.Namespace) -> int:
     except LinkError as exc:
         raise ValueError(str(exc)) from None
     log = TelemetryLog(options.log, source="ppf sitl") if options.log else None
-    _terminate_on_signals()
+    loop = Loop(vehicle, link, log, options)
+    signal.signal(signal.SIGTERM, loop.request_stop)  # leave the loop between ticks, never mid-write
     print(f"ppf sitl: {'real time' if options.realtime else 'lockstep'} on {options.link}", file=sys.stderr)
     try:
-        Loop(vehicle, link, log, options).run()
+        loop.run()
     except KeyboardInterrupt:
         pass
     finally:
@@ -148,13 +149,6 @@ def run(args: argparse.Namespace) -> int:
             log.close()
         link.close()
     return 0
-
-
-def _terminate_on_signals() -> None:
-    def stop(signum, frame):  # SIGTERM ends the run like Ctrl-C: logs are closed, not torn
-        raise KeyboardInterrupt
-
-    signal.signal(signal.SIGTERM, stop)
 
 
 class Loop:
@@ -165,6 +159,10 @@ class Loop:
         self.selector = selectors.DefaultSelector()
         self.selector.register(link.fileno(), selectors.EVENT_READ)
         self.answered = False
+        self.stopping = False
+
+    def request_stop(self, signum=None, frame=None) -> None:
+        self.stopping = True
 
     def t_ns(self) -> int:
         return round(self.vehicle.t_s * 1e9)
@@ -185,7 +183,11 @@ class Loop:
                     self.vehicle.apply_hil_controls(msg)
                     self.answered = True
                 continue
-            replies = self.vehicle.handle(msg)
+            try:
+                replies = self.vehicle.handle(msg)
+            except Exception as exc:
+                self.vehicle.warnings.append(f"error handling {msg.get_type()}: {type(exc).__name__}: {exc}")
+                replies = []
             if replies:
                 self.send(replies)
         self.report()
@@ -208,12 +210,19 @@ class Loop:
             lat, lon, alt = self.vehicle.home.to_global(truth["x_N_m"], truth["y_E_m"], truth["z_D_m"])
             self.log.location("/sitl/track", t, lat, lon, alt)
 
-    def wait(self, timeout_s: float) -> None:
-        if self.selector.select(max(0.0, timeout_s)):
-            self.receive()
+    def wait(self, timeout_s: float, until_answered: bool = False) -> None:
+        """Handle what arrives until ``timeout_s`` has passed (or the tick's answer came)."""
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        while not self.stopping:
+            left = deadline - time.monotonic()
+            if self.selector.select(max(0.0, left)):
+                self.receive()
+            if left <= 0 or (until_answered and self.answered):
+                return
 
     def done(self) -> bool:
-        return self.vehicle.ground_contact or self.vehicle.t_s >= self.options.duration_s - 1e-9
+        v = self.vehicle
+        return self.stopping or v.ground_contact or v.t_s >= self.options.duration_s - 1e-9
 
     def run(self) -> None:
         if self.options.realtime:
@@ -231,11 +240,13 @@ class Loop:
             self.answered = False
             self.send(bundle)
             resend_at = time.monotonic() + RESEND_S
-            while not self.answered:
-                self.wait(resend_at - time.monotonic())
+            while not self.answered and not self.stopping:
+                self.wait(resend_at - time.monotonic(), until_answered=True)
                 if not self.answered and time.monotonic() >= resend_at:
                     self.send(bundle)
                     resend_at = time.monotonic() + RESEND_S
+            if self.stopping:
+                break
             if wall0 is None:  # pacing starts at the first answer
                 wall0, sim0 = time.monotonic(), v.t_s
             v.advance()

@@ -240,7 +240,8 @@ class SitlVehicle:
     def _command(self, msg):
         result = mavlink.MAV_RESULT_UNSUPPORTED
         if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            msg_id, interval = int(msg.param1), msg.param2
+            msg_id = int(msg.param1) if math.isfinite(msg.param1) else -1
+            interval = msg.param2
             if not math.isfinite(interval) or msg_id not in DEFAULT_INTERVALS_US:
                 result = mavlink.MAV_RESULT_DENIED
             else:
