@@ -12,6 +12,7 @@ The decisions are :class:`autopilot.core.Autopilot`'s; this module only moves by
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import selectors
 import signal
@@ -29,6 +30,7 @@ from telemetry.link import Link, LinkError
 
 from .core import COMPID, SYSID, Autopilot, AutopilotOptions, home_request
 from .flight import CONTROLLERS
+from .link.backends import BACKENDS, OutputMap, frame_bytes
 from .mission_server import MissionServer
 from .params import Parameters
 
@@ -53,6 +55,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--baud", type=int, default=115200, help="serial baud rate of the vehicle link")
     p.add_argument("--controller", choices=CONTROLLERS, help="control law (default: parameter CTRL_TYPE)")
     p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default="sitl",
+        help="actuator commands: sitl (lockstep HIL_ACTUATOR_CONTROLS, default), ardupilot (DO_SET_SERVO), "
+        "px4 (DO_SET_ACTUATOR), rc-override (RC_CHANNELS_OVERRIDE)",
+    )
+    p.add_argument(
+        "--servos", default="1,2,3", metavar="L,R,T", help="output numbers of left, right, throttle"
+    )
+    p.add_argument(
+        "--pwm", default="1000,2000", metavar="MIN,MAX", help="PWM range in µs (default 1000,2000)"
+    )
+    p.add_argument(
         "--state-dir", metavar="DIR", help=f"parameters and mission (default {default_state_dir()})"
     )
     p.add_argument("--log", metavar="MCAP", help="log file (default: STATE_DIR/logs/autopilot-<time>.mcap)")
@@ -63,6 +78,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="lockstep: hold the simulation at its first tick until a mission is started",
     )
     p.set_defaults(handler=run)
+
+
+def _outputs(servos: str, pwm: str) -> OutputMap:
+    try:
+        left, right, throttle = (int(v) for v in servos.split(","))
+        low, high = (int(v) for v in pwm.split(","))
+    except ValueError:
+        raise ValueError(
+            f"--servos L,R,T and --pwm MIN,MAX: whole numbers, got {servos!r}, {pwm!r}"
+        ) from None
+    return OutputMap(left, right, throttle, low, high)
+
+
+def _command_rate(url: str, baud: int, backend: str) -> float:
+    """Command sets per second the vehicle link carries: unlimited over UDP/TCP; on a serial
+    link half its bytes (8N1: baud/10 bytes/s), the rest left for telemetry."""
+    if not (url.startswith("/dev/") or url.startswith("serial:")):
+        return math.inf
+    return max(1.0, 0.5 * (baud / 10.0) / frame_bytes(backend))
 
 
 @dataclass
@@ -77,7 +111,14 @@ def run(args: argparse.Namespace) -> int:
     if args.controller:
         params.override("CTRL_TYPE", float(CONTROLLERS.index(args.controller)))
     missions = MissionServer(state / "mission.json")
-    autopilot = Autopilot(params, missions, AutopilotOptions(lockstep=True, wait_for_auto=args.wait_for_auto))
+    options = AutopilotOptions(
+        backend=args.backend,
+        lockstep=args.backend == "sitl",
+        wait_for_auto=args.wait_for_auto,
+        outputs=_outputs(args.servos, args.pwm),
+        max_command_rate_hz=_command_rate(args.vehicle, args.baud, args.backend),
+    )
+    autopilot = Autopilot(params, missions, options)
     try:
         vehicle = Link(args.vehicle, *VEHICLE_IDS, baud=args.baud)
         gcs = Link(args.gcs, SYSID, COMPID)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 import os
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -31,7 +31,7 @@ from missions.model import MissionError, mission_path
 from telemetry.link import param_name, republish
 
 from .flight import NEUTRAL, Command, FlightComputer, Mode
-from .link.backends import hil_controls
+from .link.backends import OutputMap, actuator_messages
 from .link.decode import VehicleState
 from .mission_server import MissionServer
 from .params import ParamError, Parameters
@@ -86,8 +86,11 @@ INTERNALS = {  # NAMED_VALUE_FLOAT name (≤ 10 chars): FlightComputer.internals
 
 @dataclass
 class AutopilotOptions:
-    lockstep: bool = True  # the vehicle is a lockstep SITL (HIL_ACTUATOR_CONTROLS backend)
+    backend: str = "sitl"  # how commands reach the vehicle (autopilot.link.backends)
+    lockstep: bool = True  # step on the vehicle's bundle end marker (a lockstep SITL)
     wait_for_auto: bool = False  # lockstep: hold the simulation at its first tick until AUTO
+    outputs: OutputMap = field(default_factory=OutputMap)
+    max_command_rate_hz: float = math.inf  # what the link carries (a 57600-baud radio: ~40 sets/s)
 
 
 class Autopilot:
@@ -105,6 +108,8 @@ class Autopilot:
         self.segment_items: tuple[int, ...] = ()
         self.mission_done = False
         self.warned_rate = False
+        self.last_command_ms = -(10**9)
+        self.command_failures: dict[int, int] = {}
         self.command: Command = NEUTRAL
         self.last_step_ms = -1
         self.pending_tick_ms: int | None = None  # lockstep tick not yet answered
@@ -138,6 +143,9 @@ class Autopilot:
         if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
             self.dropped += 1
             return []
+        if kind == "COMMAND_ACK":
+            self._vehicle_ack(msg)
+            return []
         self.vehicle.update(msg)
         if kind == "HOME_POSITION" and self.vehicle.home is not None:
             self.missions.home = self.vehicle.home  # check uploads against the vehicle's own home
@@ -151,6 +159,18 @@ class Autopilot:
         ):
             return self._tick(msg.time_boot_ms)
         return []
+
+    def _vehicle_ack(self, msg) -> None:
+        """A refused actuator command is reported (first, then every 100th), never dropped silently."""
+        if msg.result in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
+            return
+        n = self.command_failures.get(msg.command, 0) + 1
+        self.command_failures[msg.command] = n
+        if n == 1 or n % 100 == 0:
+            self.say(
+                mavlink.MAV_SEVERITY_ERROR,
+                f"vehicle refused command {msg.command} (MAV_RESULT {msg.result}), {n} times",
+            )
 
     def _tick(self, t_ms: int) -> list:
         if t_ms == self.last_step_ms:  # a re-sent bundle: answer again, do not step twice
@@ -188,13 +208,14 @@ class Autopilot:
         self.command = NEUTRAL if m is None else self.fc.step(m)
         self.last_step_ms = t_ms
         self._collect_events()
-        self.reply = [self.actuator_message(t_ms)]
+        o = self.options
+        if o.backend != "sitl" and (t_ms - self.last_command_ms) < 1000.0 / o.max_command_rate_hz - 0.5:
+            return []  # the link cannot carry a command set every tick: the next one goes out later
+        self.last_command_ms = t_ms
+        self.reply = actuator_messages(
+            o.backend, self.command, self.fc.config.thrust_max_N, o.outputs, t_ms * 1000, o.lockstep
+        )
         return self.reply
-
-    def actuator_message(self, t_ms: int):
-        controls = hil_controls(self.command, self.fc.config.thrust_max_N)
-        flags = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP if self.options.lockstep else 0
-        return mavlink.MAVLink_hil_actuator_controls_message(t_ms * 1000, controls, 0, flags)
 
     def _collect_events(self) -> None:
         events = self.fc.events

@@ -9,6 +9,11 @@ MAVLink messages a Pixhawk would send about it, and what it does with what it re
 - HIL_ACTUATOR_CONTROLS (the ``sitl`` backend): controls[0..2] = left brake, right brake,
   throttle in 0..1. Out of range → clamped with a warning; NaN → ignored (the last good
   command is kept) with a warning.
+- The other actuator paths a real flight controller honours, so every autopilot backend can
+  be exercised here: MAV_CMD_DO_SET_SERVO (ArduPilot; servos 1/2/3 = left brake, right brake,
+  throttle, PWM 1000–2000 µs), MAV_CMD_DO_SET_ACTUATOR (PX4; p1..p3 in −1..1), and
+  RC_CHANNELS_OVERRIDE (channels 1..3 as PWM; 0 and 65535 leave a channel alone). In lockstep
+  only HIL_ACTUATOR_CONTROLS answers a tick; the others are for ``--realtime``, as on hardware.
 - COMMAND_LONG: SET_MESSAGE_INTERVAL, REQUEST_MESSAGE; anything else UNSUPPORTED.
 - PARAM_*: SIM_WIND_SPD / SIM_WIND_DIR / SIM_WIND_Z (a steady wind added to the scripted one,
   as ArduPilot's SIM_WIND_*: speed m/s, direction the wind blows FROM in degrees, vertical
@@ -55,6 +60,8 @@ DEFAULT_INTERVALS_US = {
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 2_000_000,
 }
 MAX_INTERVAL_US = 60_000_000
+SERVO_OUTPUTS = {1: 0, 2: 1, 3: 2}  # servo number → (left brake, right brake, throttle) index
+PWM_MIN_US, PWM_MAX_US = 1000, 2000
 
 SIM_PARAMS = {  # name: (default, min, max)
     "SIM_WIND_SPD": (0.0, 0.0, 30.0),
@@ -210,13 +217,23 @@ class SitlVehicle:
     # ---- incoming ------------------------------------------------------------------------------
 
     def apply_hil_controls(self, msg) -> None:
+        self._apply_controls(msg.controls[:3], "HIL_ACTUATOR_CONTROLS")
+
+    def _apply_controls(self, controls, source: str) -> bool:
+        """Apply (left, right, throttle) in 0..1; NaN → ignored, out of range → clamped."""
         try:
-            self.command, warnings = command_from_hil_controls(msg.controls, self.params.thrust_max)
+            self.command, warnings = command_from_hil_controls(controls, self.params.thrust_max)
         except ValueError as exc:
-            self.warnings.append(str(exc))
-            return
-        self.controls = tuple(float(c) for c in msg.controls[:3])
-        self.warnings += warnings
+            self.warnings.append(str(exc).replace("HIL_ACTUATOR_CONTROLS", source))
+            return False
+        self.controls = tuple(min(1.0, max(0.0, float(c))) for c in controls[:3])
+        self.warnings += [w.replace("HIL_ACTUATOR_CONTROLS", source) for w in warnings]
+        return True
+
+    def _set_output(self, index: int, value: float, source: str) -> bool:
+        controls = list(self.controls)
+        controls[index] = value
+        return self._apply_controls(controls, source)
 
     def handle(self, msg) -> list:
         """Replies to a message from the autopilot (actuator messages are applied, no reply)."""
@@ -225,6 +242,12 @@ class SitlVehicle:
             self.apply_hil_controls(msg)
         elif kind == "COMMAND_LONG":
             return [self._command(msg)]
+        elif kind == "RC_CHANNELS_OVERRIDE":
+            for index, raw in enumerate((msg.chan1_raw, msg.chan2_raw, msg.chan3_raw)):
+                if raw not in (0, 65535):  # 0 releases, UINT16_MAX ignores: both leave it as it is
+                    self._set_output(
+                        index, (raw - PWM_MIN_US) / (PWM_MAX_US - PWM_MIN_US), "RC_CHANNELS_OVERRIDE"
+                    )
         elif kind == "PARAM_REQUEST_LIST":
             return [self._param_value(name) for name in SIM_PARAMS]
         elif kind == "PARAM_REQUEST_READ":
@@ -239,7 +262,26 @@ class SitlVehicle:
 
     def _command(self, msg):
         result = mavlink.MAV_RESULT_UNSUPPORTED
-        if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+        if msg.command == mavlink.MAV_CMD_DO_SET_SERVO:
+            servo, pwm = msg.param1, msg.param2
+            if not (math.isfinite(servo) and math.isfinite(pwm)) or int(servo) not in SERVO_OUTPUTS:
+                result = mavlink.MAV_RESULT_DENIED
+            else:
+                fraction = (pwm - PWM_MIN_US) / (PWM_MAX_US - PWM_MIN_US)
+                ok = self._set_output(SERVO_OUTPUTS[int(servo)], fraction, f"DO_SET_SERVO {int(servo)}")
+                result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
+        elif msg.command == mavlink.MAV_CMD_DO_SET_ACTUATOR:
+            values = (msg.param1, msg.param2, msg.param3)
+            if msg.param7 != 0:  # only actuator set 1 is wired
+                result = mavlink.MAV_RESULT_DENIED
+            else:
+                controls = [
+                    (v + 1.0) / 2.0 if math.isfinite(v) else c
+                    for v, c in zip(values, self.controls, strict=True)
+                ]
+                ok = self._apply_controls(controls, "DO_SET_ACTUATOR")
+                result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
+        elif msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             msg_id = int(msg.param1) if math.isfinite(msg.param1) else -1
             interval = msg.param2
             if not math.isfinite(interval) or msg_id not in DEFAULT_INTERVALS_US:
