@@ -21,6 +21,7 @@ def build_parser() -> argparse.ArgumentParser:
     from experiments import cli as experiment_cli
     from sitl import app as sitl_app
     from sitl import cli as sitl_cli
+    from telemetry import ptypair
 
     parser = argparse.ArgumentParser(
         prog="ppf", description="Powered-parafoil autopilot, simulator and ground station."
@@ -32,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     sitl_app.register(sub)
     autopilot_app.register(sub)
     experiment_cli.register(sub)
+    ptypair.register(sub)
     bench_cli.register(sub)
     return parser
 

@@ -63,6 +63,9 @@ class Link:
             raise LinkError(f"link {url}: {exc}") from None
         self.url = url
         self.mav = self.conn.mav
+        port = getattr(self.conn, "port", None)
+        if hasattr(port, "reset_input_buffer"):  # a serial port keeps bytes from before we opened it
+            port.reset_input_buffer()
         self.bad_frames = 0
 
     def fileno(self) -> int:
