@@ -203,9 +203,9 @@ class Loop:
                 self.send("vehicle", [home_request()])
             for key, _ in self.selector.select(timeout=0.02):
                 if key.data == "vehicle":
-                    t_rx = time.perf_counter()
+                    t_rx, now = time.perf_counter(), time.monotonic()
                     for msg in self._logged("vehicle", self.links.vehicle.receive()):
-                        reply = self._guarded(ap.on_vehicle, msg)
+                        reply = self._guarded(ap.on_vehicle, msg, now)
                         if reply:
                             self.send("vehicle", reply)
                             self.latency_ms = 1000.0 * (time.perf_counter() - t_rx)

@@ -30,6 +30,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from missions.model import MissionError, mission_path
 from telemetry.link import param_name, republish
 
+from .failsafe import Failsafes
 from .flight import NEUTRAL, Command, FlightComputer, Mode
 from .link.backends import OutputMap, actuator_messages
 from .link.decode import VehicleState
@@ -108,6 +109,9 @@ class Autopilot:
         self.segment_items: tuple[int, ...] = ()
         self.mission_done = False
         self.warned_rate = False
+        self.failsafes = Failsafes()
+        self.failsafe_active = False  # a failsafe, not the controllers, set the last command
+        self.held_for_gcs = False
         self.last_command_ms = -(10**9)
         self.command_failures: dict[int, int] = {}
         self.command: Command = NEUTRAL
@@ -137,8 +141,11 @@ class Autopilot:
 
     # ---- vehicle link -------------------------------------------------------------------------
 
-    def on_vehicle(self, msg) -> list:
-        """Take one vehicle message; returns messages for the vehicle (the actuator command)."""
+    def on_vehicle(self, msg, now_s: float | None = None) -> list:
+        """Take one vehicle message (received at wall time ``now_s``, for the link watchdog);
+        returns messages for the vehicle (the actuator command)."""
+        if now_s is not None:
+            self.failsafes.heard_vehicle(now_s)
         kind = msg.get_type()
         if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
             self.dropped += 1
@@ -205,7 +212,19 @@ class Autopilot:
     def _step(self, t_ms: int) -> list:
         self.pending_tick_ms = None
         m = self.vehicle.measurement(t_ms)
-        self.command = NEUTRAL if m is None else self.fc.step(m)
+        cfg, fs = self.fc.config, self.failsafes
+        flying = self.fc.control_started and self.fc.mode is not Mode.IDLE
+        if m is not None and flying and not fs.gps_ok(cfg, self.vehicle, t_ms):
+            self.command, self.failsafe_active = fs.gps_command(cfg), True
+        else:
+            if self.failsafe_active:  # back from a failsafe: the controllers start afresh
+                self.fc.restart_channels(self.command)
+                self.failsafe_active = False
+            self.command = NEUTRAL if m is None else self.fc.step(m)
+        if m is not None and flying:
+            self.command = fs.floor(cfg, -m.position_ned_m[2], self.command)
+            self.failsafe_active = self.failsafe_active or fs.below_floor
+        self._failsafe_events()
         self.last_step_ms = t_ms
         self._collect_events()
         o = self.options
@@ -216,6 +235,11 @@ class Autopilot:
             o.backend, self.command, self.fc.config.thrust_max_N, o.outputs, t_ms * 1000, o.lockstep
         )
         return self.reply
+
+    def _failsafe_events(self) -> None:
+        for severity, text in self.failsafes.events:
+            self.say(severity, text)
+        self.failsafes.events.clear()
 
     def _collect_events(self) -> None:
         events = self.fc.events
@@ -281,6 +305,10 @@ class Autopilot:
         if kind == "BAD_DATA" or kind.startswith("UNKNOWN"):
             self.dropped += 1
             return []
+        if self.failsafes.heard_gcs(now_s) and self.held_for_gcs:  # back: the mode it left
+            self.held_for_gcs = False
+            self.set_mode(Mode.AUTO)
+        self._failsafe_events()
         target = getattr(msg, "target_system", SYSID)
         if target not in (0, SYSID):
             return []
@@ -450,6 +478,10 @@ class Autopilot:
 
     def streams(self, now_s: float, wall_unix_us: int) -> list:
         """The periodic GCS messages due at wall time ``now_s``."""
+        cfg = self.fc.config
+        if self.failsafes.check_links(cfg, now_s) and cfg.fs_gcs_hold and self.fc.mode is Mode.AUTO:
+            self.held_for_gcs = self.set_mode(Mode.HOLD) is None
+        self._failsafe_events()
         out = []
         while self.status:
             severity, text = self.status.popleft()

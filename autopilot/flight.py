@@ -112,6 +112,14 @@ class FlightConfig:
     prefilter_omega: float = 0.15
     prefilter_rate_max_m_s: float = 1.2
     hold_radius_m: float = 60.0
+    # Failsafes (autopilot.failsafe): GPS loss, altitude floor, silent links.
+    fs_gps_timeout_s: float = 2.0
+    fs_level_thrust_N: float = 150.0  # level flight at the default mass (model.md §7.2: 150.5 N)
+    fs_alt_floor_m: float = 0.0  # 0: off
+    fs_alt_hysteresis_m: float = 2.0
+    fs_gcs_timeout_s: float = 5.0
+    fs_gcs_hold: bool = False  # on GCS loss: False = keep flying the mission, True = hold
+    fs_vehicle_timeout_s: float = 2.0
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -126,6 +134,9 @@ class FlightConfig:
             "thrust_max_N",
             "k_e_m",
             "hold_radius_m",
+            "fs_gps_timeout_s",
+            "fs_gcs_timeout_s",
+            "fs_vehicle_timeout_s",
             "crab_rate_filter_s",
             "airspeed_m_s",
             "wind_filter_s",
@@ -273,6 +284,16 @@ class FlightComputer:
         self._hold_guidance: Guidance | None = None
 
     # ---- live reconfiguration (MAVLink parameters) ----------------------------------------------
+
+    def restart_channels(self, applied: Command) -> None:
+        """After a failsafe took over: observers restart from the next measurement, the laws
+        from rest, and the rate limits from what the failsafe applied."""
+        lateral, longitudinal = _channels(self.config)
+        lateral.u_applied = lateral.u_effective = applied.delta_a
+        unit = self.config.thrust_unit_N
+        longitudinal.u_applied = longitudinal.u_effective = applied.thrust_N / unit
+        self.lateral, self.longitudinal = lateral, longitudinal
+        self._xi_lat = None
 
     def reconfigure(self, config: FlightConfig) -> None:
         """Apply new settings in flight: the observers keep their estimates, the laws their

@@ -89,6 +89,15 @@ def _specs() -> list[ParamSpec]:
             doc="crab angle: 0 = measured (course − heading), 1 = wind triangle",
         ),
         ParamSpec("PREF_OMEGA", 0.01, 2.0, *_top("prefilter_omega"), doc="altitude prefilter ω (rad/s)"),
+        ParamSpec("FS_GPS_TIMEOUT", 0.5, 30.0, *_top("fs_gps_timeout_s"), doc="GPS lost after (s)"),
+        ParamSpec("FS_THR_LEVEL", 0.0, 2000.0, *_top("fs_level_thrust_N"), doc="thrust while GPS lost (N)"),
+        ParamSpec("FS_ALT_MIN", 0.0, 5000.0, *_top("fs_alt_floor_m"), doc="altitude floor (m, 0 = off)"),
+        ParamSpec("FS_GCS_TIMEOUT", 1.0, 600.0, *_top("fs_gcs_timeout_s"), doc="GCS lost after (s)"),
+        ParamSpec(
+            "FS_GCS_ACTION", 0, 1, lambda c: float(c.fs_gcs_hold),
+            lambda c, v: replace(c, fs_gcs_hold=bool(int(v))), integer=True,
+            doc="on GCS loss: 0 = continue the mission, 1 = hold",
+        ),
         ParamSpec("PREF_VMAX", 0.1, 10.0, *_top("prefilter_rate_max_m_s"), doc="altitude prefilter rate"),
     ]  # fmt: skip
     for prefix, channel, unit in (("LAT", "lateral", "rad"), ("ALT", "longitudinal", "m")):

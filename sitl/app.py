@@ -76,6 +76,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="1-cos gust of peak N,E,D m/s at T for S s",
     )
     p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="1-σ GPS position noise (m)")
+    p.add_argument(
+        "--gps-outage", action="append", default=[], metavar="T:S", help="no GPS fix from T for S seconds"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--home", metavar="LAT,LON,ALT", help="home (default 49.1,8.7,110)")
     p.add_argument("--params", metavar="TOML", help="model parameters")
@@ -121,6 +124,14 @@ def build(args: argparse.Namespace) -> tuple[SitlVehicle, SitlOptions]:
         params, PAPER_INITIAL_STATE, _home(args.home), wind, sensors, VehicleConfig(tick_hz=args.rate)
     )
     vehicle.intervals_us[24] = round(1e6 / args.gps_rate)  # GPS_RAW_INT
+    for spec in args.gps_outage:
+        try:
+            start, duration = (float(v) for v in spec.split(":"))
+        except ValueError:
+            raise ValueError(f"--gps-outage {spec!r}: expected T:S in seconds, e.g. 150:10") from None
+        if not (math.isfinite(start) and math.isfinite(duration) and duration > 0):
+            raise ValueError(f"--gps-outage {spec!r}: T and S must be finite, S > 0")
+        vehicle.gps_outages.append((start, start + duration))
     duration = math.inf if args.duration is None else args.duration
     if not duration > 0:
         raise ValueError(f"--duration: must be > 0 s, got {args.duration!r}")

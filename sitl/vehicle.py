@@ -129,6 +129,7 @@ class SitlVehicle:
         self.tick = 0
         self.warnings: list[str] = []
         self.ground_contact = False
+        self.gps_outages: list[tuple[float, float]] = []  # [start, end) in sim s: no fix, no position
 
     # ---- time --------------------------------------------------------------------------------
 
@@ -178,12 +179,13 @@ class SitlVehicle:
             out.append(self.home_position())
         if self._due(mavlink.MAVLINK_MSG_ID_ATTITUDE):
             out.append(mavlink.MAVLink_attitude_message(**attitude_fields(t_ms, sample)))
-        if self._due(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT):
+        fix = self.cfg.gps_fix and not any(start <= t_s < end for start, end in self.gps_outages)
+        if self._due(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT) and fix:
             out.append(
                 mavlink.MAVLink_global_position_int_message(**global_position_fields(t_ms, sample, self.home))
             )
         if self._due(mavlink.MAVLINK_MSG_ID_GPS_RAW_INT):
-            f = gps_raw_fields(t_us, sample, self.home, self.cfg.gps_fix, self.cfg.satellites)
+            f = gps_raw_fields(t_us, sample, self.home, fix, self.cfg.satellites)
             out.append(mavlink.MAVLink_gps_raw_int_message(**f))
         if self._due(mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW):
             out.append(self.servo_output_raw())

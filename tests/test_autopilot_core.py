@@ -95,3 +95,88 @@ def test_command_int_is_acknowledged_and_a_repeated_start_does_not_restart():
     path = ap.fc.path
     assert ap.set_mode(Mode.AUTO) is None and ap.fc.path is path  # a GCS retry: same path, not rebuilt
     assert ap.heartbeat().custom_mode == MODE_ENCODING[Mode.AUTO]
+
+
+def _fly_core(ap: Autopilot, v: SitlVehicle, until_s: float, log: list) -> None:
+    """Lockstep in one process: bundle → autopilot → HIL controls back into the vehicle."""
+    while v.t_s < until_s - 1e-9:
+        for reply in _tick(ap, v):
+            v.apply_hil_controls(mavlink.MAVLink(None, 1, 1).decode(bytearray(reply.pack(GCS))))
+        log.append((v.t_s, tuple(v.controls), ap.failsafes.gps_lost, ap.failsafes.below_floor))
+        for _, text in list(ap.status):
+            log.append(("say", text))
+        ap.status.clear()
+        v.advance()
+
+
+def _started(ap: Autopilot, v: SitlVehicle, items) -> None:
+    _tick(ap, v)
+    assert _upload(ap, items) == mavlink.MAV_MISSION_ACCEPTED
+    assert ap.set_mode(Mode.AUTO) is None
+
+
+def test_gps_blackout_neutral_brakes_level_thrust_then_back_to_the_mission():
+    circle, _ = load_mission(example_path("circle"))
+    ap = Autopilot()
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    v.gps_outages.append((40.0, 50.0))
+    _started(ap, v, circle)
+    log: list = []
+    _fly_core(ap, v, 70.0, log)
+    ticks = [r for r in log if r[0] != "say"]
+    said = [r[1] for r in log if r[0] == "say"]
+    lost = [t for t, _, gps_lost, _ in ticks if gps_lost]
+    # Lost 2 s after the last fix (40 s) and back with the first fix at 50 s.
+    assert abs(lost[0] - 42.02) < 0.05 and abs(lost[-1] - 49.98) < 0.05
+    level = 150.0 / ap.fc.config.thrust_max_N
+    for _, (left, right, throttle), gps_lost, _ in ticks:
+        assert all(math.isfinite(c) and 0.0 <= c <= 1.0 for c in (left, right, throttle))
+        if gps_lost:
+            assert (left, right) == (0.0, 0.0) and abs(throttle - level) < 1e-6
+    assert any(s.startswith("GPS lost") for s in said) and any(s.startswith("GPS back") for s in said)
+    after = [c for t, c, _, _ in ticks if t > 52.0]
+    assert len({c for c in after}) > 10  # the controllers fly again
+    assert ap.mode is Mode.AUTO
+
+
+def test_altitude_floor_gives_full_thrust_until_above_it():
+    circle, _ = load_mission(example_path("circle"))
+    from dataclasses import replace
+
+    from autopilot.params import Parameters
+
+    ap = Autopilot(params=Parameters(replace(Parameters().config, fs_alt_floor_m=200.0)))
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    _started(ap, v, circle)
+    log: list = []
+    _fly_core(ap, v, 60.0, log)
+    said = [r[1] for r in log if r[0] == "say"]
+    assert any("below the altitude floor" in s for s in said)
+    floor_ticks = [c for _, c, _, below in (r for r in log if r[0] != "say") if below]
+    assert floor_ticks and all(c == (0.0, 0.0, 1.0) for c in floor_ticks)
+    assert any("above the altitude floor again" in s for s in said)  # full thrust climbs back
+
+
+def test_gcs_and_vehicle_link_loss_are_reported_and_gcs_loss_can_hold():
+    from dataclasses import replace
+
+    from autopilot.params import Parameters
+
+    circle, _ = load_mission(example_path("circle"))
+    ap = Autopilot(params=Parameters(replace(Parameters().config, fs_gcs_hold=True)))
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    _started(ap, v, circle)
+    ap.on_vehicle(_from_gcs(mavlink.MAVLink_heartbeat_message(1, 0, 0, 0, 0, 3)), now_s=0.0)
+    ap.on_gcs(_from_gcs(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 0.0)
+    sent = ap.streams(4.0, 0)  # the vehicle's 2 s timeout has passed, the GCS's 5 s not yet
+    assert ap.mode is Mode.AUTO and not ap.failsafes.gcs_lost and ap.failsafes.vehicle_lost
+    sent += ap.streams(6.0, 0)
+    texts = [m.text for m in sent if m.get_type() == "STATUSTEXT"]
+    assert ap.failsafes.gcs_lost and ap.mode is Mode.HOLD
+    assert any(t.startswith("GCS link lost") for t in texts) and any(
+        t.startswith("vehicle link lost") for t in texts
+    )
+    ap.on_gcs(_from_gcs(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 7.0)
+    assert ap.mode is Mode.AUTO and not ap.failsafes.gcs_lost  # back to the mode it left
+    ap.on_vehicle(_from_gcs(mavlink.MAVLink_heartbeat_message(1, 0, 0, 0, 0, 3)), now_s=7.0)
+    assert not ap.failsafes.vehicle_lost
