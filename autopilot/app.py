@@ -28,7 +28,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from telemetry import TelemetryLog
 from telemetry.link import Link, LinkError
 
-from .core import COMPID, SYSID, Autopilot, AutopilotOptions, home_request
+from .core import COMPID, SYSID, Autopilot, AutopilotOptions, home_request, stream_requests
 from .flight import CONTROLLERS
 from .link.backends import BACKENDS, OutputMap, frame_bytes
 from .mission_server import MissionServer
@@ -154,6 +154,8 @@ class Loop:
         self.latency_ms = float("nan")  # vehicle datagram read → actuator command sent, last step
         self.stopping = False
         self.next_home_request_s = 0.0
+        self.next_stream_request_s = 0.0
+        self._rate_probe: tuple[int, int] | None = None  # (ATTITUDE count, vehicle ms) at the last check
         self.errors = 0
 
     def request_stop(self, signum=None, frame=None) -> None:
@@ -197,6 +199,11 @@ class Loop:
             now = time.monotonic()
             self.send("gcs", ap.streams(now, time.time_ns() // 1000))
             self.send("gcs", ap.missions.poll(now))
+            if ap.vehicle.counts.get("HEARTBEAT") and now >= self.next_stream_request_s:
+                # Until ATTITUDE comes at the control rate, ask for it (a Pixhawk starts slow).
+                self.next_stream_request_s = now + 10.0
+                if not self._attitude_at_rate():
+                    self.send("vehicle", stream_requests(ap.fc.config.dt_s))
             if ap.vehicle.home is None and now >= self.next_home_request_s:
                 # A flight controller sends HOME_POSITION on request (ArduPilot only then).
                 self.next_home_request_s = now + 2.0
@@ -216,6 +223,16 @@ class Loop:
                         self.send("gcs", self._guarded(ap.on_gcs, msg, now))
                     self.send("vehicle", ap.resume_lockstep())
                     self._log_step()
+
+    def _attitude_at_rate(self) -> bool:
+        """ATTITUDE arriving at ≥ 80 % of the control rate over the last stretch of vehicle time."""
+        v, ap = self.ap.vehicle, self.ap
+        n, t = v.counts.get("ATTITUDE", 0), v.time_ms
+        last = self._rate_probe
+        self._rate_probe = (n, t)
+        if last is None or t <= last[1]:
+            return False
+        return (n - last[0]) / ((t - last[1]) / 1000.0) >= 0.8 / ap.fc.config.dt_s
 
     def _log_step(self) -> None:
         ap = self.ap

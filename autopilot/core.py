@@ -552,6 +552,32 @@ class Autopilot:
         return []
 
 
+def stream_requests(control_period_s: float) -> list:
+    """Ask a flight controller for what the controllers need, at their rate: SET_MESSAGE_INTERVAL
+    (MAVLink 2, ArduPilot ≥ 4.0, PX4) and REQUEST_DATA_STREAM for older ArduPilot."""
+    period_us = round(control_period_s * 1e6)
+    rate_hz = max(1, round(1.0 / control_period_s))
+    wanted = (
+        (mavlink.MAVLINK_MSG_ID_ATTITUDE, period_us),
+        (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, period_us),
+        (mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, 200_000),
+        (mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, 1_000_000),
+    )
+    out = [
+        mavlink.MAVLink_command_long_message(
+            1, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, us, 0, 0, 0, 0, 0
+        )
+        for msg_id, us in wanted
+    ]
+    legacy = (
+        (mavlink.MAV_DATA_STREAM_EXTRA1, rate_hz),  # ATTITUDE
+        (mavlink.MAV_DATA_STREAM_POSITION, rate_hz),  # GLOBAL_POSITION_INT
+        (mavlink.MAV_DATA_STREAM_EXTENDED_STATUS, 2),  # GPS_RAW_INT, SYS_STATUS
+    )
+    out += [mavlink.MAVLink_request_data_stream_message(1, 1, stream, rate, 1) for stream, rate in legacy]
+    return out
+
+
 def home_request():
     """MAV_CMD_REQUEST_MESSAGE(HOME_POSITION) for the flight controller (sysid 1, compid 1)."""
     return mavlink.MAVLink_command_long_message(
