@@ -81,6 +81,13 @@ def test_logs_open_with_the_standard_reader_and_survive_sigkill(tmp_path):
     with open(stack.sitl_log, "rb") as f:
         truth = [m for _, c, m in make_reader(f).iter_messages() if c.topic == "/sitl/truth"]
     last_tick_ns = truth[-1].log_time
+    # The autopilot asked the vehicle for attitude and position at its control rate (20 ms).
+    asked = [
+        r.decoded for r in read_log(stack.sitl_log).records if r.topic == "/mavlink/vehicle/in/COMMAND_LONG"
+    ]
+    assert {"command": 511, "param1": 30.0, "param2": 20000.0} in [
+        {k: a[k] for k in ("command", "param1", "param2")} for a in asked
+    ]
     # At speedup 1 sim time runs with wall time: the autopilot's log may miss at most the last
     # second of the flight (its flush interval is 0.5 s).
     assert last_tick_ns - stamps[-1] <= 1_000_000_000
