@@ -25,12 +25,14 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from missions.geo import DEFAULT_HOME
 from telemetry import TelemetryLog
 from telemetry.link import Link, LinkError
 
 from .core import COMPID, SYSID, Autopilot, AutopilotOptions, home_request, stream_requests
 from .flight import CONTROLLERS
 from .link.backends import BACKENDS, OutputMap, frame_bytes
+from .link.nmea import NmeaFix, NmeaReader
 from .mission_server import MissionServer
 from .params import Parameters
 
@@ -61,6 +63,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="actuator commands: sitl (lockstep HIL_ACTUATOR_CONTROLS, default), ardupilot (DO_SET_SERVO), "
         "px4 (DO_SET_ACTUATOR), rc-override (RC_CHANNELS_OVERRIDE)",
     )
+    p.add_argument("--gps-nmea", metavar="PORT", help="position and course from NMEA GGA/RMC on this port")
+    p.add_argument("--gps-nmea-baud", type=int, default=115200, help="NMEA port baud rate (default 115200)")
     p.add_argument(
         "--servos", default="1,2,3", metavar="L,R,T", help="output numbers of left, right, throttle"
     )
@@ -99,10 +103,24 @@ def _command_rate(url: str, baud: int, backend: str) -> float:
     return max(1.0, 0.5 * (baud / 10.0) / frame_bytes(backend))
 
 
+def _open_nmea(port: str | None, baud: int):
+    if port is None:
+        return None
+    import serial  # pyserial
+
+    try:
+        s = serial.Serial(port, baud, timeout=0)
+    except (OSError, ValueError, serial.SerialException) as exc:
+        raise ValueError(f"--gps-nmea {port}: {exc}") from None
+    s.reset_input_buffer()  # sentences from before we opened it are stale
+    return s
+
+
 @dataclass
 class Links:
     vehicle: Link
     gcs: Link
+    nmea: object | None = None  # a pyserial port with NMEA GPS, if the position comes from there
 
 
 def run(args: argparse.Namespace) -> int:
@@ -129,7 +147,7 @@ def run(args: argparse.Namespace) -> int:
         path = Path(args.log) if args.log else state / "logs" / time.strftime("autopilot-%Y%m%d-%H%M%S.mcap")
         log = TelemetryLog(path, source="ppf autopilot")
         print(f"ppf autopilot: logging to {path}", file=sys.stderr)
-    loop = Loop(autopilot, Links(vehicle, gcs), log)
+    loop = Loop(autopilot, Links(vehicle, gcs, _open_nmea(args.gps_nmea, args.gps_nmea_baud)), log)
     signal.signal(signal.SIGTERM, loop.request_stop)  # leave the loop between messages, never mid-write
     print(f"ppf autopilot: vehicle {args.vehicle}, GCS {args.gcs}", file=sys.stderr)
     try:
@@ -150,6 +168,12 @@ class Loop:
         self.selector = selectors.DefaultSelector()
         self.selector.register(links.vehicle.fileno(), selectors.EVENT_READ, "vehicle")
         self.selector.register(links.gcs.fileno(), selectors.EVENT_READ, "gcs")
+        self.nmea = None
+        self.reported_nmea_errors = 0
+        if links.nmea is not None:
+            self.selector.register(links.nmea.fileno(), selectors.EVENT_READ, "nmea")
+            self.nmea = NmeaReader(DEFAULT_HOME, NmeaFix())
+            autopilot.vehicle.position_from_mavlink = False
         self.last_logged_step = -1
         self.latency_ms = float("nan")  # vehicle datagram read → actuator command sent, last step
         self.stopping = False
@@ -209,7 +233,9 @@ class Loop:
                 self.next_home_request_s = now + 2.0
                 self.send("vehicle", [home_request()])
             for key, _ in self.selector.select(timeout=0.02):
-                if key.data == "vehicle":
+                if key.data == "nmea":
+                    self._read_nmea()
+                elif key.data == "vehicle":
                     t_rx, now = time.perf_counter(), time.monotonic()
                     for msg in self._logged("vehicle", self.links.vehicle.receive()):
                         reply = self._guarded(ap.on_vehicle, msg, now)
@@ -223,6 +249,25 @@ class Loop:
                         self.send("gcs", self._guarded(ap.on_gcs, msg, now))
                     self.send("vehicle", ap.resume_lockstep())
                     self._log_step()
+
+    def _read_nmea(self) -> None:
+        ap, reader = self.ap, self.nmea
+        try:
+            data = self.links.nmea.read(4096)
+        except Exception as exc:
+            ap.say(mavlink.MAV_SEVERITY_WARNING, f"NMEA port: {exc}")
+            return
+        if ap.vehicle.home is not None:
+            reader.home = ap.vehicle.home
+        if reader.feed(data.decode("ascii", "replace")):
+            f = reader.fix
+            ap.vehicle.use_nmea(f.position_ned_m, f.velocity_ne_m_s, f.quality, f.satellites)
+        bad = reader.checksum_errors + reader.parse_errors
+        if bad > self.reported_nmea_errors and (self.reported_nmea_errors == 0 or bad % 10 == 0):
+            ap.say(
+                mavlink.MAV_SEVERITY_WARNING, f"NMEA: {bad} bad sentences skipped of {reader.sentences + bad}"
+            )
+        self.reported_nmea_errors = max(self.reported_nmea_errors, bad)
 
     def _attitude_at_rate(self) -> bool:
         """ATTITUDE arriving at ≥ 80 % of the control rate over the last stretch of vehicle time."""
@@ -243,6 +288,9 @@ class Loop:
         internals = ap.fc.internals()
         internals["mode"] = ap.fc.mode.value
         internals["latency_ms"] = self.latency_ms
+        if self.nmea is not None:
+            internals["nmea_sentences"] = self.nmea.sentences
+            internals["nmea_checksum_errors"] = self.nmea.checksum_errors
         self.log.json("/autopilot/internals", t, internals)
         v = ap.vehicle
         if v.home is not None and v.position_ned_m is not None and ap.last_step_ms % 100 == 0:

@@ -27,12 +27,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from missions.geo import DEFAULT_HOME, Home
 from sitl.model import PAPER_INITIAL_STATE, default_params, load_params
 from sitl.wind import Gust1Cos, parse_wind
 from telemetry import TelemetryLog
 from telemetry.link import Link, LinkError
 
+from .nmea import sentences
 from .sensors import SensorConfig
 from .vehicle import SitlVehicle, VehicleConfig
 
@@ -47,6 +50,42 @@ class SitlOptions:
     realtime: bool = False
     duration_s: float = math.inf
     log: Path | None = None
+    nmea: NmeaOut | None = None
+
+
+class NmeaOut:
+    """GGA + RMC on a serial port at ``rate_hz`` of sim time, optionally corrupted (seeded)."""
+
+    def __init__(self, port: str, baud: int, rate_hz: float, corrupt: float, seed: int) -> None:
+        import serial  # pyserial
+
+        try:
+            self.port = serial.Serial(port, baud, timeout=0, write_timeout=0)
+        except (OSError, ValueError, serial.SerialException) as exc:
+            raise ValueError(f"--nmea {port}: {exc}") from None
+        self.period, self.corrupt = 1.0 / rate_hz, corrupt
+        self.rng = np.random.default_rng(seed + 7919)  # its own stream: NMEA never shifts the model's
+        self.next_t = 0.0
+        self.lost = 0
+
+    def due(self, t_s: float) -> bool:
+        if t_s < self.next_t - 1e-9:
+            return False
+        self.next_t += self.period
+        return True
+
+    def write(self, lines: list[str]) -> None:
+        text = "".join(self._maybe_corrupt(line) for line in lines)
+        try:
+            self.port.write(text.encode("ascii"))
+        except Exception:
+            self.lost += 1
+
+    def _maybe_corrupt(self, line: str) -> str:
+        if self.corrupt <= 0 or self.rng.random() >= self.corrupt:
+            return line
+        k = int(self.rng.integers(1, len(line) - 5))
+        return line[:k] + ("X" if line[k] != "X" else "Y") + line[k + 1 :]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -83,6 +122,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--home", metavar="LAT,LON,ALT", help="home (default 49.1,8.7,110)")
     p.add_argument("--params", metavar="TOML", help="model parameters")
     p.add_argument("--duration", type=float, metavar="S", help="stop after this much sim time")
+    p.add_argument("--nmea", metavar="PORT", help="also send GPS as NMEA GGA + RMC on this serial port")
+    p.add_argument("--nmea-rate", type=float, default=1.0, metavar="HZ", help="NMEA rate (default 1 Hz)")
+    p.add_argument("--nmea-baud", type=int, default=115200, help="NMEA port baud rate (default 115200)")
+    p.add_argument(
+        "--nmea-corrupt", type=float, default=0.0, metavar="P", help="corrupt a sentence with probability P"
+    )
     p.add_argument("--log", metavar="MCAP", help="truth log (default: none)")
     p.set_defaults(handler=run)
 
@@ -138,6 +183,12 @@ def build(args: argparse.Namespace) -> tuple[SitlVehicle, SitlOptions]:
     options = SitlOptions(
         args.link, args.baud, args.speedup, args.realtime, duration, Path(args.log) if args.log else None
     )
+    if args.nmea:
+        if not (math.isfinite(args.nmea_rate) and 0 < args.nmea_rate <= args.rate):
+            raise ValueError(f"--nmea-rate: must be within 0..{args.rate:g} Hz, got {args.nmea_rate!r}")
+        if not (math.isfinite(args.nmea_corrupt) and 0 <= args.nmea_corrupt <= 1):
+            raise ValueError(f"--nmea-corrupt: a probability in 0..1, got {args.nmea_corrupt!r}")
+        options.nmea = NmeaOut(args.nmea, args.nmea_baud, args.nmea_rate, args.nmea_corrupt, args.seed)
     return vehicle, options
 
 
@@ -210,6 +261,13 @@ class Loop:
                 self.log.json("/sitl/events", self.t_ns(), {"text": text})
         self.vehicle.warnings.clear()
 
+    def send_nmea(self) -> None:
+        nmea, v = self.options.nmea, self.vehicle
+        if nmea is None or not nmea.due(v.t_s):
+            return
+        fix = v.cfg.gps_fix and not any(start <= v.t_s < end for start, end in v.gps_outages)
+        nmea.write(sentences(v.sensors.sample(v.t_s, v.sim.x), v.home, fix, v.cfg.satellites))
+
     def log_truth(self) -> None:
         if self.log is None:
             return
@@ -247,6 +305,7 @@ class Loop:
         wall0 = sim0 = None
         while not self.done():
             bundle = v.bundle()
+            self.send_nmea()
             self.log_truth()
             self.answered = False
             self.send(bundle)
@@ -272,6 +331,7 @@ class Loop:
         wall0, sim0 = time.monotonic(), v.t_s
         while not self.done():
             self.send(v.bundle())
+            self.send_nmea()
             self.log_truth()
             self.wait(wall0 + (v.t_s + period - sim0) - time.monotonic())
             v.advance()

@@ -55,6 +55,7 @@ class VehicleState:
     time_ms: int = -1  # the latest vehicle time stamp seen
     counts: dict[str, int] = field(default_factory=dict)
     last: dict[str, object] = field(default_factory=dict)  # the latest message of each kind used
+    position_from_mavlink: bool = True  # False: the position comes from NMEA (use_nmea)
 
     def update(self, msg) -> bool:
         """Take one message; returns whether it was one this state uses."""
@@ -67,12 +68,14 @@ class VehicleState:
             self.attitude_time_ms = _get(msg, "time_boot_ms")
             self.time_ms = max(self.time_ms, self.attitude_time_ms)
         elif kind == "GLOBAL_POSITION_INT":
-            if self.home is None:
+            if self.home is None or not self.position_from_mavlink:
                 return True
             self.position_ned_m, self.velocity_ned_m_s = position_from_global_int(msg, self.home)
             self.position_time_ms = _get(msg, "time_boot_ms")
             self.time_ms = max(self.time_ms, self.position_time_ms)
         elif kind == "GPS_RAW_INT":
+            if not self.position_from_mavlink:
+                return True
             self.gps_fix_type = _get(msg, "fix_type")
             self.gps_satellites = _get(msg, "satellites_visible")
             self.gps_time_ms = self.time_ms
@@ -87,10 +90,27 @@ class VehicleState:
     def measurement(self, t_ms: int | None = None) -> Measurement | None:
         """The measurement at vehicle time ``t_ms`` (default: the latest), or None until the
         home, a position and an attitude have all arrived."""
-        if self.position_ned_m is None or self.attitude_rad is None or self.velocity_ned_m_s is None:
+        if self.position_ned_m is None or self.velocity_ned_m_s is None:
             return None
+        attitude = self.attitude_rad
+        if attitude is None:
+            if self.position_from_mavlink:
+                return None
+            vn, ve, _ = self.velocity_ned_m_s  # NMEA alone: the heading is the course over ground
+            attitude = (0.0, 0.0, math.atan2(ve, vn))
         t = self.time_ms if t_ms is None else t_ms
-        return Measurement(t / 1000.0, self.position_ned_m, self.velocity_ned_m_s, self.attitude_rad)
+        return Measurement(t / 1000.0, self.position_ned_m, self.velocity_ned_m_s, attitude)
+
+    def use_nmea(self, position_ned_m, velocity_ne_m_s, quality: int, satellites: int) -> None:
+        """A GGA (+ RMC) fix from an NMEA port, at the latest vehicle time."""
+        self.position_from_mavlink = False
+        self.gps_fix_type = 3 if quality >= 1 else 0
+        self.gps_satellites = satellites
+        if position_ned_m is not None:
+            self.position_ned_m = tuple(position_ned_m)
+            self.position_time_ms = max(0, self.time_ms)
+        if velocity_ne_m_s is not None:
+            self.velocity_ned_m_s = (velocity_ne_m_s[0], velocity_ne_m_s[1], 0.0)
 
     def finite(self) -> bool:
         values = (*(self.position_ned_m or ()), *(self.velocity_ned_m_s or ()), *(self.attitude_rad or ()))

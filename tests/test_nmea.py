@@ -1,0 +1,107 @@
+"""NMEA GPS: GGA + RMC from the SITL over a real serial line (a pty pair), read by the autopilot
+as its only position source; corrupted sentences are counted and skipped."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from fullstack import autopilot_command, ppf, wait_for
+from pymavlink.dialects.v20 import common as mavlink
+from test_mission_protocol import CIRCLE, TARGET, upload
+
+from autopilot.link.nmea import NmeaFix, NmeaReader
+from missions.geo import DEFAULT_HOME
+from sitl.model import PAPER_INITIAL_STATE
+from sitl.nmea import sentences
+from sitl.sensors import SensorConfig, Sensors
+from telemetry import read_log
+from telemetry.link import Link, free_udp_port
+from telemetry.ptypair import PtyPair
+
+
+def _sample(offset_ne=(123.4, -56.7), t_s=7.5):
+    x = np.array(PAPER_INITIAL_STATE, dtype=float)
+    x[0:2] = offset_ne
+    return Sensors(SensorConfig()).sample(t_s, x)
+
+
+def test_sentences_round_trip_to_millimetres_in_any_chunking():
+    lines = sentences(_sample(), DEFAULT_HOME)
+    assert lines[0].startswith("$GPGGA,120007.50,") and lines[1].startswith("$GPRMC,120007.50,A,")
+    reader = NmeaReader(DEFAULT_HOME, NmeaFix())
+    text = "".join(lines)
+    fixes = sum(reader.feed(text[i : i + 7]) for i in range(0, len(text), 7))
+    assert fixes == 1 and reader.sentences == 2 and reader.checksum_errors == 0
+    n, e, d = reader.fix.position_ned_m
+    # 6 decimals of minutes: 1.85e-3 m in latitude, ~1.2e-3 m in longitude at 49°; altitude in mm.
+    assert abs(n - 123.4) < 2e-3 and abs(e + 56.7) < 2e-3 and abs(d + 230.0) < 1e-3
+    vn, ve = reader.fix.velocity_ne_m_s
+    assert math.hypot(vn - 8.0, ve) < 1e-3  # speed in 0.001 kn (0.5 mm/s)
+
+
+def test_bad_checksums_and_garbage_are_counted_and_skipped():
+    reader = NmeaReader(DEFAULT_HOME, NmeaFix())
+    good = sentences(_sample(), DEFAULT_HOME)
+    broken = good[0][:20] + ("1" if good[0][20] != "1" else "2") + good[0][21:]
+    assert reader.feed(broken + "$GPGGA,nonsense\r\n" + "x" * 2000 + "\n" + good[0]) == 1
+    # The flipped digit and the checksum-less line are both refused (pynmea2 demands a checksum).
+    assert reader.checksum_errors + reader.parse_errors == 2 and reader.sentences == 1
+    no_fix = NmeaReader(DEFAULT_HOME, NmeaFix())
+    assert no_fix.feed("".join(sentences(_sample(), DEFAULT_HOME, fix=False))) == 0
+    assert no_fix.fix.quality == 0 and no_fix.fix.position_ned_m is None
+
+
+@pytest.mark.timeout(180)
+def test_the_autopilot_flies_on_nmea_over_a_serial_line(tmp_path):
+    vehicle_port, gcs_port = free_udp_port(), free_udp_port()
+    out = open(tmp_path / "processes.log", "ab")  # noqa: SIM115
+    with PtyPair(115200) as nmea:
+        sitl = subprocess.Popen(
+            ppf("sitl", "--link", f"udpout:127.0.0.1:{vehicle_port}", "--speedup", "2", "--duration", "30",
+                "--nmea", nmea.paths[0], "--nmea-corrupt", "0.3", "--log", str(tmp_path / "sitl.mcap")),
+            stdout=out, stderr=out,
+        )  # fmt: skip
+        ap_log = tmp_path / "ap.mcap"
+        ap = subprocess.Popen(
+            [
+                *autopilot_command(vehicle_port, gcs_port, tmp_path / "state", ap_log),
+                "--gps-nmea",
+                nmea.paths[1],
+            ],
+            stdout=out,
+            stderr=out,
+        )
+        link = Link(f"udpin:127.0.0.1:{gcs_port}", 255, 190)
+        try:
+            wait_for(link, lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1)
+            assert upload(link, CIRCLE).error is None
+            start = mavlink.MAVLink_command_long_message(
+                *TARGET, mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0
+            )
+            deadline = time.monotonic() + 30
+            while True:  # accepted once the first NMEA fix gives a position
+                link.send([start])
+                ack = wait_for(
+                    link,
+                    lambda m: m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_MISSION_START,
+                )
+                if ack.result == mavlink.MAV_RESULT_ACCEPTED:
+                    break
+                assert time.monotonic() < deadline, "no position from NMEA"
+                time.sleep(0.3)
+            sitl.wait(timeout=120)
+        finally:
+            ap.terminate()
+            ap.wait(timeout=10)
+            link.close()
+            out.close()
+    internals = [r.decoded for r in read_log(ap_log).records if r.topic == "/autopilot/internals"]
+    last = internals[-1]
+    assert last["nmea_sentences"] >= 20  # ~2 per second of sim time, 30 % of them corrupted
+    assert last["nmea_checksum_errors"] >= 1
+    assert any("NMEA:" in t and "bad sentences skipped" in t for t in link.statustexts)
+    assert all(math.isfinite(r["cross_track_m"]) for r in internals[-100:])
