@@ -68,6 +68,7 @@ STREAMS_S = {
     "SERVO_OUTPUT_RAW": 0.25,
     "NAMED_VALUE_FLOAT": 0.2,
 }
+ACTUATOR_COMMANDS = (mavlink.MAV_CMD_DO_SET_SERVO, mavlink.MAV_CMD_DO_SET_ACTUATOR)
 MIN_STREAM_PERIOD_S = 0.01  # 100 Hz per stream at most: a GCS link is not a firehose
 INTERNALS = {  # NAMED_VALUE_FLOAT name (≤ 10 chars): FlightComputer.internals() key
     "lat_e1": "lat_e1",
@@ -170,6 +171,14 @@ class Autopilot:
     def _vehicle_ack(self, msg) -> None:
         """A refused actuator command is reported (first, then every 100th), never dropped silently."""
         if msg.result in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
+            return
+        if msg.command not in ACTUATOR_COMMANDS:  # a stream or home request: worth a note, once
+            if msg.command not in self.command_failures:
+                self.command_failures[msg.command] = 1
+                self.say(
+                    mavlink.MAV_SEVERITY_INFO,
+                    f"vehicle declined request {msg.command} (MAV_RESULT {msg.result})",
+                )
             return
         n = self.command_failures.get(msg.command, 0) + 1
         self.command_failures[msg.command] = n

@@ -286,7 +286,9 @@ class SitlVehicle:
         elif msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             msg_id = int(msg.param1) if math.isfinite(msg.param1) else -1
             interval = msg.param2
-            if not math.isfinite(interval) or msg_id not in DEFAULT_INTERVALS_US:
+            if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME and math.isfinite(interval):
+                result = mavlink.MAV_RESULT_ACCEPTED  # sent every tick regardless: the bundle's end marker
+            elif not math.isfinite(interval) or msg_id not in DEFAULT_INTERVALS_US:
                 result = mavlink.MAV_RESULT_DENIED
             else:
                 if interval == -1:
