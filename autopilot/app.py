@@ -237,12 +237,14 @@ class Loop:
                     self._read_nmea()
                 elif key.data == "vehicle":
                     t_rx, now = time.perf_counter(), time.monotonic()
-                    for msg in self._logged("vehicle", self.links.vehicle.receive()):
+                    received = self.links.vehicle.receive()
+                    for msg in received:  # answer first, log after: the log is not in the control path
                         reply = self._guarded(ap.on_vehicle, msg, now)
                         if reply:
                             self.send("vehicle", reply)
                             self.latency_ms = 1000.0 * (time.perf_counter() - t_rx)
-                        self._log_step()
+                    self._logged("vehicle", received)
+                    self._log_step()
                 else:
                     now = time.monotonic()
                     for msg in self._logged("gcs", self.links.gcs.receive()):
