@@ -262,6 +262,7 @@ class Autopilot:
         if item > self.missions.current and self.fc.mode is Mode.AUTO:
             self.reached.update(range(self.missions.current, item))
             self.missions.current = item
+            self.next_stream_s["MISSION_CURRENT"] = 0.0  # a GCS hears of the change at once
         if g.finished and not self.mission_done:  # the last item is reached; the flight computer holds
             self.mission_done = True
             self.reached.add(self.segment_items[-1])
