@@ -1,0 +1,85 @@
+"""Failsafes on the running stack (real processes, real UDP): a GPS blackout in the middle of
+the circle, and a silent GCS with the hold action."""
+
+from __future__ import annotations
+
+import os
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+from fullstack import receive, running_stack, wait_for
+from pymavlink.dialects.v20 import common as mavlink
+from test_mission_protocol import CIRCLE, TARGET, upload
+
+from autopilot.core import MODE_ENCODING
+from autopilot.flight import Mode
+from telemetry import read_log
+
+
+def _start(link) -> None:
+    start = mavlink.MAVLink_command_long_message(
+        *TARGET, mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0
+    )
+    deadline = time.monotonic() + 30
+    while True:
+        link.send([start])
+        ack = wait_for(
+            link, lambda m: m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_MISSION_START
+        )
+        if ack.result == mavlink.MAV_RESULT_ACCEPTED:
+            return
+        assert time.monotonic() < deadline
+        time.sleep(0.3)
+
+
+def _set(link, name: bytes, value: float) -> None:
+    link.send([mavlink.MAVLink_param_set_message(*TARGET, name, value, mavlink.MAV_PARAM_TYPE_REAL32)])
+    assert (
+        wait_for(link, lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name.decode()).param_value
+        == value
+    )
+
+
+def test_gps_blackout_in_the_circle_then_back_to_the_mission(tmp_path):
+    sitl_args = ("--speedup", "0", "--duration", "90", "--gps-outage", "60:10")
+    with running_stack(tmp_path, sitl_args=sitl_args, autopilot_args=("--wait-for-auto",)) as s:
+        link = s.gcs_link()
+        wait_for(link, lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1)
+        assert upload(link, CIRCLE).error is None
+        _start(link)
+        s.procs["sitl"].wait(timeout=120)
+        link.close()
+    said = "".join(
+        r.decoded["text"] for r in read_log(s.log).records if r.topic == "/mavlink/gcs/out/STATUSTEXT"
+    )
+    assert "GPS lost 2 s: neutral brakes, 150 N" in said and "GPS back: controllers restarted" in said
+    truth = [r.decoded for r in read_log(s.sitl_log).records if r.topic == "/sitl/truth"]
+    during = [r for r in truth if 63.0 <= r["t_s"] < 70.0]  # the actuators have followed the failsafe
+    assert all(abs(r["command_thrust_N"] - 150.0) < 0.01 and r["command_delta_a"] == 0.0 for r in during)
+    after = [r["command_delta_a"] for r in truth if r["t_s"] > 75.0]
+    assert len(set(after)) > 10  # the controllers steer again
+
+
+def test_a_silent_gcs_with_the_hold_action_holds_and_resumes(tmp_path):
+    with running_stack(tmp_path, sitl_args=("--speedup", "1"), autopilot_args=()) as s:
+        link = s.gcs_link()
+        wait_for(link, lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1)
+        _set(link, b"FS_GCS_TIMEOUT", 1.0)
+        _set(link, b"FS_GCS_ACTION", 1.0)
+        assert upload(link, CIRCLE).error is None
+        _start(link)
+        auto, hold = MODE_ENCODING[Mode.AUTO], MODE_ENCODING[Mode.HOLD]
+        wait_for(link, lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == auto)
+        # Say nothing for a while: only listen.
+        wait_for(link, lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == hold, timeout_s=10)
+        assert any("GCS link lost" in t and "holding" in t for t in link.statustexts)
+        # The GCS is back, with its 1 Hz heartbeat as a real one sends (here faster than the 1 s timeout).
+        deadline, modes = time.monotonic() + 10, []
+        while time.monotonic() < deadline and auto not in modes[-1:]:
+            link.send([mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)])
+            modes += [m.custom_mode for m in receive(link) if m.get_type() == "HEARTBEAT"]
+            time.sleep(0.3)
+        assert modes and modes[-1] == auto, link.statustexts
+        receive(link)
+        assert any("GCS link regained" in t for t in link.statustexts)
+        link.close()
