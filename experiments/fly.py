@@ -14,6 +14,7 @@ import argparse
 import json
 import math
 import os
+import select
 import subprocess
 import sys
 import time
@@ -204,8 +205,6 @@ def _check_alive(procs: list[subprocess.Popen]) -> None:
 
 
 def _receive(gcs: Link, timeout_s: float) -> list:
-    import select
-
     select.select([gcs.fileno()], [], [], timeout_s)
     return gcs.receive()
 
