@@ -9,6 +9,8 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from .report import json_safe, short
+
 NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune", "wind-bound")
 
 
@@ -156,17 +158,17 @@ def run(args: argparse.Namespace) -> int:
     payload = results[names[0]] if len(names) == 1 else results
     if out:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "metrics.json").write_text(json.dumps(_clean(payload), indent=2), encoding="utf-8")
+        (out / "metrics.json").write_text(json.dumps(json_safe(payload), indent=2), encoding="utf-8")
         (out / "report.md").write_text(render(sections, variants, _stability(), bound), encoding="utf-8")
         print(f"wrote {out}/report.md, metrics.json and figures", file=sys.stderr)
     if args.json:
-        print(json.dumps(_clean(payload), indent=2))
+        print(json.dumps(json_safe(payload), indent=2))
     elif not out:
         for name, per in results.items():
             print(f"{name}:")
             for c, m in per.items():
                 shown = {k: v for k, v in m.items() if not isinstance(v, list)}
-                print(f"  {c}: " + ", ".join(f"{k}={_short(v)}" for k, v in shown.items()))
+                print(f"  {c}: " + ", ".join(f"{k}={short(v)}" for k, v in shown.items()))
     return 0
 
 
@@ -175,7 +177,7 @@ def _wind_bound(args: argparse.Namespace, controllers: tuple[str, ...]) -> int:
 
     result = wind_step_bound(build("circle", args), controllers, seed=args.seed)
     if args.json:
-        print(json.dumps(_clean(result), indent=2))
+        print(json.dumps(json_safe(result), indent=2))
         return 0
     flown = ", ".join(f"{c} {v:.2f} m" for c, v in result["lateral_max_after_wind_m"].items())
     print(
@@ -263,18 +265,3 @@ def _no_lag(cfg):
         lateral=replace(cfg.lateral, input_lag_s=0.0),
         longitudinal=replace(cfg.longitudinal, input_lag_s=0.0),
     )
-
-
-def _short(v) -> str:
-    return f"{v:.3g}" if isinstance(v, float) else str(v)
-
-
-def _clean(obj):
-    """JSON-safe: NaN and inf become null."""
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items() if not k.startswith("_")}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj

@@ -41,6 +41,7 @@ from telemetry import read_log
 from telemetry.link import Link, free_udp_port
 
 from . import metrics
+from .report import json_safe, short
 
 PAPER_WIND = "1,2,0@200"
 GCS_IDS = (255, 190)
@@ -117,28 +118,12 @@ def run(args: argparse.Namespace) -> int:
         summary.setdefault("plots", []).append(result.plot)
         summary.setdefault("wall_s", {})[controller] = result.wall_s
         if not args.json:
-            shown = ", ".join(
-                f"{k}={_short(v)}" for k, v in result.metrics.items() if not isinstance(v, list)
-            )
+            shown = ", ".join(f"{k}={short(v)}" for k, v in result.metrics.items() if not isinstance(v, list))
             print(f"{controller}: {shown}")
             print(f"  logs: {', '.join(result.logs)}; plot: {result.plot}; {result.wall_s:.1f} s wall")
     if args.json:
-        print(json.dumps(_clean(summary), indent=2))
+        print(json.dumps(json_safe(summary), indent=2))
     return 0
-
-
-def _short(v) -> str:
-    return f"{v:.3g}" if isinstance(v, float) else str(v)
-
-
-def _clean(obj):
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
 
 
 def _ppf(*args: str) -> list[str]:

@@ -64,6 +64,23 @@ CHANGES = """\
 """
 
 
+def short(v) -> str:
+    """A metric for a one-line summary."""
+    return f"{v:.3g}" if isinstance(v, float) else str(v)
+
+
+def json_safe(obj):
+    """Metrics as JSON can carry them: NaN and inf become null; keys starting with "_" (private
+    series) are left out."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items() if not k.startswith("_")}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
 def _fmt(v) -> str:
     if v is None:
         return "—"

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from missions.geo import Home
+from missions.geometry import wrap_pi
 from sitl.model.dynamics import velocity_ned_of
 
 GPS_FIX_3D = 3
@@ -92,16 +93,12 @@ def f32(value: float) -> float:
     return struct.unpack("<f", struct.pack("<f", value))[0]
 
 
-def wrap_pi(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
-
-
 def time_boot_ms(t_s: float) -> int:
     return round(t_s * 1000.0)
 
 
 def attitude_fields(t_ms: int, s: SensorSample) -> dict:
-    """ATTITUDE (30): float32 angles, yaw wrapped to [−π, π)."""
+    """ATTITUDE (30): float32 angles, yaw wrapped to (−π, π]."""
     roll, pitch, yaw = s.attitude_rad
     p, q, r = s.rates_rad_s
     return {

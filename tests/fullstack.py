@@ -91,3 +91,22 @@ def wait_for(link: Link, predicate, timeout_s: float = 20.0, send=None):
                 link.pending.extend(msgs[i + 1 :])  # the rest of the batch waits for the next call
                 return msg
     raise AssertionError(f"timed out; saw {sorted(set(seen))}")
+
+
+def start_mission(link: Link, timeout_s: float = 30.0) -> None:
+    """MAV_CMD_MISSION_START, repeated while the autopilot answers TEMPORARILY_REJECTED (it has
+    no position from the vehicle yet), as a pilot would press start again."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    start = mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
+    deadline = time.monotonic() + timeout_s
+    while True:
+        link.send([start])
+        ack = wait_for(
+            link, lambda m: m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_MISSION_START
+        )
+        if ack.result == mavlink.MAV_RESULT_ACCEPTED:
+            return
+        assert ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED, ack.result
+        assert time.monotonic() < deadline, "the autopilot never had a position to start from"
+        time.sleep(0.3)

@@ -10,7 +10,7 @@ import time
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
-from fullstack import ppf, receive, running_stack, wait_for
+from fullstack import ppf, receive, running_stack, start_mission, wait_for
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.flight import Command
@@ -89,19 +89,7 @@ def test_the_autopilot_flies_the_sitl_through_the_ardupilot_backend(tmp_path):
         )
         assert wait_for(link, lambda m: m.get_type() == "PARAM_VALUE").param_value == 0.0
         assert upload(link, CIRCLE).error is None
-        start = mavlink.MAVLink_command_long_message(
-            *TARGET, mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0
-        )
-        deadline = time.monotonic() + 20
-        while True:
-            link.send([start])
-            ack = wait_for(
-                link, lambda m: m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_MISSION_START
-            )
-            if ack.result == mavlink.MAV_RESULT_ACCEPTED:
-                break
-            assert time.monotonic() < deadline
-            time.sleep(0.3)
+        start_mission(link, timeout_s=20)
         time.sleep(4.0)
         assert not any("refused command" in t for t in link.statustexts)
         link.close()

@@ -7,29 +7,13 @@ import os
 import time
 
 os.environ.setdefault("MAVLINK20", "1")
-from fullstack import receive, running_stack, wait_for
+from fullstack import receive, running_stack, start_mission, wait_for
 from pymavlink.dialects.v20 import common as mavlink
 from test_mission_protocol import CIRCLE, TARGET, upload
 
 from autopilot.core import MODE_ENCODING
 from autopilot.flight import Mode
 from telemetry import read_log
-
-
-def _start(link) -> None:
-    start = mavlink.MAVLink_command_long_message(
-        *TARGET, mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0
-    )
-    deadline = time.monotonic() + 30
-    while True:
-        link.send([start])
-        ack = wait_for(
-            link, lambda m: m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_MISSION_START
-        )
-        if ack.result == mavlink.MAV_RESULT_ACCEPTED:
-            return
-        assert time.monotonic() < deadline
-        time.sleep(0.3)
 
 
 def _set(link, name: bytes, value: float) -> None:
@@ -46,7 +30,7 @@ def test_gps_blackout_in_the_circle_then_back_to_the_mission(tmp_path):
         link = s.gcs_link()
         wait_for(link, lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1)
         assert upload(link, CIRCLE).error is None
-        _start(link)
+        start_mission(link)
         s.procs["sitl"].wait(timeout=120)
         link.close()
     said = "".join(
@@ -67,7 +51,7 @@ def test_a_silent_gcs_with_the_hold_action_holds_and_resumes(tmp_path):
         _set(link, b"FS_GCS_TIMEOUT", 1.0)
         _set(link, b"FS_GCS_ACTION", 1.0)
         assert upload(link, CIRCLE).error is None
-        _start(link)
+        start_mission(link)
         auto, hold = MODE_ENCODING[Mode.AUTO], MODE_ENCODING[Mode.HOLD]
         wait_for(link, lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == auto)
         # Say nothing for a while: only listen.

@@ -5,13 +5,11 @@ from __future__ import annotations
 
 import math
 import subprocess
-import time
 
 import numpy as np
 import pytest
-from fullstack import autopilot_command, ppf, wait_for
-from pymavlink.dialects.v20 import common as mavlink
-from test_mission_protocol import CIRCLE, TARGET, upload
+from fullstack import autopilot_command, ppf, start_mission, wait_for
+from test_mission_protocol import CIRCLE, upload
 
 from autopilot.link.nmea import NmeaFix, NmeaReader
 from missions.geo import DEFAULT_HOME
@@ -79,20 +77,7 @@ def test_the_autopilot_flies_on_nmea_over_a_serial_line(tmp_path):
         try:
             wait_for(link, lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1)
             assert upload(link, CIRCLE).error is None
-            start = mavlink.MAVLink_command_long_message(
-                *TARGET, mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0
-            )
-            deadline = time.monotonic() + 30
-            while True:  # accepted once the first NMEA fix gives a position
-                link.send([start])
-                ack = wait_for(
-                    link,
-                    lambda m: m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_MISSION_START,
-                )
-                if ack.result == mavlink.MAV_RESULT_ACCEPTED:
-                    break
-                assert time.monotonic() < deadline, "no position from NMEA"
-                time.sleep(0.3)
+            start_mission(link)  # accepted once the first NMEA fix gives a position
             sitl.wait(timeout=120)
         finally:
             ap.terminate()
