@@ -18,7 +18,7 @@ import selectors
 import signal
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -66,6 +66,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gps-nmea", metavar="PORT", help="position and course from NMEA GGA/RMC on this port")
     p.add_argument("--gps-nmea-baud", type=int, default=115200, help="NMEA port baud rate (default 115200)")
     p.add_argument(
+        "--gps-nmea-rate",
+        type=float,
+        default=1.0,
+        metavar="HZ",
+        help="NMEA fixes per second; in lockstep each tick a fix is due waits for it (default 1)",
+    )
+    p.add_argument("--rate", type=float, metavar="HZ", help="control rate (default 50; the paper's rig: 1)")
+    p.add_argument(
         "--servos", default="1,2,3", metavar="L,R,T", help="output numbers of left, right, throttle"
     )
     p.add_argument(
@@ -76,6 +84,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--log", metavar="MCAP", help="log file (default: STATE_DIR/logs/autopilot-<time>.mcap)")
     p.add_argument("--no-log", action="store_true", help="do not write a log")
+    p.add_argument(
+        "--lockstep",
+        action=argparse.BooleanOptionalAction,
+        help="step on the vehicle's bundle end marker and answer every tick, as a lockstep ppf sitl "
+        "expects (default: on for --backend sitl, off for the hardware backends)",
+    )
     p.add_argument(
         "--wait-for-auto",
         action="store_true",
@@ -116,6 +130,9 @@ def _open_nmea(port: str | None, baud: int):
     return s
 
 
+NMEA_WAIT_S = 0.75  # a GGA + RMC pair takes 0.3 s at 4800 baud; past this the fix is lost
+
+
 @dataclass
 class Links:
     vehicle: Link
@@ -128,13 +145,21 @@ def run(args: argparse.Namespace) -> int:
     params = Parameters(path=state / "params.json")
     if args.controller:
         params.override("CTRL_TYPE", float(CONTROLLERS.index(args.controller)))
+    if args.rate is not None:
+        try:
+            params.config = replace(params.config, control_rate_hz=args.rate)
+        except ValueError as exc:
+            raise ValueError(f"--rate: {exc}") from None
+    if not (math.isfinite(args.gps_nmea_rate) and 0 < args.gps_nmea_rate <= 50):
+        raise ValueError(f"--gps-nmea-rate: within 0..50 Hz, got {args.gps_nmea_rate!r}")
     missions = MissionServer(state / "mission.json")
     options = AutopilotOptions(
         backend=args.backend,
-        lockstep=args.backend == "sitl",
+        lockstep=args.backend == "sitl" if args.lockstep is None else args.lockstep,
         wait_for_auto=args.wait_for_auto,
         outputs=_outputs(args.servos, args.pwm),
         max_command_rate_hz=_command_rate(args.vehicle, args.baud, args.backend),
+        nmea_rate_hz=args.gps_nmea_rate if args.gps_nmea else None,
     )
     autopilot = Autopilot(params, missions, options)
     try:
@@ -170,6 +195,7 @@ class Loop:
         self.selector.register(links.gcs.fileno(), selectors.EVENT_READ, "gcs")
         self.nmea = None
         self.reported_nmea_errors = 0
+        self.nmea_held: tuple[int, float] | None = None  # (held tick ms, since when) waiting for NMEA
         if links.nmea is not None:
             self.selector.register(links.nmea.fileno(), selectors.EVENT_READ, "nmea")
             self.nmea = NmeaReader(DEFAULT_HOME, NmeaFix())
@@ -232,9 +258,11 @@ class Loop:
                 # A flight controller sends HOME_POSITION on request (ArduPilot only then).
                 self.next_home_request_s = now + 2.0
                 self.send("vehicle", [home_request()])
+            self._nmea_watch(now)
             for key, _ in self.selector.select(timeout=0.02):
                 if key.data == "nmea":
                     self._read_nmea()
+                    self._log_step()
                 elif key.data == "vehicle":
                     t_rx, now = time.perf_counter(), time.monotonic()
                     received = self.links.vehicle.receive()
@@ -252,6 +280,16 @@ class Loop:
                     self.send("vehicle", ap.resume_lockstep())
                     self._log_step()
 
+    def _nmea_watch(self, now: float) -> None:
+        """A lockstep tick held for an NMEA fix that does not come is stepped without it."""
+        if not self.ap.waiting_for_nmea:
+            self.nmea_held = None
+        elif self.nmea_held is None or self.nmea_held[0] != self.ap.pending_tick_ms:
+            self.nmea_held = (self.ap.pending_tick_ms, now)
+        elif now - self.nmea_held[1] > NMEA_WAIT_S:
+            self.send("vehicle", self.ap.nmea_timeout())
+            self._log_step()
+
     def _read_nmea(self) -> None:
         ap, reader = self.ap, self.nmea
         try:
@@ -261,9 +299,13 @@ class Loop:
             return
         if ap.vehicle.home is not None:
             reader.home = ap.vehicle.home
-        if reader.feed(data.decode("ascii", "replace")):
+        updates, epochs = reader.updates, reader.epochs
+        reader.feed(data.decode("ascii", "replace"))
+        if reader.updates > updates:
             f = reader.fix
             ap.vehicle.use_nmea(f.position_ned_m, f.velocity_ne_m_s, f.quality, f.satellites)
+        if reader.epochs > epochs:
+            self.send("vehicle", ap.nmea_epoch())
         bad = reader.checksum_errors + reader.parse_errors
         if bad > self.reported_nmea_errors and (self.reported_nmea_errors == 0 or bad % 10 == 0):
             ap.say(

@@ -92,7 +92,9 @@ class AutopilotOptions:
     lockstep: bool = True  # step on the vehicle's bundle end marker (a lockstep SITL)
     wait_for_auto: bool = False  # lockstep: hold the simulation at its first tick until AUTO
     outputs: OutputMap = field(default_factory=OutputMap)
-    max_command_rate_hz: float = math.inf  # what the link carries (a 57600-baud radio: ~40 sets/s)
+    max_command_rate_hz: float = math.inf  # what the link carries (a 57600-baud radio: ~40 sets/s);
+    # not applied in lockstep, where the simulation waits for every tick's command set
+    nmea_rate_hz: float | None = None  # position from NMEA at this rate: lockstep ticks wait for it
 
 
 class Autopilot:
@@ -118,6 +120,9 @@ class Autopilot:
         self.command: Command = NEUTRAL
         self.last_step_ms = -1
         self.pending_tick_ms: int | None = None  # lockstep tick not yet answered
+        self.next_nmea_ms = 0.0  # lockstep with NMEA: the vehicle time the next fix is due
+        self.nmea_fresh = False  # a complete NMEA fix arrived since the last one was due
+        self.nmea_late = 0  # due fixes that never came (stepped without them)
         self.reply: list = []
         self.next_stream_s: dict[str, float] = {}
         self.stream_period_override: dict[str, float] = {}
@@ -207,19 +212,60 @@ class Autopilot:
                 self.say(
                     mavlink.MAV_SEVERITY_WARNING, f"vehicle ticks every {gap} ms, control at {period_ms:g} ms"
                 )
-        # --wait-for-auto holds only the first tick: later IDLE periods must not freeze the sim.
-        if (
-            self.options.lockstep
-            and self.options.wait_for_auto
-            and self.fc.mode is Mode.IDLE
-            and self.last_step_ms < 0
-        ):
+        if self._held_for_auto() or self._held_for_nmea(t_ms):
             self.pending_tick_ms = t_ms
             return []
         return self._step(t_ms)
 
+    def _held_for_auto(self) -> bool:
+        # --wait-for-auto holds only the first tick: later IDLE periods must not freeze the sim.
+        o = self.options
+        return o.lockstep and o.wait_for_auto and self.fc.mode is Mode.IDLE and self.last_step_ms < 0
+
+    def _nmea_due(self, t_ms: int) -> bool:
+        """Lockstep with NMEA: the SITL writes a fix at this tick (its schedule from t = 0)."""
+        return (
+            self.options.lockstep
+            and self.options.nmea_rate_hz is not None
+            and t_ms >= self.next_nmea_ms - 0.5
+        )
+
+    def _held_for_nmea(self, t_ms: int) -> bool:
+        return self._nmea_due(t_ms) and not self.nmea_fresh
+
+    @property
+    def waiting_for_nmea(self) -> bool:
+        """A lockstep tick is held for its NMEA fix (and for nothing else)."""
+        t_ms = self.pending_tick_ms
+        return t_ms is not None and not self._held_for_auto() and self._held_for_nmea(t_ms)
+
+    def nmea_epoch(self) -> list:
+        """A complete NMEA fix arrived: answer the tick held for it, if any."""
+        self.nmea_fresh = True
+        return self.resume_lockstep()
+
+    def nmea_timeout(self) -> list:
+        """The fix a held tick waits for has not come (lost or corrupted): step without it."""
+        if (
+            self.pending_tick_ms is None
+            or self._held_for_auto()
+            or not self._held_for_nmea(self.pending_tick_ms)
+        ):
+            return []
+        self.nmea_late += 1
+        if self.nmea_late == 1 or self.nmea_late % 10 == 0:
+            self.say(
+                mavlink.MAV_SEVERITY_WARNING, f"NMEA: {self.nmea_late} due fixes missing, stepped without"
+            )
+        return self._step(self.pending_tick_ms)
+
     def _step(self, t_ms: int) -> list:
         self.pending_tick_ms = None
+        if self._nmea_due(t_ms):  # this tick takes the due fix (or goes without it)
+            period_ms = 1000.0 / self.options.nmea_rate_hz
+            while self.next_nmea_ms <= t_ms + 0.5:
+                self.next_nmea_ms += period_ms
+            self.nmea_fresh = False
         m = self.vehicle.measurement(t_ms)
         cfg, fs = self.fc.config, self.failsafes
         flying = self.fc.control_started and self.fc.mode is not Mode.IDLE
@@ -237,7 +283,8 @@ class Autopilot:
         self.last_step_ms = t_ms
         self._collect_events()
         o = self.options
-        if o.backend != "sitl" and (t_ms - self.last_command_ms) < 1000.0 / o.max_command_rate_hz - 0.5:
+        throttled = o.backend != "sitl" and not o.lockstep  # lockstep: the link's own speed paces the sim
+        if throttled and (t_ms - self.last_command_ms) < 1000.0 / o.max_command_rate_hz - 0.5:
             return []  # the link cannot carry a command set every tick: the next one goes out later
         self.last_command_ms = t_ms
         self.reply = actuator_messages(
@@ -302,9 +349,10 @@ class Autopilot:
         return None
 
     def resume_lockstep(self) -> list:
-        """In wait-for-auto lockstep, answer the held tick once flying."""
-        if self.pending_tick_ms is not None and self.fc.mode is not Mode.IDLE:
-            return self._step(self.pending_tick_ms)
+        """Answer a held lockstep tick once nothing holds it (flying; the due NMEA fix here)."""
+        t_ms = self.pending_tick_ms
+        if t_ms is not None and not self._held_for_auto() and not self._held_for_nmea(t_ms):
+            return self._step(t_ms)
         return []
 
     # ---- GCS link ------------------------------------------------------------------------------

@@ -2,7 +2,8 @@
 
 Owns the orchestration: start ``ppf sitl`` and ``ppf autopilot`` as processes on free loopback
 ports (lockstep; the autopilot holds the simulation at its first tick until the mission
-starts, so every run is the same), act as the GCS — upload the mission over the GCS link with
+starts, so every run is the same) — or, with ``--serial BAUD``, on the two ends of a baud-paced
+pty pair as a USB cable would join them — act as the GCS — upload the mission over the GCS link with
 the mission protocol, start it with MAV_CMD_DO_SET_MODE as MAVSDK does — wait for the end,
 stop the processes so their logs are closed, and summarise the flight from the SITL's truth
 log with the experiments' metric names (and a PNG).
@@ -11,6 +12,7 @@ log with the experiments' metric names (and a PNG).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -30,20 +32,28 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.core import MODE_ENCODING
 from autopilot.flight import CONTROLLERS, FlightConfig, Mode
 from autopilot.guidance import Guidance
+from autopilot.link.backends import BACKENDS
 from gcs.transfer import MissionUpload
 from missions.examples import example_path
 from missions.formats import load_mission
 from missions.geo import DEFAULT_HOME, Home
 from missions.geometry import Path as FlightPath
 from missions.model import MissionItem, mission_path
-from sitl.model import default_params
+from sitl.model import PAPER_INITIAL_STATE, default_params
+from sitl.sensors import SensorConfig, Sensors
+from sitl.wind import parse_wind
 from telemetry import read_log
 from telemetry.link import Link, free_udp_port
+from telemetry.ptypair import PtyPair
 
 from . import metrics
 from .report import json_safe, short
+from .runner import FlightSetup, mavlink_measurement, nmea_measurement
+from .runner import fly as run_in_process
 
 PAPER_WIND = "1,2,0@200"
+HIL_RATE_HZ = 1.0  # the paper's semi-physical rig: GPS and control at 1 Hz
+NMEA_BAUD = 115200
 GCS_IDS = (255, 190)
 
 
@@ -57,6 +67,9 @@ class FlyOptions:
     wind: list[str] = field(default_factory=list)
     out: Path = Path("ppf-logs")
     quiet: bool = False
+    backend: str = "sitl"  # the autopilot's actuator backend (lockstep whichever it is)
+    serial_baud: int | None = None  # vehicle link over a baud-paced pty pair instead of UDP
+    hil: bool = False  # the paper's semi-physical rig: 1 Hz control, GPS as 1 Hz NMEA over a pty
 
 
 @dataclass
@@ -93,6 +106,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out", default="ppf-logs", metavar="DIR", help="logs and plot go here (default ppf-logs/)"
     )
+    p.add_argument(
+        "--backend", choices=BACKENDS, default="sitl", help="the autopilot's actuator commands (default sitl)"
+    )
+    p.add_argument(
+        "--serial",
+        type=int,
+        metavar="BAUD",
+        help="vehicle link over a serial line (a pty pair paced to BAUD, as ppf serial-pair) instead of UDP",
+    )
+    p.add_argument(
+        "--hil",
+        action="store_true",
+        help="the paper's semi-physical configuration: 1 Hz control, GPS as 1 Hz NMEA over a 115200-baud pty",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=run)
 
@@ -110,8 +137,9 @@ def run(args: argparse.Namespace) -> int:
     for controller in controllers:
         out = Path(args.out) / f"{stamp}-{controller}"
         options = FlyOptions(
-            mission, controller, args.duration, args.speedup, args.realtime, wind, out, args.json
-        )
+            mission, controller, args.duration, args.speedup, args.realtime, wind, out, args.json,
+            args.backend, args.serial, args.hil,
+        )  # fmt: skip
         result = fly(options)
         summary[controller] = result.metrics
         summary["logs"] += result.logs
@@ -135,24 +163,49 @@ def fly(o: FlyOptions) -> FlightResult:
     items, file_home = load_mission(o.mission)
     home = DEFAULT_HOME if file_home is None else file_home
     o.out.mkdir(parents=True, exist_ok=True)
-    vehicle_port = free_udp_port()
     gcs_port = free_udp_port()
-    while gcs_port == vehicle_port:
-        gcs_port = free_udp_port()
+    with contextlib.ExitStack() as stack:
+        if o.serial_baud is None:
+            vehicle_port = free_udp_port()
+            while vehicle_port == gcs_port:
+                vehicle_port = free_udp_port()
+            ends = (f"udpout:127.0.0.1:{vehicle_port}", f"udpin:127.0.0.1:{vehicle_port}")
+        else:
+            ends = stack.enter_context(PtyPair(o.serial_baud)).paths
+        nmea = stack.enter_context(PtyPair(NMEA_BAUD)).paths if o.hil else None
+        return _fly(o, items, home, ends, gcs_port, nmea)
+
+
+def _fly(
+    o: FlyOptions,
+    items: list[MissionItem],
+    home: Home,
+    ends: tuple[str, str],
+    gcs_port: int,
+    nmea: tuple[str, str] | None,
+) -> FlightResult:
     sitl_log, ap_log = o.out / "sitl.mcap", o.out / "autopilot.mcap"
+    baud = str(o.serial_baud or 115200)
     sitl_cmd = _ppf(
-        "sitl", "--link", f"udpout:127.0.0.1:{vehicle_port}", "--duration", repr(o.duration_s),
+        "sitl", "--link", ends[0], "--baud", baud, "--duration", repr(o.duration_s),
         "--log", str(sitl_log), "--home", f"{home.lat_deg!r},{home.lon_deg!r},{home.alt_m!r}",
     )  # fmt: skip
     sitl_cmd += ["--realtime"] if o.realtime else ["--speedup", repr(o.speedup)]
     for w in o.wind:
         sitl_cmd += ["--wind", w]
     ap_cmd = _ppf(
-        "autopilot", "--vehicle", f"udpin:127.0.0.1:{vehicle_port}", "--gcs", f"udpout:127.0.0.1:{gcs_port}",
+        "autopilot", "--vehicle", ends[1], "--baud", baud, "--gcs", f"udpout:127.0.0.1:{gcs_port}",
         "--state-dir", str(o.out / "state"), "--log", str(ap_log), "--controller", o.controller,
+        "--backend", o.backend,
     )  # fmt: skip
     if not o.realtime:
-        ap_cmd.append("--wait-for-auto")
+        ap_cmd += ["--lockstep", "--wait-for-auto"]
+    if nmea is not None:  # the semi-physical rig: position from 1 Hz NMEA, control at 1 Hz
+        rate = str(HIL_RATE_HZ)
+        sitl_cmd += ["--rate", rate, "--gps-rate", rate, "--nmea", nmea[0], "--nmea-rate", rate]
+        sitl_cmd += ["--nmea-baud", str(NMEA_BAUD)]
+        ap_cmd += ["--rate", rate, "--gps-nmea", nmea[1], "--gps-nmea-rate", rate]
+        ap_cmd += ["--gps-nmea-baud", str(NMEA_BAUD)]
     gcs = Link(f"udpin:127.0.0.1:{gcs_port}", *GCS_IDS)
     t_start = time.monotonic()
     stderr = open(o.out / "processes.log", "wb")  # noqa: SIM115 - closed below
@@ -242,6 +295,8 @@ def _start(gcs: Link, procs, timeout_s: float = 30.0) -> None:
 def _wait_end(procs: list[subprocess.Popen], o: FlyOptions) -> None:
     """Until the SITL ends the flight (its --duration); the autopilot must stay up meanwhile."""
     pace = o.speedup if o.speedup > 0 else 5.0  # flat out is well above 5× on any machine we know
+    if o.serial_baud is not None:  # the line paces lockstep: ≤ 400 bytes a 50 Hz tick, 8N1
+        pace = min(pace, o.serial_baud / 10.0 / 400.0 / 50.0)
     limit = 60.0 + o.duration_s / (1.0 if o.realtime else pace)
     autopilot, sitl = procs
     deadline = time.monotonic() + limit
@@ -300,6 +355,31 @@ def truth_metrics(sitl_log: Path, items: list[MissionItem], home: Home, wind_tim
     log = tracking(arrays, path, cfg.k_e_m, cfg.startup_delay_s)
     wind_time = wind_time_s if wind_time_s is not None and log["t_s"][-1] > wind_time_s else None
     return metrics.compute(log, default_params().thrust_max, wind_time), log, path
+
+
+def in_process_reference(
+    items: list[MissionItem],
+    home: Home,
+    duration_s: float,
+    wind: list[str],
+    controller: str = "smc",
+    hil: bool = False,
+) -> tuple[dict, FlightPath]:
+    """The flight ``ppf fly`` makes, in one process: the same model, sensors and flight computer,
+    with the measurements quantised exactly as the full stack carries them (MAVLink, or NMEA
+    for ``hil``); the per-tick log arrays and the path."""
+    rate = HIL_RATE_HZ if hil else FlightConfig().control_rate_hz
+    sensors = SensorConfig(rate)
+    first = Sensors(sensors).sample(0.0, np.array(PAPER_INITIAL_STATE))
+    measure = nmea_measurement if hil else mavlink_measurement
+    path, _ = mission_path(items, home, start_ne=measure(first, home).position_ned_m[:2])
+    flight = FlightConfig(control_rate_hz=rate, controller=controller)
+    wind_field = parse_wind(wind) if wind else None
+    setup = FlightSetup(
+        path, PAPER_INITIAL_STATE, duration_s, flight, default_params(), sensors, wind_field,
+        mavlink_home=home, nmea=hil,
+    )  # fmt: skip
+    return run_in_process(setup).arrays(), path
 
 
 def _plot(o: FlyOptions, path: FlightPath, log: dict) -> str | None:

@@ -19,9 +19,11 @@ import numpy as np
 from autopilot.flight import Command, FlightComputer, FlightConfig, Measurement
 from autopilot.link.backends import hil_controls
 from autopilot.link.decode import attitude_from, position_from_global_int
+from autopilot.link.nmea import NmeaFix, NmeaReader
 from missions.geo import Home
 from missions.geometry import Path
 from sitl.model import Params, Simulator, default_params
+from sitl.nmea import sentences
 from sitl.sensors import (
     SensorConfig,
     Sensors,
@@ -73,6 +75,9 @@ class FlightSetup:
     # Set: measurements and commands take MAVLink's path about this home (1e-7° lat/lon, mm,
     # cm/s, float32 attitude and controls, ms stamps), exactly as ``ppf fly`` carries them.
     mavlink_home: Home | None = None
+    # With mavlink_home: position and velocity come as NMEA GGA + RMC instead (the semi-physical
+    # rig: 1e-6 minutes, mm, 0.001 kn, 0.01°, no vertical velocity), the heading from ATTITUDE.
+    nmea: bool = False
 
 
 def fly(setup: FlightSetup) -> FlightLog:
@@ -96,7 +101,8 @@ def fly(setup: FlightSetup) -> FlightLog:
             cmd: Command = fc.step(m)
             delta_a, thrust = cmd.delta_a, min(thrust_max, cmd.thrust_N)
         else:
-            delta_a, thrust = _mavlink_step(fc, sample, home, setup.params.thrust_max)
+            m = nmea_measurement(sample, home) if setup.nmea else mavlink_measurement(sample, home)
+            delta_a, thrust = _mavlink_step(fc, m, setup.params.thrust_max)
         log.t_s.append(t)
         log.states.append(sim.x)
         log.commands.append((delta_a, 0.0, thrust))
@@ -117,8 +123,18 @@ def mavlink_measurement(sample: SensorSample, home: Home) -> Measurement:
     return Measurement(t_ms / 1000.0, position, velocity, attitude_from(attitude_fields(t_ms, sample)))
 
 
-def _mavlink_step(fc: FlightComputer, sample: SensorSample, home: Home, thrust_max_N: float):
-    cmd = fc.step(mavlink_measurement(sample, home))
+def nmea_measurement(sample: SensorSample, home: Home) -> Measurement:
+    """What the autopilot measures from NMEA GGA + RMC (``--gps-nmea``) and the SITL's ATTITUDE."""
+    t_ms = time_boot_ms(sample.t_s)
+    reader = NmeaReader(home, NmeaFix())
+    reader.feed("".join(sentences(sample, home)))
+    vn, ve = reader.fix.velocity_ne_m_s
+    attitude = attitude_from(attitude_fields(t_ms, sample))
+    return Measurement(t_ms / 1000.0, reader.fix.position_ned_m, (vn, ve, 0.0), attitude)
+
+
+def _mavlink_step(fc: FlightComputer, m: Measurement, thrust_max_N: float):
+    cmd = fc.step(m)
     controls = [f32(c) for c in hil_controls(cmd, fc.config.thrust_max_N)]
     (delta_a, _, thrust), _ = command_from_hil_controls(controls, thrust_max_N)
     return delta_a, thrust

@@ -4,7 +4,9 @@ Owns the process loop around :class:`~sitl.vehicle.SitlVehicle`: the link, the t
 modes, the truth log, and shutting down cleanly.
 
 - Lockstep (default): per control tick, send the bundle (one datagram), wait for the
-  autopilot's HIL_ACTUATOR_CONTROLS echoing the tick's time, integrate to the next tick.
+  autopilot's answer — HIL_ACTUATOR_CONTROLS echoing the tick's time, or a full set of any
+  other backend's commands (:attr:`~sitl.vehicle.SitlVehicle.outputs_complete`) — and
+  integrate to the next tick.
   The bundle is re-sent after 1 s of silence, and the simulation waits at its first tick
   until someone answers, so a flight does not depend on how fast the processes start.
   ``--speedup N`` paces sim time to N × wall time; 0 runs as fast as the two processes can.
@@ -67,6 +69,7 @@ class NmeaOut:
         self.rng = np.random.default_rng(seed + 7919)  # its own stream: NMEA never shifts the model's
         self.next_t = 0.0
         self.lost = 0
+        self.last_text = ""  # the latest burst, as written (a held lockstep tick repeats it)
 
     def due(self, t_s: float) -> bool:
         if t_s < self.next_t - 1e-9:
@@ -75,7 +78,12 @@ class NmeaOut:
         return True
 
     def write(self, lines: list[str]) -> None:
-        text = "".join(self._maybe_corrupt(line) for line in lines)
+        self.last_text = "".join(self._maybe_corrupt(line) for line in lines)
+        self.repeat()
+
+    def repeat(self) -> None:
+        """Write the latest burst again, byte for byte (a GPS repeats its fix; the RNG is untouched)."""
+        text = self.last_text
         try:
             self.port.write(text.encode("ascii"))
         except Exception:
@@ -252,6 +260,8 @@ class Loop:
                 replies = []
             if replies:
                 self.send(replies)
+            if not self.options.realtime and self.vehicle.outputs_complete:
+                self.answered = True  # a hardware backend's command set (ppf autopilot --lockstep)
         self.report()
 
     def report(self) -> None:
@@ -313,6 +323,8 @@ class Loop:
             while not self.answered and not self.stopping:
                 self.wait(resend_at - time.monotonic(), until_answered=True)
                 if not self.answered and time.monotonic() >= resend_at:
+                    if self.options.nmea is not None and self.options.nmea.last_text:
+                        self.options.nmea.repeat()  # a reader that opened late gets this tick's fix
                     self.send(bundle)
                     resend_at = time.monotonic() + RESEND_S
             if self.stopping:

@@ -13,7 +13,9 @@ MAVLink messages a Pixhawk would send about it, and what it does with what it re
   be exercised here: MAV_CMD_DO_SET_SERVO (ArduPilot; servos 1/2/3 = left brake, right brake,
   throttle, PWM 1000–2000 µs), MAV_CMD_DO_SET_ACTUATOR (PX4; p1..p3 in −1..1), and
   RC_CHANNELS_OVERRIDE (channels 1..3 as PWM; 0 and 65535 leave a channel alone). In lockstep
-  only HIL_ACTUATOR_CONTROLS answers a tick; the others are for ``--realtime``, as on hardware.
+  a tick is answered by HIL_ACTUATOR_CONTROLS echoing its time, or by any of the others once
+  all three outputs have been set since the tick's bundle (:attr:`outputs_complete`) — three
+  DO_SET_SERVO, or one DO_SET_ACTUATOR or RC_CHANNELS_OVERRIDE.
 - COMMAND_LONG: SET_MESSAGE_INTERVAL, REQUEST_MESSAGE; anything else UNSUPPORTED.
 - PARAM_*: SIM_WIND_SPD / SIM_WIND_DIR / SIM_WIND_Z (a steady wind added to the scripted one,
   as ArduPilot's SIM_WIND_*: speed m/s, direction the wind blows FROM in degrees, vertical
@@ -126,6 +128,7 @@ class SitlVehicle:
         self.requested: set[int] = set()
         self.command = (0.0, 0.0, 0.0)  # (δa, δs, T_N) applied over the next tick
         self.controls = (0.0, 0.0, 0.0)  # (left, right, throttle) as last received
+        self.outputs_set: set[int] = set()  # outputs commanded since the last bundle
         self.tick = 0
         self.warnings: list[str] = []
         self.ground_contact = False
@@ -170,6 +173,7 @@ class SitlVehicle:
 
     def bundle(self) -> list:
         """The messages of the current tick, SYSTEM_TIME last (the lockstep end marker)."""
+        self.outputs_set.clear()
         t_s, t_ms, t_us = self.t_s, time_boot_ms(self.t_s), self.time_us
         sample = self.sensors.sample(t_s, self.sim.x)
         out = []
@@ -218,11 +222,17 @@ class SitlVehicle:
 
     # ---- incoming ------------------------------------------------------------------------------
 
+    @property
+    def outputs_complete(self) -> bool:
+        """Every output has been commanded since the last bundle: a lockstep tick's answer."""
+        return len(self.outputs_set) == len(SERVO_OUTPUTS)
+
     def apply_hil_controls(self, msg) -> None:
         self._apply_controls(msg.controls[:3], "HIL_ACTUATOR_CONTROLS")
 
-    def _apply_controls(self, controls, source: str) -> bool:
-        """Apply (left, right, throttle) in 0..1; NaN → ignored, out of range → clamped."""
+    def _apply_controls(self, controls, source: str, outputs: tuple[int, ...] = (0, 1, 2)) -> bool:
+        """Apply (left, right, throttle) in 0..1; NaN → ignored, out of range → clamped.
+        ``outputs`` are the indices this message commanded."""
         try:
             self.command, warnings = command_from_hil_controls(controls, self.params.thrust_max)
         except ValueError as exc:
@@ -230,12 +240,13 @@ class SitlVehicle:
             return False
         self.controls = tuple(min(1.0, max(0.0, float(c))) for c in controls[:3])
         self.warnings += [w.replace("HIL_ACTUATOR_CONTROLS", source) for w in warnings]
+        self.outputs_set.update(outputs)
         return True
 
     def _set_output(self, index: int, value: float, source: str) -> bool:
         controls = list(self.controls)
         controls[index] = value
-        return self._apply_controls(controls, source)
+        return self._apply_controls(controls, source, (index,))
 
     def handle(self, msg) -> list:
         """Replies to a message from the autopilot (actuator messages are applied, no reply)."""

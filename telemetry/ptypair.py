@@ -10,6 +10,7 @@ behaves as over a USB-serial cable. What a real UART does and a pty does not, it
   carries too much falls behind as a real one would (a pty alone has no speed).
 - A peer that goes away: the pair holds both slave ends open itself, so a process closing
   its end (or dying) never hangs up the other; bytes written meanwhile are lost, as on a wire.
+- A cable pulled: :meth:`unplug` drops everything in both directions until :meth:`plug`.
 
 The copy runs in a background thread; :meth:`close` stops it.
 """
@@ -41,6 +42,7 @@ class PtyPair:
             self._fds.append((master, slave))
         self.paths = tuple(os.ttyname(slave) for _, slave in self._fds)
         self.bytes_moved = [0, 0]
+        self.unplugged = threading.Event()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="pty-pair", daemon=True)
         self._thread.start()
@@ -57,6 +59,9 @@ class PtyPair:
                 if m in readable:
                     with contextlib.suppress(OSError):  # nothing there, or no one on that end
                         pending[i] += os.read(m, 65536)
+            if self.unplugged.is_set():  # on a pulled cable, bytes go nowhere
+                pending[0].clear()
+                pending[1].clear()
             now = time.monotonic()
             for i in (0, 1):
                 if not pending[i]:
@@ -77,6 +82,13 @@ class PtyPair:
                 budget[i] -= sent
                 self.bytes_moved[i] += sent
             last = now
+
+    def unplug(self) -> None:
+        """Pull the cable: nothing crosses, either way, until :meth:`plug`."""
+        self.unplugged.set()
+
+    def plug(self) -> None:
+        self.unplugged.clear()
 
     def close(self) -> None:
         self._stop.set()

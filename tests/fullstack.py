@@ -78,7 +78,7 @@ def receive(link: Link) -> list:
     return msgs
 
 
-def wait_for(link: Link, predicate, timeout_s: float = 20.0, send=None):
+def wait_for(link: Link, predicate, timeout_s: float = 20.0):
     """Receive until a message satisfies ``predicate``; returns it (AssertionError on timeout)."""
     deadline = time.monotonic() + timeout_s
     seen = []

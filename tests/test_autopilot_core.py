@@ -180,3 +180,20 @@ def test_gcs_and_vehicle_link_loss_are_reported_and_gcs_loss_can_hold():
     assert ap.mode is Mode.AUTO and not ap.failsafes.gcs_lost  # back to the mode it left
     ap.on_vehicle(_from_gcs(mavlink.MAVLink_heartbeat_message(1, 0, 0, 0, 0, 3)), now_s=7.0)
     assert not ap.failsafes.vehicle_lost
+
+
+def test_lockstep_ticks_wait_for_their_nmea_fix():
+    """With NMEA at 1 Hz and control at 50 Hz, only the ticks a fix is due at (every 50th) wait
+    for it; a fix that never comes costs one timeout, not the rest of the flight."""
+    ap = Autopilot(options=AutopilotOptions(lockstep=True, nmea_rate_hz=1.0))
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    assert _tick(ap, v) == [] and ap.waiting_for_nmea  # t = 0: a fix is due
+    assert ap.nmea_epoch()[0].get_type() == "HIL_ACTUATOR_CONTROLS" and not ap.waiting_for_nmea
+    for _ in range(49):  # t = 0.02 .. 0.98 s: nothing due, answered at once
+        v.advance()
+        assert len(_tick(ap, v)) == 1
+    v.advance()
+    assert _tick(ap, v) == [] and ap.pending_tick_ms == 1000  # t = 1 s: held for the next fix
+    assert len(ap.nmea_timeout()) == 1 and ap.nmea_late == 1  # lost: stepped without it
+    v.advance()
+    assert len(_tick(ap, v)) == 1  # t = 1.02 s: the schedule goes on

@@ -3,17 +3,24 @@ as its only position source; corrupted sentences are counted and skipped."""
 
 from __future__ import annotations
 
+import json
 import math
 import subprocess
+import time
 
 import numpy as np
 import pytest
-from fullstack import autopilot_command, ppf, start_mission, wait_for
+from fullstack import autopilot_command, ppf, receive, start_mission, wait_for
 from test_mission_protocol import CIRCLE, upload
 
+from autopilot.flight import FlightConfig
 from autopilot.link.nmea import NmeaFix, NmeaReader
+from experiments import metrics
+from experiments.fly import in_process_reference, tracking, truth_arrays
+from missions.examples import example_path
+from missions.formats import load_mission
 from missions.geo import DEFAULT_HOME
-from sitl.model import PAPER_INITIAL_STATE
+from sitl.model import PAPER_INITIAL_STATE, default_params
 from sitl.nmea import sentences
 from sitl.sensors import SensorConfig, Sensors
 from telemetry import read_log
@@ -78,7 +85,11 @@ def test_the_autopilot_flies_on_nmea_over_a_serial_line(tmp_path):
             wait_for(link, lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1)
             assert upload(link, CIRCLE).error is None
             start_mission(link)  # accepted once the first NMEA fix gives a position
-            sitl.wait(timeout=120)
+            deadline = time.monotonic() + 120
+            while sitl.poll() is None and time.monotonic() < deadline:
+                receive(link)  # keeps the STATUSTEXTs
+                time.sleep(0.05)
+            assert sitl.returncode == 0
         finally:
             ap.terminate()
             ap.wait(timeout=10)
@@ -90,3 +101,31 @@ def test_the_autopilot_flies_on_nmea_over_a_serial_line(tmp_path):
     assert last["nmea_checksum_errors"] >= 1
     assert any("NMEA:" in t and "bad sentences skipped" in t for t in link.statustexts)
     assert all(math.isfinite(r["cross_track_m"]) for r in internals[-100:])
+
+
+@pytest.mark.timeout(300)
+def test_ppf_fly_hil_is_the_in_process_semi_physical_run(tmp_path):
+    """The paper's semi-physical configuration on the full stack: 1 Hz GPS as NMEA over a
+    115200-baud pty, 1 Hz control. Each lockstep tick waits for its NMEA fix, so the flight is
+    the in-process one on the same NMEA quantisation, bit for bit, and so are its metrics."""
+    out = subprocess.run(
+        ppf("fly", "--hil", "--out", str(tmp_path), "--json"), capture_output=True, text=True, timeout=240
+    )
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    full = truth_arrays(next(p for p in summary["logs"] if p.endswith("sitl.mcap")))
+    items, home = load_mission(example_path("circle"))
+    ref, path = in_process_reference(items, home or DEFAULT_HOME, 400.0, ["1,2,0@200"], hil=True)
+    assert len(full["t_s"]) == len(ref["t_s"]) == 400  # one tick a second
+    assert np.array_equal(full["states"], ref["states"])
+    cfg = FlightConfig()
+    expected = metrics.compute(
+        tracking(full, path, cfg.k_e_m, cfg.startup_delay_s), default_params().thrust_max, 200.0
+    )
+    assert summary["smc"]["lateral_max_after_wind_m"] == expected["lateral_max_after_wind_m"]
+    internals = [
+        r.decoded
+        for r in read_log(next(p for p in summary["logs"] if p.endswith("autopilot.mcap"))).records
+        if r.topic == "/autopilot/internals"
+    ]
+    assert internals[-1]["nmea_sentences"] >= 2 * 399  # GGA + RMC each second

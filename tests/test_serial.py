@@ -1,8 +1,10 @@
 """The vehicle link over a serial line: ``ppf sitl`` and ``ppf autopilot`` on the two ends of a
-virtual null-modem cable (real ptys, paced to the baud rate), flying exactly as over UDP."""
+virtual null-modem cable (real ptys, paced to the baud rate), flying exactly as over UDP, with
+the ArduPilot backend as on a Pixhawk's USB port."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import time
@@ -16,41 +18,38 @@ from telemetry.link import Link, free_udp_port
 from telemetry.ptypair import PtyPair
 
 
-def _fly(tmp, vehicle_args: tuple[str, str], duration_s: float) -> dict:
-    sitl_end, autopilot_end = vehicle_args
-    log, out = tmp / "sitl.mcap", open(tmp / "processes.log", "ab")  # noqa: SIM115
-    sitl = subprocess.Popen(
-        ppf("sitl", "--link", sitl_end, "--baud", "921600", "--speedup", "0", "--duration", str(duration_s),
-            "--wind", "1,2,0@5", "--log", str(log)),
-        stdout=out, stderr=out,
+def _fly(out, *extra: str) -> dict:
+    """``ppf fly`` for 30 s of sim time (the controllers start at 20 s), the summary as JSON."""
+    proc = subprocess.run(
+        ppf("fly", "--duration", "30", "--wind", "1,2,0@22", "--out", str(out), "--json", *extra),
+        capture_output=True, text=True, timeout=300,
     )  # fmt: skip
-    cmd = autopilot_command(0, free_udp_port(), tmp / "state", tmp / "ap.mcap")
-    cmd[cmd.index("--vehicle") + 1] = autopilot_end
-    autopilot = subprocess.Popen([*cmd, "--baud", "921600"], stdout=out, stderr=out)
-    try:
-        sitl.wait(timeout=300)
-    finally:
-        autopilot.terminate()
-        autopilot.wait(timeout=10)
-        out.close()
-    assert sitl.returncode == 0
-    return truth_arrays(log)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
 
 
-def test_serial_vehicle_link_flies_exactly_as_udp(tmp_path):
-    (tmp_path / "serial").mkdir()
-    (tmp_path / "udp").mkdir()
-    with PtyPair(921600) as pair:
-        t0 = time.monotonic()
-        serial = _fly(tmp_path / "serial", pair.paths, 30.0)
-        wall = time.monotonic() - t0
-        assert pair.bytes_moved[0] > 0 and pair.bytes_moved[1] > 0
-    port = free_udp_port()
-    udp = _fly(tmp_path / "udp", (f"udpout:127.0.0.1:{port}", f"udpin:127.0.0.1:{port}"), 30.0)
-    # Lockstep: the same messages in the same order whatever carries them, so the same flight.
-    assert len(serial["t_s"]) == len(udp["t_s"]) == 1500
-    assert np.array_equal(serial["states"], udp["states"])
-    assert wall < 120.0, "a 921600-baud line carries a 50 Hz lockstep bundle with room to spare"
+def test_ardupilot_backend_over_115200_baud_flies_exactly_as_over_udp(tmp_path):
+    """DO_SET_SERVO per output on a 115200-baud serial line, in lockstep: the SITL steps once all
+    three outputs are set. The same messages in the same order whatever carries them, so the
+    same flight, bit for bit; the line only sets the pace."""
+    serial = _fly(tmp_path / "serial", "--backend", "ardupilot", "--serial", "115200")
+    udp = _fly(tmp_path / "udp", "--backend", "ardupilot")
+    hil_controls = _fly(tmp_path / "sitl-backend")
+    a, b, c = (
+        truth_arrays(next(p for p in s["logs"] if p.endswith("sitl.mcap")))
+        for s in (serial, udp, hil_controls)
+    )
+    assert len(a["t_s"]) == len(b["t_s"]) == 1500
+    assert np.array_equal(a["states"], b["states"])
+    assert serial["smc"] == udp["smc"]
+    # Against HIL_ACTUATOR_CONTROLS the only difference is PWM's 1 µs step (1/1000 of each
+    # output's travel; for thrust 0.27 N of 273 N), which over 10 s of control moves the payload
+    # by about a centimetre (1.2 cm measured, mostly in altitude).
+    assert 0 < np.max(np.abs(a["states"][:, :3] - c["states"][:, :3])) < 0.05
+    servo_log = read_log(next(p for p in serial["logs"] if p.endswith("autopilot.mcap")))
+    servo = [r for r in servo_log.records if r.topic == "/mavlink/vehicle/out/COMMAND_LONG"]
+    sent = [r for r in servo if r.decoded["command"] == 183]  # MAV_CMD_DO_SET_SERVO
+    assert len(sent) >= 3 * 1500 - 3  # three DO_SET_SERVO a tick, every tick
 
 
 def test_serial_pair_command_prints_two_devices():

@@ -2,13 +2,15 @@
 
 Owns parsing (pynmea2, checksums checked): a sentence with a bad checksum or a malformed one
 is counted and skipped, never fatal; text may arrive in any chunking. GGA gives the fix and
-position (altitude AMSL → height above home), RMC speed and course over ground.
+position (altitude AMSL → height above home), RMC speed and course over ground. A GGA and an
+RMC with the same time stamp make one complete *epoch* (:attr:`NmeaReader.epochs`), whatever
+order they come in: a lockstep autopilot waits for one per fix it is owed.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import pynmea2
 
@@ -36,7 +38,10 @@ class NmeaReader:
     sentences: int = 0
     checksum_errors: int = 0
     parse_errors: int = 0
+    epochs: int = 0  # GGA + RMC pairs of one time stamp
+    updates: int = 0  # sentences that changed the fix
     _buffer: str = ""
+    _stamps: dict = field(default_factory=dict)  # sentence type → its latest time stamp
 
     def feed(self, text: str) -> int:
         """Take bytes as text; returns how many GGA fixes it completed."""
@@ -62,6 +67,13 @@ class NmeaReader:
         return fixes
 
     def _use(self, msg) -> int:
+        kind = type(msg).__name__
+        if kind in ("GGA", "RMC"):
+            self._stamps[kind] = msg.timestamp
+            other = self._stamps.get("RMC" if kind == "GGA" else "GGA")
+            if other is not None and other == msg.timestamp:
+                self.epochs += 1
+                self._stamps.clear()
         f = self.fix
         if isinstance(msg, pynmea2.GGA):
             f.quality = int(msg.gps_qual or 0)
@@ -69,9 +81,11 @@ class NmeaReader:
             if f.quality <= 0 or msg.altitude is None:
                 return 0
             f.position_ned_m = self.home.to_local(msg.latitude, msg.longitude, float(msg.altitude))
+            self.updates += 1
             return 1
         if isinstance(msg, pynmea2.RMC) and msg.status == "A" and msg.spd_over_grnd is not None:
             speed = float(msg.spd_over_grnd) * KNOT_M_S
             course = math.radians(float(msg.true_course or 0.0))
             f.velocity_ne_m_s = (speed * math.cos(course), speed * math.sin(course))
+            self.updates += 1
         return 0
