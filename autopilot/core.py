@@ -644,17 +644,13 @@ def home_request():
 
 
 def _statustext(severity: int, text: str, text_id: int) -> list:
-    """STATUSTEXT in 50-byte chunks; MAVLink 2's id and chunk_seq let a GCS join them."""
+    """STATUSTEXT in 50-byte chunks; MAVLink 2's id and chunk_seq let a GCS join them. Every
+    chunk but the last is exactly 50 bytes (a shorter one ends the text, as the spec says), so
+    a UTF-8 character may straddle two chunks: a GCS joins the bytes before decoding them."""
     data = text.encode("utf-8", "replace")
     if len(data) <= 50:
         return [mavlink.MAVLink_statustext_message(severity, data)]
-    chunks, start = [], 0
-    while start < len(data):
-        end = min(start + 50, len(data))
-        while end < len(data) and (data[end] & 0xC0) == 0x80:  # never split a UTF-8 character
-            end -= 1
-        chunks.append(data[start:end])
-        start = end
+    chunks = [data[k : k + 50] for k in range(0, len(data), 50)]
     if len(chunks[-1]) == 50:  # a full last chunk has no NUL: an empty chunk ends the text
         chunks.append(b"")
     return [mavlink.MAVLink_statustext_message(severity, c, text_id, k) for k, c in enumerate(chunks)]

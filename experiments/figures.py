@@ -3,7 +3,6 @@ error and brake, altitude and thrust, and the Monte-Carlo envelope."""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path as FsPath
 
 import matplotlib
@@ -12,29 +11,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from missions.geometry import Arc, Line, Path
+from missions.geometry import Path, segment_points
 
 STYLES = {"smc": dict(ls="--", color="tab:red"), "ladrc": dict(ls=":", color="tab:blue")}
 
 
 def path_points(path: Path) -> np.ndarray:
     """(N, E) points along the path; loiters drawn as one full circle."""
-    pts = []
-    for seg in path.segments:
-        if isinstance(seg, Line):
-            pts += [seg.start_ne, seg.end_ne]
-        elif isinstance(seg, Arc):
-            sweep = (
-                seg.sweep_rad if math.isfinite(seg.sweep_rad) else math.copysign(2 * math.pi, seg.sweep_rad)
-            )
-            for b in np.linspace(seg.start_bearing_rad, seg.start_bearing_rad + sweep, 200):
-                pts.append(
-                    (
-                        seg.center_ne[0] + seg.radius_m * math.cos(b),
-                        seg.center_ne[1] + seg.radius_m * math.sin(b),
-                    )
-                )
-    return np.array(pts)
+    return np.array([pt for seg in path.segments for pt in segment_points(seg)])
 
 
 def scenario_figures(name: str, path: Path, logs: dict[str, dict], out: FsPath) -> list[FsPath]:

@@ -138,6 +138,22 @@ class Arc:
 Segment = Line | Arc
 
 
+def segment_points(seg: Segment, arc_points: int = 200) -> list[tuple[float, float]]:
+    """(N, E) points along one segment, for drawing: a line's two ends, an arc sampled
+    (an unlimited loiter as one full circle)."""
+    if isinstance(seg, Line):
+        return [seg.start_ne, seg.end_ne]
+    sweep = seg.sweep_rad if math.isfinite(seg.sweep_rad) else math.copysign(TWO_PI, seg.sweep_rad)
+    n = max(2, arc_points)
+    return [
+        (
+            seg.center_ne[0] + seg.radius_m * math.cos(seg.start_bearing_rad + sweep * k / (n - 1)),
+            seg.center_ne[1] + seg.radius_m * math.sin(seg.start_bearing_rad + sweep * k / (n - 1)),
+        )
+        for k in range(n)
+    ]
+
+
 def arc_through(
     start_ne: tuple[float, float],
     end_ne: tuple[float, float],

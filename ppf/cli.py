@@ -19,6 +19,8 @@ def build_parser() -> argparse.ArgumentParser:
     from autopilot import app as autopilot_app
     from benchmarks import cli as bench_cli
     from experiments import cli as experiment_cli
+    from gcs import cli as gcs_cli
+    from gcs import replay
     from sitl import app as sitl_app
     from sitl import cli as sitl_cli
     from telemetry import ptypair
@@ -35,6 +37,8 @@ def build_parser() -> argparse.ArgumentParser:
     experiment_cli.register(sub)
     ptypair.register(sub)
     bench_cli.register(sub)
+    gcs_cli.register(sub)
+    replay.register(sub)
     return parser
 
 

@@ -88,3 +88,5 @@ def test_bench_json_keys():
     assert m["realtime_factor"] == pytest.approx(m["rk4_steps_per_s"] * 0.01)
     e = json.loads(out.stdout)["experiment"]
     assert e["circle_wall_s"] > 0 and e["monte_carlo_10_wall_s"] > 0
+    g = json.loads(out.stdout)["gcs"]
+    assert g["cpu_percent_50hz"] > 0 and g["telemetry_messages_per_s"] > 400

@@ -1,0 +1,86 @@
+"""A braille-dot canvas for the track view: lines and points in metres, scaled to fit a box.
+
+Owns the drawing of the mission path, the trail and the vehicle into terminal cells. Each cell
+is a Unicode braille character (2 × 4 dots), so a 60 × 20 cell view has 120 × 80 dots, and the
+dots are square on a terminal whose cells are twice as tall as wide, so circles stay round.
+A cell shows one colour: that of the highest-priority layer drawn in it. Pure: points in,
+a ``rich.text.Text`` out. (No maintained library draws braille into Rich text; this is the
+40 lines it takes.)
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Iterable, Sequence
+
+from rich.text import Text
+
+BRAILLE_BASE = 0x2800
+# Dot bit for (column 0..1, row 0..3) within a cell (Unicode braille patterns).
+DOT_BITS = ((0x01, 0x02, 0x04, 0x40), (0x08, 0x10, 0x20, 0x80))
+
+
+class BrailleCanvas:
+    """``cols`` × ``rows`` cells; :meth:`fit` the world box first, then draw in metres (N, E)."""
+
+    def __init__(self, cols: int, rows: int) -> None:
+        self.cols, self.rows = max(1, cols), max(1, rows)
+        self.width, self.height = 2 * self.cols, 4 * self.rows  # dots
+        self.cells: dict[tuple[int, int], list[int]] = {}  # (col, row) → [bits, layer priority]
+        self.scale = 1.0  # dots per metre
+        self.origin_ne = (0.0, 0.0)  # the world point at the canvas centre
+
+    def fit(self, points_ne: Iterable[tuple[float, float]], margin: float = 0.05) -> None:
+        """Scale so every point fits, the same scale both ways, centred."""
+        pts = [(n, e) for n, e in points_ne if math.isfinite(n) and math.isfinite(e)]
+        if not pts:
+            return
+        ns, es = [p[0] for p in pts], [p[1] for p in pts]
+        span_n, span_e = max(ns) - min(ns), max(es) - min(es)
+        usable_w, usable_h = self.width * (1 - 2 * margin), self.height * (1 - 2 * margin)
+        self.scale = min(usable_w / max(span_e, 1.0), usable_h / max(span_n, 1.0))
+        self.origin_ne = ((max(ns) + min(ns)) / 2, (max(es) + min(es)) / 2)
+
+    def to_dot(self, n: float, e: float) -> tuple[int, int]:
+        x = self.width / 2 + (e - self.origin_ne[1]) * self.scale  # east to the right
+        y = self.height / 2 - (n - self.origin_ne[0]) * self.scale  # north up
+        return math.floor(x), math.floor(y)
+
+    def dot(self, x: int, y: int, layer: int) -> None:
+        if not (0 <= x < self.width and 0 <= y < self.height):
+            return
+        cell = self.cells.setdefault((x // 2, y // 4), [0, layer])
+        cell[0] |= DOT_BITS[x % 2][y % 4]
+        cell[1] = max(cell[1], layer)
+
+    def point(self, n: float, e: float, layer: int) -> None:
+        self.dot(*self.to_dot(n, e), layer)
+
+    def polyline(self, points_ne: Sequence[tuple[float, float]], layer: int) -> None:
+        """Straight lines between consecutive points, one dot per dot-step."""
+        dots = [self.to_dot(n, e) for n, e in points_ne if math.isfinite(n) and math.isfinite(e)]
+        if len(dots) == 1:
+            self.dot(*dots[0], layer)
+        for (x0, y0), (x1, y1) in itertools.pairwise(dots):
+            steps = min(max(abs(x1 - x0), abs(y1 - y0), 1), 4 * (self.width + self.height))
+            for k in range(steps + 1):
+                self.dot(round(x0 + (x1 - x0) * k / steps), round(y0 + (y1 - y0) * k / steps), layer)
+
+    def render(self, styles: dict[int, str]) -> Text:
+        """The canvas as text, each cell in its layer's style."""
+        text = Text(no_wrap=True, overflow="crop")
+        for row in range(self.rows):
+            run, run_style = [], ""  # consecutive cells of one style go in as one span
+            for col in range(self.cols):
+                cell = self.cells.get((col, row))
+                char, style = (
+                    (" ", "") if cell is None else (chr(BRAILLE_BASE + cell[0]), styles.get(cell[1], ""))
+                )
+                if style != run_style and run:
+                    text.append("".join(run), run_style)
+                    run = []
+                run.append(char)
+                run_style = style
+            text.append("".join(run) + ("\n" if row < self.rows - 1 else ""), run_style)
+        return text

@@ -1,0 +1,200 @@
+"""The ground station's domain state without the screen: the vehicle model, the operator's
+session against the real autopilot object (every message packed by one side and decoded by the
+other, as on a socket), and the track canvas."""
+
+from __future__ import annotations
+
+import math
+import os
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.core import Autopilot, _statustext
+from autopilot.flight import Mode
+from gcs.canvas import BrailleCanvas
+from gcs.model import VehicleModel
+from gcs.session import GcsSession
+from missions.examples import example_path
+from missions.formats import load_mission
+from missions.geometry import segment_points
+from missions.model import MissionItem
+
+VEHICLE = mavlink.MAVLink(None, 1, 1)
+GCS = mavlink.MAVLink(None, 255, 190)
+
+
+def _wire(msg, sender: mavlink.MAVLink):
+    """``msg`` as the other side decodes it: packed by ``sender``, parsed from bytes."""
+    return mavlink.MAVLink(None, 0, 0).decode(bytearray(msg.pack(sender)))
+
+
+def _exchange(session: GcsSession, ap: Autopilot, first: list, now_s: float = 0.0, rounds: int = 200) -> None:
+    """Carry messages both ways until both sides fall silent."""
+    to_vehicle = list(first)
+    for _ in range(rounds):
+        to_gcs = [r for m in to_vehicle for r in ap.on_gcs(_wire(m, GCS), now_s)]
+        to_vehicle = [r for m in to_gcs for r in session.handle(_wire(m, VEHICLE), now_s)]
+        if not to_vehicle:
+            return
+    raise AssertionError("the exchange did not end")
+
+
+def test_packet_loss_is_counted_from_sequence_numbers():
+    model = VehicleModel()
+    sender = mavlink.MAVLink(None, 1, 1)
+    heartbeat = Autopilot().heartbeat()
+    for k in range(100):
+        raw = heartbeat.pack(sender)
+        sender.seq = (sender.seq + 1) % 256  # as MAVLink.send does after packing
+        if k % 10 != 3:  # every tenth frame lost on the way
+            model.handle(mavlink.MAVLink(None, 0, 0).decode(bytearray(raw)), float(k))
+    assert model.link.received == 90 and model.link.lost == 10
+    assert abs(model.link.loss_percent - 10.0) < 1e-9
+
+
+def test_mode_names_for_ppf_and_for_ardupilot():
+    ap = Autopilot()
+    model = VehicleModel()
+    model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    assert model.ppf and model.mode == "idle" and model.vehicle_type == "parafoil"
+    ap.fc.mode = Mode.HOLD
+    model.handle(_wire(ap.heartbeat(), VEHICLE), 1.0)
+    assert model.mode == "hold" and model.heartbeat_age_s(3.5) == 2.5
+    plane = VehicleModel()
+    hb = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 1, 10, mavlink.MAV_STATE_ACTIVE, 3
+    )
+    plane.handle(_wire(hb, VEHICLE), 0.0)
+    assert plane.mode == "AUTO" and not plane.ppf  # pymavlink's ArduPlane names
+
+
+def test_chunked_statustext_is_joined_as_utf8():
+    model = VehicleModel()
+    text = "wind from 270° at 3 m/s, so the crab is 12°; " * 3  # '°' straddles a chunk boundary
+    chunks = _statustext(mavlink.MAV_SEVERITY_WARNING, text, 7)
+    assert len(chunks) == 3 and all(len(c.text) == 50 for c in chunks[:-1])
+    for msg in chunks:
+        model.handle(_wire(msg, VEHICLE), 0.0)
+    assert [m.text for m in model.messages] == [text] and model.messages[0].severity_name == "warning"
+    lost = _statustext(mavlink.MAV_SEVERITY_INFO, text, 8)
+    for msg in (lost[0], lost[2]):  # the middle chunk lost: both parts shown, marked
+        model.handle(_wire(msg, VEHICLE), 1.0)
+    assert [m.text.count("[...]") for m in list(model.messages)[1:]] == [1, 1]
+
+
+def test_unnamed_messages_keep_their_place_in_the_sequence_and_nan_is_not_plotted():
+    model = VehicleModel()
+    sender = mavlink.MAVLink(None, 1, 1)
+    for k in range(20):
+        if k % 2:  # an ArduPilot message this dialect cannot name (AHRS, id 163)
+            raw = bytearray(mavlink.MAVLink_named_value_float_message(k, b"x", 0.0).pack(sender))
+            raw[7:10] = (163).to_bytes(3, "little")
+        else:
+            raw = bytearray(mavlink.MAVLink_named_value_float_message(k, b"lat_e1", math.nan).pack(sender))
+        sender.seq = (sender.seq + 1) % 256
+        parser = mavlink.MAVLink(None, 0, 0)
+        parser.robust_parsing = True
+        for msg in parser.parse_buffer(bytes(raw)) or []:
+            model.handle(msg, float(k))
+    assert model.link.lost == 0
+    assert math.isnan(model.internals["lat_e1"]) and len(model.history["lat_e1"]) == 0
+
+
+def test_upload_download_and_a_refused_upload_keeps_the_old_mission():
+    ap, session = Autopilot(), GcsSession()
+    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    assert session.open_mission(example_path("s-path"), 0.0)
+    _exchange(session, ap, session.start_upload(0.0))
+    assert session.status == "uploaded 4 items" and ap.missions.items == session.items
+    good = list(ap.missions.items)
+    # An item the autopilot refuses (unsupported command): the upload fails and says why.
+    session.items = [*good[:2], MissionItem(command=21, x=49.1, y=8.7, z=0.0)]
+    _exchange(session, ap, session.start_upload(1.0))
+    assert "upload failed" in session.status and "MAV_MISSION_UNSUPPORTED" in session.status
+    assert ap.missions.items == good
+    assert any(m.text.startswith("upload failed") and m.source == "gcs" for m in session.model.messages)
+    _exchange(session, ap, session.start_download(2.0))
+    assert session.items == good and session.status == "downloaded 4 items"
+
+
+def test_a_silent_vehicle_fails_the_upload_with_a_reason():
+    session = GcsSession()
+    session.open_mission(example_path("circle"), 0.0)
+    session.start_upload(0.0)
+    t = 0.0
+    while session.transfer_progress is not None and t < 30.0:
+        t += 0.05
+        session.poll(t)
+    assert session.status.startswith("upload failed: no answer from the vehicle")
+    assert t < 5.0  # 1.5 s for the first answer, then 5 retries 0.25 s apart
+
+
+def test_parameters_are_range_checked_before_sending_and_confirmed_after():
+    ap, session = Autopilot(), GcsSession()
+    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    _exchange(session, ap, session.fetch_params(0.0))
+    assert len(session.model.params) == session.model.param_count == len(ap.params.names)
+    msgs, error = session.set_param("GUID_KE", 1e6, 0.0)
+    assert msgs == [] and "outside" in error
+    msgs, error = session.set_param("GUID_KE", 25.0, 0.0)
+    assert error is None
+    _exchange(session, ap, msgs)
+    assert ap.params.value("GUID_KE") == 25.0 and session.model.params["GUID_KE"].value == 25.0
+    assert session.model.messages[-1].text == "GUID_KE = 25"
+
+
+def test_start_and_pause_are_the_modes_mavsdk_sends():
+    ap, session = Autopilot(), GcsSession()
+    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    msg = _wire(session.pause(0.0)[0], GCS)
+    assert (
+        msg.command == mavlink.MAV_CMD_DO_SET_MODE and msg.param1 == mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    )
+    reply = ap.on_gcs(msg, 0.0)  # no position yet: the autopilot refuses, the GCS shows why
+    for m in reply:
+        session.handle(_wire(m, VEHICLE), 0.0)
+    assert any("DO_SET_MODE refused" in m.text for m in session.model.messages)
+
+
+def test_modes_in_each_autopilots_numbering():
+    session = GcsSession()
+    plane = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 1, 0, mavlink.MAV_STATE_ACTIVE, 3
+    )
+    session.model.handle(_wire(plane, VEHICLE), 0.0)
+    start, hold = session.start_mission(0.0)[0], session.pause(0.0)[0]
+    assert (start.param1, start.param2) == (1.0, 10.0)  # ArduPlane AUTO
+    assert (hold.param1, hold.param2) == (1.0, 12.0)  # ArduPlane LOITER
+    other = GcsSession()
+    gimbal = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_GIMBAL, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
+    )
+    other.model.handle(_wire(gimbal, VEHICLE), 0.0)
+    assert other.model.target is None  # not a vehicle
+    generic = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_GENERIC, 1, 0, mavlink.MAV_STATE_ACTIVE, 3
+    )
+    other.model.handle(_wire(generic, VEHICLE), 0.0)
+    assert other.start_mission(0.0) == [] and "mode numbers are unknown" in other.status
+
+
+def test_the_canvas_draws_a_mission_to_fit():
+    items, home = load_mission(example_path("circle"))
+    session = GcsSession()
+    session.items, session.file_home = items, home
+    path, owners = session.path()
+    assert owners == (0,)  # the circle passes through home, where the drawing starts: no entry leg
+    canvas = BrailleCanvas(40, 12)
+    points = [pt for seg in path.segments for pt in segment_points(seg)]
+    canvas.fit(points)
+    for seg in path.segments:
+        canvas.polyline(segment_points(seg), 1)
+    text = canvas.render({1: "blue"})
+    lines = text.plain.split("\n")
+    assert len(lines) == 12 and all(len(line) == 40 for line in lines)
+    drawn = [(c, r) for (c, r) in canvas.cells]
+    cols, rows = [c for c, _ in drawn], [r for _, r in drawn]
+    # Fitted with a 5 % margin on the tighter axis (height: 48 dots for a 240 m circle).
+    assert min(rows) <= 1 and max(rows) >= 10
+    assert min(cols) > 0 and max(cols) < 39  # round: narrower than the box, centred

@@ -1,0 +1,229 @@
+"""``ppf gcs`` driven by Textual's pilot against the real stack (``ppf sitl`` + ``ppf autopilot``
+processes on loopback UDP): open, upload (checked with MAVSDK), start, watch, edit a parameter
+(read back with pymavlink); an upload whose vehicle is killed mid-transfer; and keys staying
+quick with telemetry at 50 Hz."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from fullstack import running_stack, wait_for
+from pymavlink.dialects.v20 import common as mavlink
+from textual import events
+from textual.widgets import Input, RichLog, TabbedContent
+
+from benchmarks.gcs import telemetry_at_50_hz
+from gcs.app import GcsApp
+from gcs.sources import LinkSource
+from missions.examples import example_path
+from missions.formats import load_mission, save_mission
+from missions.geo import DEFAULT_HOME
+from missions.model import MissionItem
+from telemetry.link import Link, free_udp_port
+
+SIZE = (100, 30)
+
+
+async def _until(pilot, predicate, timeout_s: float = 20.0, what: str = "") -> None:
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what or predicate}")
+        await pilot.pause(0.05)
+
+
+async def _answer_prompt(pilot, app: GcsApp, text: str) -> None:
+    await _until(pilot, lambda: bool(app.screen.query(Input)), 5.0, "the prompt")
+    app.screen.query_one(Input).value = text
+    await pilot.press("enter")
+
+
+async def _download_with_mavsdk(gcs_port: int) -> list:
+    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
+
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as sdk:
+        await sdk.add_any_connection(f"udpin://127.0.0.1:{gcs_port}")
+        system = await sdk.first_autopilot(timeout_s=20.0)
+        assert system is not None
+        return await MissionRawAsync(system).download_mission()
+
+
+def test_open_upload_start_watch_and_tune_from_the_gcs(tmp_path):
+    pytest.importorskip("mavsdk.asyncio")
+    s_path, _ = load_mission(example_path("s-path"))
+    with running_stack(tmp_path, sitl_args=("--speedup", "10")) as stack:
+        url = f"udpin:127.0.0.1:{stack.gcs_port}"
+
+        async def upload() -> None:
+            app = GcsApp(LinkSource(url))
+            async with app.run_test(size=SIZE) as pilot:
+                session = lambda: app.source.session  # noqa: E731 - the live session, read in place
+                await _until(pilot, lambda: session().model.target is not None, what="the vehicle")
+                await pilot.press("o")
+                await _answer_prompt(pilot, app, str(example_path("s-path")))
+                await _until(pilot, lambda: len(session().items) == 4, what="the opened mission")
+                await pilot.press("u")
+                await _until(pilot, lambda: session().status == "uploaded 4 items", what="the upload")
+                assert app.query_one(TabbedContent).active == "mission"
+
+        asyncio.run(upload())
+        downloaded = asyncio.run(_download_with_mavsdk(stack.gcs_port))
+        assert [(i.command, i.x, i.y, i.z) for i in downloaded] == [
+            (i.command, round(i.x * 1e7), round(i.y * 1e7), i.z) for i in s_path
+        ]
+
+        async def fly_and_tune() -> None:
+            app = GcsApp(LinkSource(url))
+            async with app.run_test(size=SIZE) as pilot:
+                model = app.source.session.model
+                await _until(pilot, lambda: model.mode == "idle", what="idle")
+                await pilot.press("s")
+                await _until(pilot, lambda: model.mode == "auto", what="auto")
+                await _until(pilot, lambda: model.mission_current >= 2, 30.0, "the second leg")
+                assert math.isfinite(model.alt_rel_m) and len(model.trail) > 10
+                await pilot.press("r")
+                await _until(pilot, lambda: model.param_count and len(model.params) == model.param_count)
+                await pilot.press("slash")
+                await _answer_prompt(pilot, app, "GUID_KE")
+                await pilot.pause(0.3)
+                await pilot.press("e")
+                await _answer_prompt(pilot, app, "25")
+                await _until(pilot, lambda: any(m.text == "GUID_KE = 25" for m in model.messages))
+
+        asyncio.run(fly_and_tune())
+        link = Link(url, 255, 190)
+        try:
+            wait_for(link, lambda m: m.get_type() == "HEARTBEAT")
+            link.send([mavlink.MAVLink_param_request_read_message(1, 1, b"GUID_KE", -1)])
+            reply = wait_for(link, lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "GUID_KE")
+            assert reply.param_value == 25.0
+        finally:
+            link.close()
+
+
+def test_an_upload_to_a_vehicle_killed_mid_transfer_fails_clearly(tmp_path):
+    # A long mission, so the transfer lasts long enough to kill the autopilot in the middle of it.
+    items = [
+        MissionItem(
+            16, DEFAULT_HOME.lat_deg + 0.001 * (k % 20), DEFAULT_HOME.lon_deg + 0.001 * (k // 20), 150.0
+        )
+        for k in range(900)
+    ]
+    plan = tmp_path / "long.waypoints"
+    save_mission(plan, items, DEFAULT_HOME)
+    with running_stack(tmp_path, sitl_args=("--speedup", "1")) as stack:
+
+        async def run() -> None:
+            app = GcsApp(LinkSource(f"udpin:127.0.0.1:{stack.gcs_port}"))
+            async with app.run_test(size=SIZE) as pilot:
+                session = app.source.session
+                await _until(pilot, lambda: session.model.target is not None, what="the vehicle")
+                app.source.submit(lambda s, now: s.open_mission(plan, now))
+                await _until(pilot, lambda: len(session.items) >= 900, what="the opened mission")
+                killed = threading.Event()
+
+                def kill_mid_transfer() -> None:  # watches the transfer as closely as a thread can
+                    deadline = time.monotonic() + 10.0
+                    while time.monotonic() < deadline:
+                        up = session.upload
+                        if up is not None and len(up.sent) >= 50:
+                            stack.procs["autopilot"].send_signal(signal.SIGKILL)
+                            killed.set()
+                            return
+                        time.sleep(0.0001)
+
+                watcher = threading.Thread(target=kill_mid_transfer, daemon=True)
+                watcher.start()
+                await pilot.press("u")
+                await _until(pilot, killed.is_set, 10.0, "the kill")
+                watcher.join()
+                await _until(pilot, lambda: session.transfer_progress is None, 10.0, "the upload to give up")
+                assert session.status.startswith("upload failed: no answer from the vehicle")
+                t0 = time.perf_counter()
+                await pilot.press("4")  # the UI still answers at once
+                assert app.query_one(TabbedContent).active == "messages"
+                assert time.perf_counter() - t0 < 0.5
+                await pilot.pause(0.3)
+                log = app.query_one("#log", RichLog)
+                assert any("upload failed" in line.text for line in log.lines)
+
+        asyncio.run(run())
+
+
+def test_keys_stay_quick_with_telemetry_at_50_hz():
+    port = free_udp_port()
+    stop = threading.Event()
+
+    async def run() -> list[tuple[str, float]]:
+        app = GcsApp(LinkSource(f"udpin:127.0.0.1:{port}"))
+        async with app.run_test(size=(120, 40)) as pilot:
+            model = app.source.session.model
+            await _until(pilot, lambda: len(model.trail) > 50, 10.0, "telemetry")
+            latencies = []
+            tabs = app.query_one(TabbedContent)
+            for key, tab in [("2", "mission"), ("3", "params"), ("4", "messages"), ("1", "flight")] * 3:
+                # The key as the terminal delivers it; then the time until the tab is shown and
+                # one frame (1/60 s, Textual's screen update period) has been drawn.
+                t0 = time.perf_counter()
+                app.post_message(events.Key(key, key))
+                while tabs.active != tab and time.perf_counter() - t0 < 2.0:
+                    await asyncio.sleep(0.001)
+                await asyncio.sleep(1 / 60)
+                latencies.append((tab, round(time.perf_counter() - t0, 3)))
+                assert tabs.active == tab
+                await pilot.pause(0.2)
+            assert model.link.received > 500
+            return latencies
+
+    sender = threading.Thread(target=telemetry_at_50_hz, args=(port, stop), daemon=True)
+    sender.start()
+    try:
+        latencies = asyncio.run(run())
+    finally:
+        stop.set()
+        sender.join(timeout=5)
+    # The issue's bound: key press to redraw within 100 ms, for every press.
+    assert max(dt for _, dt in latencies) <= 0.1, max(latencies, key=lambda x: x[1])
+
+
+def test_replay_keys_and_bad_input_in_prompts():
+    """The replay's keys (play/pause, seek, go to) and what a slip of the finger does: nothing
+    but one line in the messages."""
+    from test_gcs_snapshots import _replay_app
+
+    async def run() -> None:
+        app = _replay_app(50.0)
+        r = app.source.replay
+        async with app.run_test(size=(80, 24)) as pilot:
+            await pilot.press("space")
+            assert not r.paused
+            await pilot.press("space")
+            assert r.paused
+            t = r.t_s
+            await pilot.press("right_square_bracket")
+            assert abs(r.t_s - (t + 10.0)) < 1e-6
+            await pilot.press("g")
+            await _answer_prompt(pilot, app, "nan%")
+            await pilot.press("g")
+            await _answer_prompt(pilot, app, "25%")
+            assert abs(r.percent - 25.0) < 1e-6
+            await pilot.press("u")  # a replay sends nothing
+            await pilot.press("2", "e")  # edit the first item, then answer with blanks
+            await _answer_prompt(pilot, app, " , ")
+            await pilot.pause(0.3)
+            texts = [m.text for m in app.source.session.model.messages]
+            assert any("go to: must be 0..100 %" in t for t in texts)
+            assert any("replay: read-only" in t for t in texts)
+            assert app.is_running
+
+    asyncio.run(run())

@@ -1,0 +1,338 @@
+"""``ppf replay``: the replay clock on a real flight's logs, the exact MAVLink bytes over real UDP,
+a log cut short by a killed writer, the figure, and one-line errors.
+
+One real flight (``ppf fly --duration 30``, about 6 s wall) makes the logs for the whole module.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import select
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs.replay import GCS_TOPIC, VEHICLE_TOPIC, Replay
+from telemetry import TelemetryLog, read_log
+from telemetry.link import free_udp_port
+
+NS = 1_000_000_000
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+SUMMARY = re.compile(
+    r"^(?:interrupted: )?sent (\d+) frames from (\S+) to \S+: ([\d.]+) s of log "
+    r"\(([\d.]+)\.\.([\d.]+) s\) in ([\d.]+) s wall at speed ([\d.]+)$"
+)
+
+
+def ppf(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "ppf", *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+def ppf_process(*args: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "ppf", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory) -> dict[str, Path]:
+    out = tmp_path_factory.mktemp("flight")
+    run = ppf("fly", "--duration", "30", "--out", str(out), "--json", timeout=120.0)
+    assert run.returncode == 0, run.stderr
+    paths = [Path(p) for p in json.loads(run.stdout)["logs"]]
+    by_name = {p.name: p for p in paths}
+    return {"sitl": by_name["sitl.mcap"], "autopilot": by_name["autopilot.mcap"]}
+
+
+def logged_frames(path: Path, topic: str) -> list[tuple[int, bytes]]:
+    """The frames of one topic, read with telemetry's reader (independent of gcs.replay)."""
+    return [(r.log_time_ns, r.data) for r in read_log(path).records if r.topic == topic]
+
+
+def parse(stream: bytes) -> list[mavlink.MAVLink_message]:
+    parser = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    msgs = parser.parse_buffer(stream) or []
+    assert all(m.get_type() != "BAD_DATA" for m in msgs)
+    return msgs
+
+
+class UdpListener:
+    """A raw UDP socket on loopback, bound before the replay starts so nothing is missed."""
+
+    def __init__(self) -> None:
+        self.port = free_udp_port()
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # As much buffer as the kernel allows, so a burst waits for us rather than being dropped.
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 * 1024 * 1024)
+        self.sock.bind(("127.0.0.1", self.port))
+        self.datagrams: list[bytes] = []
+
+    @property
+    def url(self) -> str:
+        return f"udpout:127.0.0.1:{self.port}"
+
+    def receive(self, timeout_s: float) -> bool:
+        ready, _, _ = select.select([self.sock], [], [], timeout_s)
+        if ready:
+            self.datagrams.append(self.sock.recv(65535))
+        return bool(ready)
+
+    def collect(self, proc: subprocess.Popen, timeout_s: float = 30.0) -> bytes:
+        deadline = time.monotonic() + timeout_s
+        while proc.poll() is None and time.monotonic() < deadline:
+            self.receive(0.05)
+        while self.receive(0.2):  # what is still queued after the sender exited
+            pass
+        return b"".join(self.datagrams)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@pytest.fixture
+def listener():
+    udp = UdpListener()
+    yield udp
+    udp.close()
+
+
+# ---- the replay clock on the real logs -----------------------------------------------------------
+
+
+def test_from_log_takes_what_the_ground_station_saw(logs):
+    replay = Replay.from_log(logs["autopilot"])
+    original = logged_frames(logs["autopilot"], GCS_TOPIC)
+    assert replay.topic == GCS_TOPIC and replay.complete
+    assert len(replay) == len(original) > 100
+    assert replay.start_s == original[0][0] / NS and replay.end_s == original[-1][0] / NS
+    assert replay.t_s == replay.start_s and not replay.paused and not replay.done
+    replay.speed = 100.0
+    frames = replay.advance(1e6)  # far past the end: everything, once
+    assert frames == [raw for _, raw in original]
+    assert replay.done and replay.t_s == replay.end_s and replay.advance(1.0) == []
+    assert {m.get_srcSystem() for m in parse(b"".join(frames))} == {1}
+
+    sitl = Replay.from_log(logs["sitl"])  # a SITL log has no GCS link: the vehicle's frames
+    assert sitl.topic == VEHICLE_TOPIC
+    assert len(sitl) == len(logged_frames(logs["sitl"], VEHICLE_TOPIC)) > 1000
+
+
+def test_one_wall_second_at_speed_ten_is_ten_log_seconds(logs):
+    original = logged_frames(logs["sitl"], VEHICLE_TOPIC)
+    start_ns = original[0][0]
+    replay = Replay.from_log(logs["sitl"])
+    replay.speed = 10
+    # The first advance includes the frames logged at the very start (t = 0 here).
+    assert replay.advance(1.0) == [raw for t, raw in original if t <= start_ns + 10 * NS]
+    assert replay.t_s == pytest.approx(replay.start_s + 10.0, abs=1e-9)
+    window = [raw for t, raw in original if start_ns + 10 * NS < t <= start_ns + 15 * NS]
+    assert replay.advance(0.5) == window and len(window) > 100
+
+
+def test_seek_pause_and_history(logs):
+    original = logged_frames(logs["sitl"], VEHICLE_TOPIC)
+    replay = Replay.from_log(logs["sitl"])
+    replay.seek_percent(50)
+    middle_s = (replay.start_s + replay.end_s) / 2
+    assert replay.t_s == pytest.approx(middle_s, abs=1e-9)
+    mid_ns = round(middle_s * NS)
+    # No flood of skipped frames: the next advance starts at the seek target ...
+    assert replay.advance(0.1) == [raw for t, raw in original if mid_ns <= t <= mid_ns + NS // 10]
+    # ... and what was skipped is the history, for a ground station to rebuild its state.
+    replay.seek_percent(50)
+    assert [raw for _, raw in replay.history()] == [raw for t, raw in original if t < mid_ns]
+
+    replay.pause()
+    assert replay.paused and replay.advance(5.0) == [] and replay.t_s == pytest.approx(middle_s, abs=1e-9)
+    replay.seek(2.0)  # seeking works while paused, and backwards
+    assert replay.t_s == 2.0 and replay.advance(1.0) == []
+    replay.toggle()
+    assert not replay.paused and replay.advance(0.0) == [raw for t, raw in original if t == 2 * NS]
+
+    replay.seek(-100.0)  # clamped to the log
+    assert replay.t_s == replay.start_s and replay.history() == []
+    replay.seek(1e9)
+    assert replay.t_s == replay.end_s and not replay.done
+    assert replay.advance(0.0) == [raw for t, raw in original if t == original[-1][0]]
+    assert replay.done
+
+
+def test_replay_semantics_on_known_frames():
+    f = [bytes([0xFD, i]) for i in range(5)]
+    replay = Replay([(0, f[0]), (NS, f[1]), (NS, f[2]), (3 * NS, f[3]), (4 * NS, f[4])])
+    assert replay.duration_s == 4.0 and replay.next_s == 0.0
+    assert replay.advance(1.0) == f[:3]  # the start, and (0 s, 1 s]
+    assert replay.advance(1.0) == [] and replay.advance(1.0) == [f[3]]
+    replay.seek(1.0)
+    assert replay.history() == [(0.0, f[0])]
+    assert replay.advance_timed(0.0) == [(1.0, f[1]), (1.0, f[2])]
+    replay.speed = 0.5
+    assert replay.advance(4.0) == [f[3]] and replay.t_s == 3.0
+    # Frames out of time order are put in order; frames at the same time keep theirs.
+    unordered = Replay([(2, f[1]), (1, f[0]), (2, f[2])])
+    assert unordered.advance(0.0) == [f[0]] and unordered.advance(1.0) == [f[1], f[2]]
+
+
+@pytest.mark.parametrize("speed", [0, 0.09, 100.1, -1, math.nan, math.inf, True, "2"])
+def test_speed_out_of_range_is_refused(speed):
+    replay = Replay([(0, b"\xfd"), (NS, b"\xfd")])
+    with pytest.raises(ValueError, match="speed"):
+        replay.speed = speed
+    assert replay.speed == 1.0
+
+
+def test_speed_limits_are_inclusive_and_bad_seeks_are_refused():
+    replay = Replay([(0, b"\xfd"), (NS, b"\xfd")])
+    replay.speed = 0.1
+    replay.speed = 100
+    assert replay.speed == 100.0
+    for bad in (-1, 100.5, math.nan):
+        with pytest.raises(ValueError, match="percent"):
+            replay.seek_percent(bad)
+    with pytest.raises(ValueError):
+        replay.seek(math.nan)
+    with pytest.raises(ValueError):
+        replay.advance(-0.1)
+
+
+def test_a_log_without_frames_or_not_mcap_is_one_clear_error(tmp_path):
+    empty = tmp_path / "internals-only.mcap"
+    with TelemetryLog(empty, source="test") as log:
+        log.json("/autopilot/internals", 0, {"delta_a": 0.0})
+    text = tmp_path / "notes.txt"
+    text.write_text("not a log\n")
+    for path in (empty, text, tmp_path / "missing.mcap", tmp_path):
+        with pytest.raises(ValueError) as err:
+            Replay.from_log(path)
+        message = str(err.value)
+        assert str(path.name) in message and "\n" not in message
+    with pytest.raises(ValueError, match="no MAVLink frames"):
+        Replay([])
+
+
+def test_a_log_cut_short_still_replays(logs, tmp_path):
+    original = logged_frames(logs["autopilot"], GCS_TOPIC)
+    data = logs["autopilot"].read_bytes()
+    cut = tmp_path / "killed.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.6)])  # as if SIGKILLed 60 % of the way through
+    replay = Replay.from_log(cut)
+    assert not replay.complete and replay.topic == GCS_TOPIC
+    assert 0 < len(replay) < len(original)
+    assert replay.end_s < original[-1][0] / NS
+    replay.speed = 100
+    # Recovery keeps every record up to the break: a prefix of the original, nothing altered.
+    assert replay.advance(1e6) == [raw for _, raw in original[: len(replay)]]
+
+
+# ---- the MAVLink stream over real UDP ------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "kind, start",
+    [("sitl", None), ("autopilot", "50%"), ("cut", None)],
+    ids=["sitl-whole-log", "autopilot-from-the-middle", "autopilot-cut-short"],
+)
+def test_the_stream_is_the_logged_bytes_in_order(logs, listener, tmp_path, kind, start):
+    if kind == "cut":
+        data = logs["autopilot"].read_bytes()
+        log = tmp_path / "killed.mcap"
+        log.write_bytes(data[: int(len(data) * 0.6)])
+        topic = GCS_TOPIC
+    else:
+        log = logs[kind]
+        topic = VEHICLE_TOPIC if kind == "sitl" else GCS_TOPIC
+    original = logged_frames(log, topic)
+    from_ns = original[0][0]
+    if start is not None:  # 50 %: the middle of the log's span
+        from_ns += round((original[-1][0] - original[0][0]) * 0.5)
+    expected = [(t, raw) for t, raw in original if t >= from_ns]
+    args = ["replay", str(log), "--to", listener.url, "--speed", "100"]
+    if start is not None:
+        args += ["--start", start]
+    proc = ppf_process(*args)
+    received = listener.collect(proc)
+    stdout, stderr = proc.communicate(timeout=10)
+    assert proc.returncode == 0, stderr
+    assert ("cut short" in stderr) == (kind == "cut")
+
+    # Loopback UDP does not drop at this rate and the socket was bound first: every byte arrives.
+    assert received == b"".join(raw for _, raw in expected)
+    msgs = parse(received)
+    assert [bytes(m.get_msgbuf()) for m in msgs] == [raw for _, raw in expected]
+    # The autopilot streams to its GCS on the wall clock, so a flat-out flight logs few frames.
+    assert len(msgs) > (1000 if kind == "sitl" else 10)
+    if topic == GCS_TOPIC:
+        assert {m.get_srcSystem() for m in msgs} == {1}  # the autopilot, as its GCS saw it
+
+    match = SUMMARY.match(stdout.strip().splitlines()[-1])
+    assert match, stdout
+    assert int(match[1]) == len(expected) and match[2] == topic
+    log_s, wall_s = float(match[3]), float(match[6])
+    # The log time played: from the start position (not the first frame after it) to the end.
+    assert float(match[4]) == pytest.approx(from_ns / NS, abs=0.01)  # 0.01 s: 2 decimals printed
+    assert log_s == pytest.approx((expected[-1][0] - from_ns) / NS, abs=0.01)
+    # Paced, never early: the wall time is at least log time / speed (0.01 s: the 2-decimal print).
+    assert log_s / 100 - 0.01 <= wall_s < log_s / 100 + 5.0
+
+
+def test_ctrl_c_ends_the_stream_cleanly(logs, listener):
+    proc = ppf_process("replay", str(logs["sitl"]), "--to", listener.url, "--speed", "1")
+    deadline = time.monotonic() + 20
+    while not listener.datagrams and time.monotonic() < deadline and proc.poll() is None:
+        listener.receive(0.05)
+    assert listener.datagrams, "the replay sent nothing"
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=10)
+    assert proc.returncode == 130
+    assert "Traceback" not in stderr, stderr
+    match = SUMMARY.match(stdout.strip().splitlines()[-1])
+    assert match and stdout.startswith("interrupted: sent"), stdout
+    # At speed 1 it was stopped early: well short of the 30 s log.
+    assert int(match[1]) > 0 and float(match[3]) < 10.0
+
+
+# ---- the figure, and the command line's errors ---------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["sitl", "autopilot"])
+def test_plot_writes_a_png(logs, tmp_path, kind):
+    out = tmp_path / "figs" / f"{kind}.png"
+    run = ppf("replay", str(logs[kind]), "--plot", str(out))
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == str(out)
+    assert out.read_bytes()[:8] == PNG_MAGIC and out.stat().st_size > 20_000
+
+
+@pytest.mark.parametrize(
+    "args, says",
+    [
+        (["{missing}", "--to", "udpout:127.0.0.1:9"], "no such file"),
+        (["{text}", "--to", "udpout:127.0.0.1:9"], "not an MCAP file"),
+        (["{log}", "--to", "udpout:127.0.0.1:9", "--speed", "0"], "--speed"),
+        (["{log}", "--to", "udpout:127.0.0.1:9", "--start", "150%"], "--start"),
+        (["{log}"], "nothing to do"),
+    ],
+    ids=["missing-file", "text-file", "speed-0", "start-past-the-end", "no-action"],
+)
+def test_bad_input_is_one_line_and_exit_2(logs, tmp_path, args, says):
+    text = tmp_path / "notes.txt"
+    text.write_text("hello\n")
+    names = {"missing": str(tmp_path / "nope.mcap"), "text": str(text), "log": str(logs["sitl"])}
+    run = ppf("replay", *(a.format(**names) for a in args))
+    assert run.returncode == 2
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("ppf replay: error:") and says in lines[0], run.stderr
