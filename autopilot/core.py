@@ -308,7 +308,7 @@ class Autopilot:
         item = self.segment_items[min(g.segment, len(self.segment_items) - 1)]
         if item > self.missions.current and self.fc.mode is Mode.AUTO:
             self.reached.update(range(self.missions.current, item))
-            self.missions.current = item
+            self.missions.progress(item)
             self.next_stream_s["MISSION_CURRENT"] = 0.0  # a GCS hears of the change at once
         if g.finished and not self.mission_done:  # the last item is reached; the flight computer holds
             self.mission_done = True
@@ -330,7 +330,7 @@ class Autopilot:
             return str(exc)
         self.segment_items = tuple(first + i for i in owners)
         self.mission_done = False
-        self.missions.current = first
+        self.missions.progress(first)
         self.fc.set_mission(path)
         self.fc.set_mode(Mode.AUTO, m)
         self.say(mavlink.MAV_SEVERITY_INFO, f"mission started at item {first}")

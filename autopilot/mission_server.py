@@ -97,6 +97,13 @@ class MissionServer:
         self.events.append("current")
         return True
 
+    def progress(self, seq: int) -> None:
+        """The vehicle is flying item ``seq`` now (not a GCS's request): kept across a restart,
+        so AUTO after a reboot resumes there."""
+        if 0 <= seq < len(self.items) and seq != self.current:
+            self.current = seq
+            self._save()
+
     def clear(self) -> None:
         self.items, self.current, self.upload = [], 0, None
         self._save()

@@ -197,3 +197,19 @@ def test_lockstep_ticks_wait_for_their_nmea_fix():
     assert len(ap.nmea_timeout()) == 1 and ap.nmea_late == 1  # lost: stepped without it
     v.advance()
     assert len(_tick(ap, v)) == 1  # t = 1.02 s: the schedule goes on
+
+
+def test_mission_progress_survives_a_restart(tmp_path):
+    """The item being flown is stored as it changes, so after a reboot AUTO resumes there."""
+    ap = Autopilot(missions=MissionServer(tmp_path / "mission.json"))
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
+    _tick(ap, v)
+    assert ap.start_mission() is None
+    while ap.missions.current < 2 and v.t_s < 120.0:  # the first 300 m leg and on
+        v.advance()
+        for command in _tick(ap, v):
+            v.apply_hil_controls(command)
+    assert ap.missions.current == 2
+    rebooted = Autopilot(missions=MissionServer(tmp_path / "mission.json"))
+    assert rebooted.missions.current == 2 and rebooted.missions.items == ap.missions.items
