@@ -521,6 +521,8 @@ class Autopilot:
         if mode is not Mode.IDLE:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_AUTO_ENABLED
         state = mavlink.MAV_STATE_ACTIVE if mode is not Mode.IDLE else mavlink.MAV_STATE_STANDBY
+        if self.failsafes.vehicle_lost:  # flying blind: say so in every heartbeat
+            state = mavlink.MAV_STATE_CRITICAL
         return mavlink.MAVLink_heartbeat_message(
             mavlink.MAV_TYPE_PARAFOIL, mavlink.MAV_AUTOPILOT_GENERIC, base, MODE_ENCODING[mode], state, 3
         )
@@ -576,6 +578,8 @@ class Autopilot:
         if name == "HOME_POSITION":
             home = self.home_position()
             return [] if home is None else [home]
+        if self.failsafes.vehicle_lost:  # no telemetry rather than old telemetry passed off as new
+            return []
         if name in ("GLOBAL_POSITION_INT", "ATTITUDE", "GPS_RAW_INT"):
             last = v.last.get(name)  # what the flight controller said, under our own ids
             return [] if last is None else [republish(last)]

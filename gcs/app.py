@@ -7,8 +7,9 @@ thread worker and does the talking.
 
 Tabs: Flight (link, mode, GPS, telemetry, controller internals as sparklines, the track with
 the mission drawn as its lines and arcs), Mission (items, transfer progress, status), Params
-(filter, edit), Messages (STATUSTEXT and the GCS's own events by severity). The main keys are
-in the footer, all of them in the command palette (ctrl+p) and the README; the mouse works too.
+(filter, edit), Messages (STATUSTEXT and the GCS's own events by severity). The footer shows
+the keys that work where you are: everywhere 1–4, start, pause, open, fetch parameters and
+quit; a tab's own keys on that tab; the replay's keys on a replay. The mouse works too.
 The layout fits 80 × 24 and grows with the terminal. On a replay the screens are read-only:
 nothing is sent, and the keys that would talk to a vehicle say so.
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import gc
 import math
+import os
 import threading
 from typing import ClassVar
 
@@ -48,6 +50,7 @@ from .replay import parse_start
 from .session import GcsSession, items_summary
 
 REFRESH_S = 0.2
+SPEEDS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)  # replay speeds, + and - step along
 WARNING = 4  # MAV_SEVERITY_WARNING
 SEVERITY_STYLES = {
     0: "bold red",
@@ -59,7 +62,7 @@ SEVERITY_STYLES = {
     6: "",
     7: "dim",
 }
-LAYER_PATH, LAYER_TARGET, LAYER_TRAIL, LAYER_VEHICLE = 1, 2, 3, 4
+LAYER_PATH, LAYER_TRAIL, LAYER_TARGET, LAYER_VEHICLE = 1, 2, 3, 4  # a cell shows its highest layer
 TRACK_STYLES = {
     LAYER_PATH: "blue",
     LAYER_TARGET: "bold yellow",
@@ -147,7 +150,7 @@ class GcsApp(App):
     .series { height: 1; }
     .series Label { width: 7; padding: 0 0 0 1; }
     .series Sparkline { width: 1fr; }
-    .series .value { width: 9; text-align: right; padding: 0 1 0 0; }
+    .series .value { width: 11; text-align: right; padding: 0 1 0 1; }
     #track { width: 1fr; height: 1fr; border: round $primary-darken-2; }
     #mission-status, #params-status { height: 1; padding: 0 1; }
     #transfer { height: 1; padding: 0 1; }
@@ -162,22 +165,23 @@ class GcsApp(App):
         Binding("2", "tab('mission')", "mission", show=False),
         Binding("3", "tab('params')", "params", show=False),
         Binding("4", "tab('messages')", "messages", show=False),
+        Binding("s", "start", "start"),
+        Binding("p", "pause", "pause"),
         Binding("o", "open", "open"),
         Binding("u", "upload", "upload"),
         Binding("d", "download", "download"),
-        Binding("s", "start", "start"),
-        Binding("p", "pause", "pause"),
-        Binding("c", "set_current", "set current", show=False),
-        Binding("x", "clear", "clear", show=False),
+        Binding("c", "set_current", "current"),
+        Binding("x", "clear", "clear"),
+        Binding("w", "save", "save"),
+        Binding("r", "refresh_params", "fetch"),
+        Binding("slash", "filter", "filter"),
         Binding("e", "edit", "edit"),
-        Binding("r", "refresh_params", "params", show=False),
-        Binding("slash", "filter", "filter", show=False),
-        Binding("space", "play_pause", "play/pause", show=False),
-        Binding("plus,equals_sign", "speed(2.0)", "faster", show=False),
-        Binding("minus", "speed(0.5)", "slower", show=False),
+        Binding("space", "play_pause", "play/pause"),
+        Binding("plus,equals_sign", "speed(2.0)", "faster"),
+        Binding("minus", "speed(0.5)", "slower"),
         Binding("right_square_bracket", "seek(10)", "+10 s", show=False),
         Binding("left_square_bracket", "seek(-10)", "-10 s", show=False),
-        Binding("g", "goto", "go to", show=False),
+        Binding("g", "goto", "go to"),
         Binding("q", "quit", "quit"),
     ]
 
@@ -218,7 +222,7 @@ class GcsApp(App):
                 yield Static(id="params-status")
                 yield DataTable(id="param-table", cursor_type="row", zebra_stripes=True)
             with TabPane("Messages", id="messages"):
-                yield RichLog(id="log", wrap=True, markup=False, max_lines=1000)
+                yield RichLog(id="log", wrap=True, markup=False, max_lines=1000, min_width=20)
         if not self.source.live:
             yield Static(id="replay")
         yield Footer()
@@ -257,7 +261,7 @@ class GcsApp(App):
             session, now = self.source.session, self.source.now()
             if tab == "flight":
                 self._status(session, now)
-                self._telemetry(session)
+                self._telemetry(session, now)
                 self._w(Track).draw(session)
             elif tab == "mission":
                 self._mission(session)
@@ -269,6 +273,7 @@ class GcsApp(App):
 
     @on(TabbedContent.TabActivated)
     def _tab_shown(self) -> None:
+        self.refresh_bindings()  # the footer shows this tab's keys
         self.refresh_views()
         table = {"mission": "#items", "params": "#param-table"}.get(self._w(TabbedContent).active)
         if table is not None:  # so the arrows move its cursor and e/c act on the row shown
@@ -283,15 +288,18 @@ class GcsApp(App):
             style = "green" if m.connected(now) else "bold red"
             link = Text(f"link {age:4.1f} s", style=style)
         link.append(f"  loss {m.link.loss_percent:.1f} %")
-        mode = Text(f"{m.mode}", style="bold")
-        mode.append(f"  {'ARMED' if m.armed else 'disarmed'}  {m.system_status}")
+        alive = m.connected(now)
+        mode = Text(f"{m.mode}", style="bold" if alive else "dim")
+        mode.append(f"  {'ARMED' if m.armed else 'disarmed'}  {m.system_status}", "" if alive else "dim")
+        if m.system_status == "critical":
+            mode.stylize("bold red")
         fix = {0: "no GPS", 1: "no fix", 2: "2D", 3: "3D", 4: "DGPS", 5: "RTK float", 6: "RTK"}.get(
             m.gps_fix, "?"
         )
         gps = Text(f"GPS {fix} · {m.satellites} sats", style="green" if m.gps_fix >= 3 else "yellow")
         self._w("#status").update(Text("\n").join([link, mode, gps]))
 
-    def _telemetry(self, session: GcsSession) -> None:
+    def _telemetry(self, session: GcsSession, now: float) -> None:
         m = session.model
         wind = m.wind_ne_m_s
         wind_text = "—"
@@ -300,8 +308,10 @@ class GcsApp(App):
             from_deg = (math.degrees(math.atan2(wind[1], wind[0])) + 180.0) % 360.0
             wind_text = f"{speed:.1f} m/s from {from_deg:03.0f}°"
         left, right = m.brakes
+        age = m.position_age_s(now)
+        stale = f"  (stale {age:.0f} s)" if math.isfinite(age) and age > 3.0 else ""
         lines = [
-            f"pos  {_num(m.lat_deg, '.6f')} {_num(m.lon_deg, '.6f')}",
+            f"pos  {_num(m.lat_deg, '.6f')} {_num(m.lon_deg, '.6f')}{stale}",
             f"alt  {_num(m.alt_rel_m, '.1f', ' m')} rel · {_num(m.alt_amsl_m, '.1f', ' m')} AMSL",
             f"hdg  {_num(m.heading_deg, '05.1f', '°')}  gs {_num(m.ground_speed_m_s, '.1f', ' m/s')}",
             f"climb {_num(m.climb_m_s, '+.2f', ' m/s')}",
@@ -318,7 +328,8 @@ class GcsApp(App):
         m = session.model
         source = f" ({session.items_source})" if session.items_source else ""
         current = f"current item {m.mission_current}" if m.mission_current >= 0 else "no current item"
-        line = f"{len(session.items)} items{source} · vehicle: {current}"
+        count = f"{m.mission_count} items, " if m.mission_count else ""
+        line = f"{len(session.items)} items{source} · vehicle: {count}{current}"
         if session.status:
             line += f" · {session.status}"
         self._w("#mission-status").update(line)
@@ -342,15 +353,20 @@ class GcsApp(App):
             rng = "" if limits is None else f"{limits[0]:g}..{limits[1]:g}"
             rows.append((name, f"{m.params[name].value:g}", rng))
         shown = tuple(rows)
-        got = (
-            f"{len(m.params)} of {m.param_count} parameters"
-            if m.param_count
-            else "no parameters (r to fetch)"
-        )
+        if m.param_count:
+            got = f"{len(m.params)} of {m.param_count} parameters"
+        else:
+            got = "no parameters (r to fetch)" if self.source.live else "no parameters in this log"
         filt = f" · filter '{self.param_filter}'" if self.param_filter else ""
-        self._w("#params-status").update(got + filt)
+        last = f" · {session.status}" if session.status else ""
+        self._w("#params-status").update(got + filt + last)
         if shown != self._params_shown:
-            _refill(self._w("#param-table"), rows)
+            table = self._w("#param-table")
+            selected = self._params_shown[table.cursor_row][0] if self._params_shown and rows else None
+            _refill(table, rows)
+            names_shown = [r[0] for r in rows]
+            if selected in names_shown:  # the cursor stays on the parameter, not the row number
+                table.move_cursor(row=names_shown.index(selected))
             self._params_shown = shown
 
     def _log(self, session: GcsSession) -> None:
@@ -363,7 +379,8 @@ class GcsApp(App):
         )
         log = self._w("#log")
         for msg in new:
-            line = Text(f"{self.source.label(msg.t_s)} ", style="dim")
+            line = Text()
+            line.append(f"{self.source.label(msg.t_s)} ", "dim")
             line.append(f"{msg.severity_name:<9}", SEVERITY_STYLES.get(msg.severity, ""))
             line.append(
                 f"{'GCS ' if msg.source == 'gcs' else ''}{msg.text}", SEVERITY_STYLES.get(msg.severity, "")
@@ -373,52 +390,117 @@ class GcsApp(App):
 
     def _replay_bar(self) -> None:
         r = self.source.replay
-        state = "⏸" if r.paused else "▶"
+        state = "■ end" if r.done else ("⏸" if r.paused else "▶")
         text = (
-            f"replay {state} {r.t_s:7.1f} / {r.end_s:.1f} s ({r.percent:3.0f} %) ×{r.speed:g}"
-            "   space play/pause · +/- speed · [ ] 10 s · g go to"
+            f"replay {state} {r.t_s:.1f}/{r.end_s:.1f} s {r.percent:3.0f}% ×{r.speed:g}"
+            " · space ▶/⏸ · +/- speed · [ ] ±10 s · g go to"
         )
         self._w("#replay").update(text)
 
     # ---- actions ----------------------------------------------------------------------------
 
+    TAB_ACTIONS: ClassVar = {  # keys that act on what a tab shows work there (and show there)
+        "mission": {"upload", "download", "set_current", "clear", "save", "edit"},
+        "params": {"filter", "edit"},
+    }
+    VEHICLE_ACTIONS: ClassVar = {
+        "start",
+        "pause",
+        "upload",
+        "download",
+        "set_current",
+        "clear",
+        "refresh_params",
+    }
+    REPLAY_ACTIONS: ClassVar = {"play_pause", "speed", "seek", "goto"}
+
+    def check_action(self, action: str, parameters: tuple) -> bool | None:
+        """Which keys work, and so show in the footer, here: a tab's own keys on that tab, the
+        replay's on a replay, none that talk to a vehicle on a replay."""
+        if action in self.REPLAY_ACTIONS:
+            return not self.source.live
+        if action in self.VEHICLE_ACTIONS and not self.source.live:
+            return False
+        owners = [tab for tab, actions in self.TAB_ACTIONS.items() if action in actions]
+        return not owners or not self._widgets or self._w(TabbedContent).active in owners
+
     def _do(self, action) -> None:
         self.source.submit(action)
         self.refresh_views()
 
-    def _vehicle(self, action) -> None:
-        """An action that talks to the vehicle: refused, with one line, on a replay."""
-        if not self.source.live:
-            self._do(lambda s, now: s.model.event(now, "replay: read-only, nothing is sent", WARNING))
-            self.action_tab("messages")
-            return
+    def _vehicle(self, action) -> bool:
+        """An action that talks to the vehicle; refused with one line (shown where you are) on
+        a replay or with no vehicle to talk to. Returns whether it went ahead."""
+        reason = self._cannot_send()
+        if reason is not None:
+            self._note(reason)
+            return False
         self._do(action)
+        return True
+
+    def _cannot_send(self) -> str | None:
+        if not self.source.live:
+            return "replay: read-only, nothing is sent"
+        with self.source.lock:
+            model, now = self.source.session.model, self.source.now()
+            if not model.connected(now):
+                age = model.heartbeat_age_s(now)
+                return (
+                    "no vehicle: nothing heard yet"
+                    if math.isinf(age)
+                    else f"no vehicle: no heartbeat for {age:.0f} s"
+                )
+        return None
+
+    def _note(self, text: str, severity: int = WARNING) -> None:
+        """One line for the operator: in the messages, and on the current tab's status line."""
+
+        def note(s: GcsSession, now: float) -> None:
+            s.model.event(now, text, severity)
+            s.status = text
+
+        self._do(note)
 
     def action_tab(self, name: str) -> None:
         self._w(TabbedContent).active = name
 
     def action_open(self) -> None:
         def opened(path: str | None) -> None:
-            if path:
-                self._do(lambda s, now: s.open_mission(path.strip(), now))
+            if path and path.strip():
+                self._do(lambda s, now: s.open_mission(os.path.expanduser(path.strip()), now))
                 self.action_tab("mission")
 
         self.push_screen(Prompt("Open a mission (.plan or WPL 110 .waypoints):"), opened)
 
     def action_upload(self) -> None:
-        self._vehicle(lambda s, now: s.start_upload(now))
-        self.action_tab("mission")
+        if self._vehicle(lambda s, now: s.start_upload(now)):
+            self.action_tab("mission")
 
     def action_download(self) -> None:
-        self._vehicle(lambda s, now: s.start_download(now))
-        self.action_tab("mission")
+        if self._vehicle(lambda s, now: s.start_download(now)):
+            self.action_tab("mission")
+
+    def action_save(self) -> None:
+        def entered(path: str | None) -> None:
+            if path and path.strip():
+                self._do(lambda s, now: s.save_mission(os.path.expanduser(path.strip()), now))
+
+        self.push_screen(Prompt("Save the mission on screen as (.plan, or .waypoints for WPL 110):"), entered)
 
     def action_clear(self) -> None:
+        reason = self._cannot_send()
+        if reason is not None:
+            self._note(reason)
+            return
+
         def confirmed(text: str | None) -> None:
             if text is not None and text.strip().lower() == "yes":
                 self._vehicle(lambda s, now: s.clear_mission(now))
+            else:
+                self._note("clear: cancelled", 6)
 
-        self.push_screen(Prompt("Clear the vehicle's mission? Type yes to clear:"), confirmed)
+        question = "Clear the vehicle's mission? In auto it then idles (no thrust). Type yes to clear:"
+        self.push_screen(Prompt(question), confirmed)
 
     def action_start(self) -> None:
         self._vehicle(lambda s, now: s.start_mission(now))
@@ -431,8 +513,8 @@ class GcsApp(App):
         self._vehicle(lambda s, now: s.set_current(seq, now))
 
     def action_refresh_params(self) -> None:
-        self._vehicle(lambda s, now: s.fetch_params(now))
-        self.action_tab("params")
+        if self._vehicle(lambda s, now: s.fetch_params(now)):
+            self.action_tab("params")
 
     def action_filter(self) -> None:
         def filtered(text: str | None) -> None:
@@ -462,13 +544,14 @@ class GcsApp(App):
             try:
                 number = float(text)
             except ValueError:
-                self._do(lambda s, now: s.model.event(now, f"{name}: {text!r} is not a number", WARNING))
+                self._note(f"{name}: {text!r} is not a number")
                 return
 
             def send(s: GcsSession, now: float) -> list:
                 msgs, error = s.set_param(name, number, now)
                 if error:
                     s.model.event(now, error, WARNING)
+                    s.status = error
                 return msgs
 
             self._vehicle(send)
@@ -487,13 +570,14 @@ class GcsApp(App):
             parts = (text or "").replace(",", " ").split()
             if not parts:
                 return
+            expected = 2 if item.command in (17, 18, 19) else 1
             try:
+                if len(parts) > expected:
+                    raise ValueError
                 alt = float(parts[0])
                 radius = float(parts[1]) if len(parts) > 1 else None
             except ValueError:
-                self._do(
-                    lambda s, now: s.model.event(now, f"item {seq}: {text!r}: expected ALT [RADIUS]", WARNING)
-                )
+                self._note(f"item {seq}: {text!r}: expected ALT{' [RADIUS]' if expected == 2 else ''}")
                 return
 
             def edit(s: GcsSession, now: float) -> list:
@@ -518,10 +602,12 @@ class GcsApp(App):
             self.refresh_views()
 
     def action_speed(self, factor: float) -> None:
+        """One step along 0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50, 100 (so 1× is always a step away)."""
         if not self.source.live:
             r = self.source.replay
             with self.source.lock:
-                r.speed = min(100.0, max(0.1, r.speed * factor))
+                k = min(range(len(SPEEDS)), key=lambda i: abs(math.log(SPEEDS[i] / r.speed)))
+                r.speed = SPEEDS[min(len(SPEEDS) - 1, max(0, k + (1 if factor > 1 else -1)))]
             self.refresh_views()
 
     def action_seek(self, delta_s: float) -> None:

@@ -106,6 +106,7 @@ class VehicleModel:
         self.gps_fix = 0
         self.satellites = 0
         self.lat_deg = math.nan
+        self.position_time_s: float | None = None  # when the last position came
         self.lon_deg = math.nan
         self.alt_amsl_m = math.nan
         self.alt_rel_m = math.nan
@@ -184,6 +185,7 @@ class VehicleModel:
     def _on_global_position_int(self, msg, now_s: float) -> None:
         if (msg.lat == 0 and msg.lon == 0) or abs(msg.lat) > 900_000_000 or abs(msg.lon) > 1_800_000_000:
             return  # no fix yet (ArduPilot sends 0, 0) or not a position
+        self.position_time_s = now_s
         self.lat_deg, self.lon_deg = msg.lat / 1e7, msg.lon / 1e7
         self.alt_amsl_m, self.alt_rel_m = msg.alt / 1000.0, msg.relative_alt / 1000.0
         self.climb_m_s = -msg.vz / 100.0
@@ -288,6 +290,9 @@ class VehicleModel:
 
     def connected(self, now_s: float) -> bool:
         return self.heartbeat_age_s(now_s) < 3.0  # three missed 1 Hz heartbeats
+
+    def position_age_s(self, now_s: float) -> float:
+        return math.inf if self.position_time_s is None else max(0.0, now_s - self.position_time_s)
 
     @property
     def wind_ne_m_s(self) -> tuple[float, float] | None:

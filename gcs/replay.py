@@ -203,8 +203,8 @@ class Replay:
     def seek(self, t_s: float) -> None:
         """Move to log time ``t_s``, clamped to the log; the next advance returns the frames
         from there on (those logged at exactly ``t_s`` included)."""
-        t_ns = round(_finite(t_s, "seek time") * _NS_PER_S)
-        self._t_ns = min(max(t_ns, self._start_ns), self._end_ns)
+        t = min(max(_finite(t_s, "seek time"), self.start_s), self.end_s)  # clamp first: 1e300 s is finite
+        self._t_ns = min(max(round(t * _NS_PER_S), self._start_ns), self._end_ns)
         self._next = bisect.bisect_left(self._times_ns, self._t_ns)
 
     def seek_percent(self, percent: float) -> None:

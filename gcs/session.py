@@ -29,7 +29,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.core import MODE_ENCODING
 from autopilot.flight import Mode
 from autopilot.params import BY_NAME as PPF_PARAMS
-from missions.formats import load_mission
+from missions.formats import load_mission, save_mission
 from missions.geo import Home
 from missions.geometry import Path as FlightPath
 from missions.model import MissionError, MissionItem, mission_path
@@ -67,7 +67,6 @@ class GcsSession:
 
     def __init__(self, model: VehicleModel | None = None) -> None:
         self.model = model or VehicleModel(GCS_IDS)
-        self.mav = mavlink.MAVLink(None, *GCS_IDS)
         self.items: list[MissionItem] = []  # the mission on screen (from a file or the vehicle)
         self.items_source = ""
         self.file_home: Home | None = None
@@ -77,6 +76,7 @@ class GcsSession:
         self.param_sets: dict[str, PendingParam] = {}
         self.next_heartbeat_s = 0.0
         self.requested_streams = False
+        self.was_connected = False
         self.clearing_since: float | None = None
         self.fetch: dict | None = None  # a parameter fetch: {"last_s", "rounds"}
         self.status = ""  # one line about the last mission action, for the mission panel
@@ -171,6 +171,7 @@ class GcsSession:
                     mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
                 )
             )
+        self._watch_connection(now_s)
         if self.model.target is not None and not self.requested_streams:
             self.requested_streams = True
             out += self._stream_requests()
@@ -221,6 +222,20 @@ class GcsSession:
         self._event(now_s, self.status)
         return True
 
+    def save_mission(self, path: str | Path, now_s: float) -> bool:
+        """Write the mission on screen to a file (.plan, or WPL 110 for .waypoints/.txt)."""
+        if not self.items:
+            self._fail(now_s, "save: no mission on screen")
+            return False
+        try:
+            save_mission(path, self.items, self.model.home or self.file_home)
+        except (ValueError, OSError) as exc:
+            self._fail(now_s, f"save: {exc}")
+            return False
+        self.status = f"saved {len(self.items)} items to {Path(path).name}"
+        self._event(now_s, self.status)
+        return True
+
     def set_item_altitude(self, seq: int, alt_m: float) -> bool:
         return self._edit(seq, z=alt_m)
 
@@ -257,16 +272,16 @@ class GcsSession:
     def start_upload(self, now_s: float) -> list:
         if not self.items:
             return self._fail(now_s, "upload: no mission open")
-        if self.upload is not None and not self.upload.done:
-            return self._fail(now_s, "upload: one is already in progress")
+        if self.transfer_progress is not None:
+            return self._fail(now_s, "upload: wait for the transfer in progress")
         self.upload = MissionUpload(self.items, self.target)
         self._unreported["upload"] = True
         self.status = f"uploading {len(self.items)} items…"
         return self.upload.start(now_s)
 
     def start_download(self, now_s: float) -> list:
-        if self.download is not None and not self.download.done:
-            return self._fail(now_s, "download: one is already in progress")
+        if self.transfer_progress is not None:
+            return self._fail(now_s, "download: wait for the transfer in progress")
         self.download = MissionDownload(self.target)
         self._unreported["download"] = True
         self.status = "downloading…"
@@ -366,6 +381,23 @@ class GcsSession:
         return mavlink.MAVLink_command_long_message(
             *self.target, pending.command, min(pending.retries, 255), *pending.params
         )
+
+    def _watch_connection(self, now_s: float) -> None:
+        """One line when the vehicle's heartbeat stops (3 s) and when it is back."""
+        m = self.model
+        if m.target is None:
+            return
+        connected = m.connected(now_s)
+        if connected == self.was_connected:
+            return
+        self.was_connected = connected
+        if connected:
+            m.link.last_seq.clear()  # a rebooted vehicle starts its sequence again: not a loss
+            self._event(
+                now_s, f"vehicle {m.target[0]}:{m.target[1]} connected ({m.vehicle_type}, mode {m.mode})"
+            )
+        else:
+            self._event(now_s, "vehicle lost: no heartbeat for 3 s", mavlink.MAV_SEVERITY_CRITICAL)
 
     def _stream_requests(self) -> list:
         """Once the vehicle is known: ask for its home, and an ArduPilot for its streams."""

@@ -213,3 +213,19 @@ def test_mission_progress_survives_a_restart(tmp_path):
     assert ap.missions.current == 2
     rebooted = Autopilot(missions=MissionServer(tmp_path / "mission.json"))
     assert rebooted.missions.current == 2 and rebooted.missions.items == ap.missions.items
+
+
+def test_a_lost_vehicle_is_not_passed_off_as_live_telemetry():
+    """Once the vehicle link is silent, the GCS gets a CRITICAL heartbeat and no stale position."""
+    ap = Autopilot(options=AutopilotOptions(lockstep=True))
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    for m in v.bundle():
+        ap.on_vehicle(mavlink.MAVLink(None, 255, 191).decode(bytearray(m.pack(v.mav))), 0.0)
+    live = {m.get_type() for m in ap.streams(0.5, 0)}
+    assert "GLOBAL_POSITION_INT" in live
+    ap.next_stream_s.clear()
+    later = ap.streams(5.0, 0)  # 5 s without the vehicle
+    kinds = {m.get_type() for m in later}
+    assert "GLOBAL_POSITION_INT" not in kinds and "ATTITUDE" not in kinds and "VFR_HUD" not in kinds
+    heartbeat = next(m for m in later if m.get_type() == "HEARTBEAT")
+    assert heartbeat.system_status == mavlink.MAV_STATE_CRITICAL

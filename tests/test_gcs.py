@@ -198,3 +198,18 @@ def test_the_canvas_draws_a_mission_to_fit():
     # Fitted with a 5 % margin on the tighter axis (height: 48 dots for a 240 m circle).
     assert min(rows) <= 1 and max(rows) >= 10
     assert min(cols) > 0 and max(cols) < 39  # round: narrower than the box, centred
+
+
+def test_one_transfer_at_a_time_and_the_vehicle_coming_and_going_is_said():
+    ap, session = Autopilot(), GcsSession()
+    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    session.open_mission(example_path("s-path"), 0.0)
+    assert session.start_upload(0.0) and session.start_download(0.0) == []
+    assert session.status == "download: wait for the transfer in progress"
+    session.poll(0.5)
+    session.poll(10.0)  # no heartbeat for 10 s
+    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 11.0)
+    session.poll(11.0)
+    said = [m.text for m in session.model.messages]
+    assert any(t.startswith("vehicle 1:1 connected") for t in said)
+    assert "vehicle lost: no heartbeat for 3 s" in said and said[-1].startswith("vehicle 1:1 connected")

@@ -144,7 +144,7 @@ def test_an_upload_to_a_vehicle_killed_mid_transfer_fails_clearly(tmp_path):
 
                 watcher = threading.Thread(target=kill_mid_transfer, daemon=True)
                 watcher.start()
-                await pilot.press("u")
+                await pilot.press("2", "u")  # upload is the mission tab's key
                 await _until(pilot, killed.is_set, 10.0, "the kill")
                 watcher.join()
                 await _until(pilot, lambda: session.transfer_progress is None, 10.0, "the upload to give up")
@@ -215,15 +215,17 @@ def test_replay_keys_and_bad_input_in_prompts():
             await pilot.press("g")
             await _answer_prompt(pilot, app, "nan%")
             await pilot.press("g")
+            await _answer_prompt(pilot, app, "1e300")  # finite, but 1e309 ns: clamped to the end
+            assert r.t_s == r.end_s
+            await pilot.press("g")
             await _answer_prompt(pilot, app, "25%")
             assert abs(r.percent - 25.0) < 1e-6
-            await pilot.press("u")  # a replay sends nothing
+            assert app.check_action("upload", ()) is False  # a replay offers nothing that sends
             await pilot.press("2", "e")  # edit the first item, then answer with blanks
             await _answer_prompt(pilot, app, " , ")
             await pilot.pause(0.3)
             texts = [m.text for m in app.source.session.model.messages]
             assert any("go to: must be 0..100 %" in t for t in texts)
-            assert any("replay: read-only" in t for t in texts)
             assert app.is_running
 
     asyncio.run(run())
