@@ -246,11 +246,7 @@ class Autopilot:
 
     def nmea_timeout(self) -> list:
         """The fix a held tick waits for has not come (lost or corrupted): step without it."""
-        if (
-            self.pending_tick_ms is None
-            or self._held_for_auto()
-            or not self._held_for_nmea(self.pending_tick_ms)
-        ):
+        if not self.waiting_for_nmea:
             return []
         self.nmea_late += 1
         if self.nmea_late == 1 or self.nmea_late % 10 == 0:
