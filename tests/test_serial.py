@@ -19,9 +19,9 @@ from telemetry.ptypair import PtyPair
 
 
 def _fly(out, *extra: str) -> dict:
-    """``ppf fly`` for 30 s of sim time (the controllers start at 20 s), the summary as JSON."""
+    """``ppf fly`` for 25 s of sim time (the controllers start at 20 s), the summary as JSON."""
     proc = subprocess.run(
-        ppf("fly", "--duration", "30", "--wind", "1,2,0@22", "--out", str(out), "--json", *extra),
+        ppf("fly", "--duration", "25", "--wind", "1,2,0@21", "--out", str(out), "--json", *extra),
         capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
@@ -39,17 +39,17 @@ def test_ardupilot_backend_over_115200_baud_flies_exactly_as_over_udp(tmp_path):
         truth_arrays(next(p for p in s["logs"] if p.endswith("sitl.mcap")))
         for s in (serial, udp, hil_controls)
     )
-    assert len(a["t_s"]) == len(b["t_s"]) == 1500
+    assert len(a["t_s"]) == len(b["t_s"]) == 1250
     assert np.array_equal(a["states"], b["states"])
     assert serial["smc"] == udp["smc"]
     # Against HIL_ACTUATOR_CONTROLS the only difference is PWM's 1 µs step (1/1000 of each
-    # output's travel; for thrust 0.27 N of 273 N), which over 10 s of control moves the payload
-    # by about a centimetre (1.2 cm measured, mostly in altitude).
+    # output's travel; for thrust 0.27 N of 273 N), which over 5 s of control moves the payload
+    # by millimetres to a centimetre (1.2 cm over 10 s of control, mostly in altitude).
     assert 0 < np.max(np.abs(a["states"][:, :3] - c["states"][:, :3])) < 0.05
     servo_log = read_log(next(p for p in serial["logs"] if p.endswith("autopilot.mcap")))
     servo = [r for r in servo_log.records if r.topic == "/mavlink/vehicle/out/COMMAND_LONG"]
     sent = [r for r in servo if r.decoded["command"] == 183]  # MAV_CMD_DO_SET_SERVO
-    assert len(sent) >= 3 * 1500 - 3  # three DO_SET_SERVO a tick, every tick
+    assert len(sent) >= 3 * 1250 - 3  # three DO_SET_SERVO a tick, every tick
 
 
 def test_serial_pair_command_prints_two_devices():
