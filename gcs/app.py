@@ -62,7 +62,7 @@ SEVERITY_STYLES = {
     6: "",
     7: "dim",
 }
-LAYER_PATH, LAYER_TRAIL, LAYER_TARGET, LAYER_VEHICLE = 1, 2, 3, 4  # a cell shows its highest layer
+LAYER_PATH, LAYER_TRAIL, LAYER_TARGET, LAYER_HOME, LAYER_VEHICLE = 1, 2, 3, 4, 5  # a cell shows its highest
 TRACK_STYLES = {
     LAYER_PATH: "blue",
     LAYER_TARGET: "bold yellow",
@@ -118,15 +118,18 @@ class Track(Static):
         for pts, owner in zip(segments, owners, strict=True):  # the current item's segments stand out
             canvas.polyline(pts, LAYER_TARGET if owner == model.mission_current else LAYER_PATH)
         canvas.polyline(trail, LAYER_TRAIL)
+        for pts, owner in zip(segments, owners, strict=True):  # each leg's end: its waypoint
+            canvas.mark(*pts[-1], LAYER_TARGET if owner == model.mission_current else LAYER_PATH)
+        if model.home is not None or session.file_home is not None:
+            canvas.mark(0.0, 0.0, LAYER_HOME)
         if trail:
-            n, e = trail[-1]
-            x, y = canvas.to_dot(n, e)
-            for dx in (-1, 0, 1):
-                for dy in (-1, 0, 1):
-                    canvas.dot(x + dx, y + dy, LAYER_VEHICLE)
+            canvas.mark(*trail[-1], LAYER_VEHICLE)
         text = canvas.render(TRACK_STYLES)
         if not segments and not trail:
             text = Text("no position or mission yet", style="dim")
+            self.border_title = "track"
+        else:
+            self.border_title = f"N ↑ · {canvas.metres_per_column:.0f} m/column"
         self.update(text)
 
 

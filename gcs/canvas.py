@@ -57,6 +57,20 @@ class BrailleCanvas:
     def point(self, n: float, e: float, layer: int) -> None:
         self.dot(*self.to_dot(n, e), layer)
 
+    def mark(self, n: float, e: float, layer: int, size: int = 1) -> None:
+        """A plus sign centred on (n, e), ``size`` dots each way: a waypoint, home, the vehicle."""
+        if not (math.isfinite(n) and math.isfinite(e)):
+            return
+        x, y = self.to_dot(n, e)
+        for k in range(-size, size + 1):
+            self.dot(x + k, y, layer)
+            self.dot(x, y + k, layer)
+
+    @property
+    def metres_per_column(self) -> float:
+        """The scale, for a legend: a cell is two dots wide."""
+        return 2.0 / self.scale
+
     def polyline(self, points_ne: Sequence[tuple[float, float]], layer: int) -> None:
         """Straight lines between consecutive points, one dot per dot-step."""
         dots = [self.to_dot(n, e) for n, e in points_ne if math.isfinite(n) and math.isfinite(e)]
