@@ -198,8 +198,9 @@ def test_the_canvas_draws_a_mission_to_fit():
     # Fitted with a 5 % margin on the tighter axis (height: 48 dots for a 240 m circle).
     assert min(rows) <= 1 and max(rows) >= 10
     assert min(cols) > 0 and max(cols) < 39  # round: narrower than the box, centred
-    # The legend's scale: 240 m over 90 % of 48 dots, two dots a column.
-    assert abs(canvas.metres_per_column - 2 * 240 / (0.9 * 48)) < 1e-9
+    # The legend's scale: 240 m over 90 % of 48 dots, two dots a column (the circle is drawn
+    # from 200 points, whose extremes here fall 0.003 % short of its diameter).
+    assert abs(canvas.metres_per_column - 2 * 240 / (0.9 * 48)) < 1e-4 * 11.1
 
 
 def test_one_transfer_at_a_time_and_the_vehicle_coming_and_going_is_said():
