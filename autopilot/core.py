@@ -656,6 +656,17 @@ def _statustext(severity: int, text: str, text_id: int) -> list:
     return [mavlink.MAVLink_statustext_message(severity, c, text_id, k) for k, c in enumerate(chunks)]
 
 
+def set_mode_params(mode: Mode) -> tuple[float, float, float]:
+    """MAV_CMD_DO_SET_MODE's param1..3 for ``mode`` in PX4's custom modes, as MAVSDK sends them
+    (the inverse of :func:`_decode_mode`)."""
+    code = MODE_ENCODING[mode]
+    return (
+        float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
+        float((code >> 16) & 0xFF),
+        float((code >> 24) & 0xFF),
+    )
+
+
 def _decode_mode(base: float, main: float, sub: float) -> Mode | None:
     """MAV_CMD_DO_SET_MODE with PX4's custom modes → our mode (None if not one of ours)."""
     if not all(math.isfinite(v) for v in (base, main, sub)):

@@ -29,7 +29,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import MODE_ENCODING
+from autopilot.core import set_mode_params
 from autopilot.flight import CONTROLLERS, FlightConfig, Mode
 from autopilot.guidance import Guidance
 from autopilot.link.backends import BACKENDS
@@ -270,11 +270,9 @@ def _upload(gcs: Link, items: list[MissionItem], procs) -> None:
 
 
 def _start(gcs: Link, procs, timeout_s: float = 30.0) -> None:
-    mode = MODE_ENCODING[Mode.AUTO]
     cmd = mavlink.MAVLink_command_long_message(
-        1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0,
-        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, (mode >> 16) & 0xFF, (mode >> 24) & 0xFF, 0, 0, 0, 0,
-    )  # fmt: skip
+        1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, *set_mode_params(Mode.AUTO), 0, 0, 0, 0
+    )
     t0 = time.monotonic()
     gcs.send([cmd])
     next_send = t0 + 1.0

@@ -26,7 +26,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import MODE_ENCODING
+from autopilot.core import set_mode_params
 from autopilot.flight import Mode
 from autopilot.params import BY_NAME as PPF_PARAMS
 from missions.formats import load_mission, save_mission
@@ -353,18 +353,16 @@ class GcsSession:
     def _set_mode(self, mode: Mode, label: str, now_s: float) -> list:
         """DO_SET_MODE in the vehicle's own numbering: ppf and PX4 share PX4's custom mode (main
         mode, sub mode); ArduPilot numbers its modes per vehicle type (pymavlink's tables)."""
-        custom = float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED)
         m = self.model
         if m.ppf or m.autopilot == mavlink.MAV_AUTOPILOT_PX4:
-            code = MODE_ENCODING[mode]
-            params = (custom, float((code >> 16) & 0xFF), float((code >> 24) & 0xFF))
+            params = set_mode_params(mode)
         elif m.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
             names = mavutil.mode_mapping_byname(m.mav_type) or {}
             wanted = ("AUTO",) if mode is Mode.AUTO else ("LOITER", "HOLD")
             number = next((names[n] for n in wanted if n in names), None)
             if number is None:
                 return self._fail(now_s, f"{label}: no {'/'.join(wanted)} mode on this vehicle type")
-            params = (custom, float(number))
+            params = (float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(number))
         else:
             return self._fail(
                 now_s, f"{label}: this autopilot's mode numbers are unknown (not ppf, PX4 or ArduPilot)"

@@ -161,15 +161,15 @@ class ReplaySource:
         self.missions = list(missions or [])  # (log time, items) the vehicle accepted
         self.lock = threading.Lock()
         self._decoded: dict[int, list] = {}  # frame (by identity) → its messages: seeks parse once
+        self.session: GcsSession | None = None
         self.seek(replay.t_s)
+        if not getattr(replay, "complete", True):
+            text = f"this log was cut short (its writer was killed): it replays to {replay.end_s:.1f} s"
+            self.session.model.event(replay.start_s, text, mavlink.MAV_SEVERITY_NOTICE)
 
     def _new_session(self) -> GcsSession:
         self.mission_shown = None
-        session = GcsSession(VehicleModel(GCS_IDS))
-        if not getattr(self.replay, "complete", True) and not hasattr(self, "session"):
-            text = f"this log was cut short (its writer was killed): it replays to {self.replay.end_s:.1f} s"
-            session.model.event(self.replay.start_s, text, mavlink.MAV_SEVERITY_NOTICE)
-        return session
+        return GcsSession(VehicleModel(GCS_IDS))
 
     def _show_mission(self) -> None:
         """The mission the vehicle had at the replay's time, on the mission panel."""
@@ -219,7 +219,7 @@ class ReplaySource:
         (so the trail, messages and parameters are what they were at that moment); each frame
         is parsed only the first time."""
         with self.lock:
-            old = getattr(self, "session", None)
+            old = self.session
             self.replay.seek(t_s)
             self.session = self._new_session()
             self.parser = mavlink.MAVLink(None, *GCS_IDS)

@@ -11,18 +11,16 @@ from fullstack import receive, running_stack, wait_for
 from pymavlink.dialects.v20 import common as mavlink
 from test_mission_protocol import TARGET, upload
 
-from autopilot.core import MODE_ENCODING
+from autopilot.core import MODE_ENCODING, set_mode_params
 from autopilot.flight import Mode
 from missions.examples import example_path
 from missions.formats import load_mission
 
 
 def _set_mode(link, mode: Mode):
-    custom = MODE_ENCODING[mode]
     cmd = mavlink.MAVLink_command_long_message(
-        *TARGET, mavlink.MAV_CMD_DO_SET_MODE, 0, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-        (custom >> 16) & 0xFF, (custom >> 24) & 0xFF, 0, 0, 0, 0,
-    )  # fmt: skip
+        *TARGET, mavlink.MAV_CMD_DO_SET_MODE, 0, *set_mode_params(mode), 0, 0, 0, 0
+    )
     link.send([cmd])
     ack = wait_for(link, lambda m: m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_DO_SET_MODE)
     return ack.result
