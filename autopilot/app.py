@@ -301,7 +301,7 @@ class Loop:
             reader.home = ap.vehicle.home
         updates, epochs = reader.updates, reader.epochs
         reader.feed(data.decode("ascii", "replace"))
-        if reader.updates > updates:
+        if reader.updates > updates and ap.vehicle.home is not None:  # local metres need the home
             f = reader.fix
             ap.vehicle.use_nmea(f.position_ned_m, f.velocity_ne_m_s, f.quality, f.satellites)
         if reader.epochs > epochs:

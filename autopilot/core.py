@@ -316,6 +316,8 @@ class Autopilot:
         """Build the path from the vehicle's position and fly it; an error line, or None."""
         if not self.missions.items:
             return "no mission loaded"
+        if self.vehicle.home is None:
+            return "no home position from the vehicle yet"
         m = self.vehicle.measurement()
         if m is None:
             return "no position from the vehicle yet"

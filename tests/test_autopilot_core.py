@@ -199,6 +199,21 @@ def test_lockstep_ticks_wait_for_their_nmea_fix():
     assert len(_tick(ap, v)) == 1  # t = 1.02 s: the schedule goes on
 
 
+def test_an_nmea_position_before_the_home_does_not_start_a_mission():
+    """NMEA can give a position before the vehicle's HOME_POSITION: start is refused (the GCS
+    asks again), never crashed on, and the first tick with a home flies."""
+    ap = Autopilot()
+    assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
+    ap.vehicle.use_nmea((10.0, 5.0, -230.0), (8.0, 0.0), 1, 10)
+    ap.on_vehicle(_from_gcs(mavlink.MAVLink_attitude_message(20, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
+    start = mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
+    ack = [m for m in ap.on_gcs(_from_gcs(start), 0.0) if m.get_type() == "COMMAND_ACK"]
+    assert ack[0].result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    assert ap.fc.mode is Mode.IDLE
+    _tick(ap, SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME))  # brings HOME_POSITION
+    assert ap.set_mode(Mode.AUTO) is None
+
+
 def test_mission_progress_survives_a_restart(tmp_path):
     """The item being flown is stored as it changes, so after a reboot AUTO resumes there."""
     ap = Autopilot(missions=MissionServer(tmp_path / "mission.json"))

@@ -48,6 +48,17 @@ def test_sentences_round_trip_to_millimetres_in_any_chunking():
     assert math.hypot(vn - 8.0, ve) < 1e-3  # speed in 0.001 kn (0.5 mm/s)
 
 
+def test_a_repeated_burst_is_not_a_new_epoch():
+    """A held lockstep tick repeats its burst byte for byte: the repeat must not count as the next
+    tick's fix, or that tick would be stepped on the old position."""
+    reader = NmeaReader(DEFAULT_HOME, NmeaFix())
+    first = "".join(sentences(_sample(t_s=7.0), DEFAULT_HOME))
+    reader.feed(first + first)
+    assert reader.epochs == 1 and reader.sentences == 4
+    reader.feed("".join(sentences(_sample(t_s=8.0), DEFAULT_HOME)))
+    assert reader.epochs == 2
+
+
 def test_bad_checksums_and_garbage_are_counted_and_skipped():
     reader = NmeaReader(DEFAULT_HOME, NmeaFix())
     good = sentences(_sample(), DEFAULT_HOME)
@@ -91,8 +102,9 @@ def test_the_autopilot_flies_on_nmea_over_a_serial_line(tmp_path):
                 time.sleep(0.05)
             assert sitl.returncode == 0
         finally:
-            ap.terminate()
-            ap.wait(timeout=10)
+            for p in (ap, sitl):  # a failed check must not leave a lockstep SITL waiting for ever
+                p.terminate()
+                p.wait(timeout=10)
             link.close()
             out.close()
     internals = [r.decoded for r in read_log(ap_log).records if r.topic == "/autopilot/internals"]

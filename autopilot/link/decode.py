@@ -90,8 +90,8 @@ class VehicleState:
     def measurement(self, t_ms: int | None = None) -> Measurement | None:
         """The measurement at vehicle time ``t_ms`` (default: the latest), or None until the
         home, a position and an attitude have all arrived."""
-        if self.position_ned_m is None or self.velocity_ned_m_s is None:
-            return None
+        if self.home is None or self.position_ned_m is None or self.velocity_ned_m_s is None:
+            return None  # NMEA can give a position before the home: it is about a guessed home then
         attitude = self.attitude_rad
         if attitude is None:
             if self.position_from_mavlink:

@@ -4,7 +4,8 @@ Owns parsing (pynmea2, checksums checked): a sentence with a bad checksum or a m
 is counted and skipped, never fatal; text may arrive in any chunking. GGA gives the fix and
 position (altitude AMSL → height above home), RMC speed and course over ground. A GGA and an
 RMC with the same time stamp make one complete *epoch* (:attr:`NmeaReader.epochs`), whatever
-order they come in: a lockstep autopilot waits for one per fix it is owed.
+order they come in: a lockstep autopilot waits for one per fix it is owed. A burst repeated
+with the same time stamp (a GPS, or a held SITL tick, saying its fix again) is not a new epoch.
 """
 
 from __future__ import annotations
@@ -38,10 +39,11 @@ class NmeaReader:
     sentences: int = 0
     checksum_errors: int = 0
     parse_errors: int = 0
-    epochs: int = 0  # GGA + RMC pairs of one time stamp
+    epochs: int = 0  # GGA + RMC pairs of one time stamp, each stamp counted once
     updates: int = 0  # sentences that changed the fix
     _buffer: str = ""
     _stamps: dict = field(default_factory=dict)  # sentence type → its latest time stamp
+    _epoch_stamp: object = None  # the time stamp of the latest epoch
 
     def feed(self, text: str) -> int:
         """Take bytes as text; returns how many GGA fixes it completed."""
@@ -72,8 +74,10 @@ class NmeaReader:
             self._stamps[kind] = msg.timestamp
             other = self._stamps.get("RMC" if kind == "GGA" else "GGA")
             if other is not None and other == msg.timestamp:
-                self.epochs += 1
                 self._stamps.clear()
+                if msg.timestamp != self._epoch_stamp:
+                    self.epochs += 1
+                    self._epoch_stamp = msg.timestamp
         f = self.fix
         if isinstance(msg, pynmea2.GGA):
             f.quality = int(msg.gps_qual or 0)
