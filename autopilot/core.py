@@ -387,8 +387,11 @@ class Autopilot:
         events, self.missions.events = self.missions.events, []
         for event in events:
             if event in ("uploaded", "cleared") and self.fc.mode is Mode.AUTO:
-                if event == "cleared":
+                if event == "cleared":  # as PX4 and ArduPilot do: loiter here, never glide idle
                     self.fc.set_mission(None)
+                    error = self.set_mode(Mode.HOLD)
+                    if error is None:
+                        self.say(mavlink.MAV_SEVERITY_WARNING, "mission cleared in flight: holding here")
                 else:
                     error = self.start_mission(0)
                     if error:

@@ -502,7 +502,9 @@ class GcsApp(App):
             else:
                 self._note("clear: cancelled", 6)
 
-        question = "Clear the vehicle's mission? In auto it then idles (no thrust). Type yes to clear:"
+        question = (
+            "Clear the vehicle's mission? In auto it then holds (loiters where it is). Type yes to clear:"
+        )
         self.push_screen(Prompt(question), confirmed)
 
     def action_start(self) -> None:

@@ -182,6 +182,17 @@ def test_gcs_and_vehicle_link_loss_are_reported_and_gcs_loss_can_hold():
     assert not ap.failsafes.vehicle_lost
 
 
+def test_a_mission_cleared_in_flight_holds_instead_of_gliding_idle():
+    ap = Autopilot()
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    _started(ap, v, S_PATH)
+    ap.on_gcs(_from_gcs(mavlink.MAVLink_mission_clear_all_message(1, 1, 0)), 0.0)
+    assert ap.mode is Mode.HOLD and not ap.missions.items
+    assert any("mission cleared in flight: holding" in text for _, text in ap.status)
+    _tick(ap, v)
+    assert ap.mode is Mode.HOLD  # the loiter flies on; nothing idles the vehicle
+
+
 def test_lockstep_ticks_wait_for_their_nmea_fix():
     """With NMEA at 1 Hz and control at 50 Hz, only the ticks a fix is due at (every 50th) wait
     for it; a fix that never comes costs one timeout, not the rest of the flight."""
