@@ -40,11 +40,12 @@ from .params import ParamError, Parameters
 SYSID, COMPID = 1, 1
 # PX4's custom_mode encoding (MAVSDK decodes and sends modes this way on a generic autopilot).
 PX4_MAIN_MANUAL, PX4_MAIN_AUTO = 1, 4
-PX4_SUB_LOITER, PX4_SUB_MISSION = 3, 4
+PX4_SUB_LOITER, PX4_SUB_MISSION, PX4_SUB_RTL = 3, 4, 5
 MODE_ENCODING = {
     Mode.IDLE: PX4_MAIN_MANUAL << 16,
     Mode.AUTO: (PX4_MAIN_AUTO << 16) | (PX4_SUB_MISSION << 24),
     Mode.HOLD: (PX4_MAIN_AUTO << 16) | (PX4_SUB_LOITER << 24),
+    Mode.RTL: (PX4_MAIN_AUTO << 16) | (PX4_SUB_RTL << 24),
 }
 CAPABILITIES = (
     mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
@@ -339,8 +340,13 @@ class Autopilot:
             if self.fc.mode is Mode.AUTO and not self.mission_done:
                 return None  # already flying it (a GCS retry): do not restart the item
             return self.start_mission(0 if self.mission_done else self.missions.current)
+        if mode in (Mode.HOLD, Mode.RTL):
+            if self.fc.mode is mode:
+                return None  # a GCS retry: the loiter already placed stays where it is
+            if self.vehicle.home is None:
+                return "no home position from the vehicle yet"
         m = self.vehicle.measurement()
-        if mode is Mode.HOLD and m is None:
+        if mode in (Mode.HOLD, Mode.RTL) and m is None:
             return "no position from the vehicle yet"
         self.fc.set_mode(mode, m)
         self.say(mavlink.MAV_SEVERITY_INFO, f"mode {mode.value}")
@@ -429,6 +435,8 @@ class Autopilot:
             self._mission_events()
         elif c == mavlink.MAV_CMD_NAV_LOITER_UNLIM:
             error = self.set_mode(Mode.HOLD)
+        elif c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            error = self.set_mode(Mode.RTL)
         elif c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             if msg.param1 == 0 and msg.param2 == 21196:  # forced disarm: neutral outputs
                 error = self.set_mode(Mode.IDLE)
@@ -540,8 +548,9 @@ class Autopilot:
     def streams(self, now_s: float, wall_unix_us: int) -> list:
         """The periodic GCS messages due at wall time ``now_s``."""
         cfg = self.fc.config
-        if self.failsafes.check_links(cfg, now_s) and cfg.fs_gcs_hold and self.fc.mode is Mode.AUTO:
-            self.held_for_gcs = self.set_mode(Mode.HOLD) is None
+        if self.failsafes.check_links(cfg, now_s) and cfg.fs_gcs_action and self.fc.mode is Mode.AUTO:
+            action = Mode.HOLD if cfg.fs_gcs_action == 1 else Mode.RTL
+            self.held_for_gcs = self.set_mode(action) is None
         self._failsafe_events()
         out = []
         while self.status:
@@ -683,6 +692,8 @@ def _decode_mode(base: float, main: float, sub: float) -> Mode | None:
         return Mode.AUTO
     if main == PX4_MAIN_AUTO and sub == PX4_SUB_LOITER:
         return Mode.HOLD
+    if main == PX4_MAIN_AUTO and sub == PX4_SUB_RTL:
+        return Mode.RTL
     if main == PX4_MAIN_MANUAL:
         return Mode.IDLE
     return None

@@ -10,7 +10,8 @@ I/O; vehicle time for the GPS and altitude checks, wall time for the links):
 - Altitude floor (``fs_alt_floor_m`` > 0): below it, full thrust and neutral brakes until
   ``fs_alt_hysteresis_m`` above it.
 - GCS link lost (nothing from the GCS for ``fs_gcs_timeout_s`` after it was heard): keep
-  flying the mission, or hold (``fs_gcs_hold``); when the GCS is back, the mode it left.
+  flying the mission, hold or return to launch (``fs_gcs_action``); when the GCS is back, the
+  mode it left.
 - Vehicle link lost (nothing for ``fs_vehicle_timeout_s``): a CRITICAL status; the link
   layer keeps listening, so when the vehicle is back it says so and carries on.
 
@@ -106,7 +107,7 @@ class Failsafes:
             and now_s - self.last_gcs_s > cfg.fs_gcs_timeout_s
         ):
             self.gcs_lost = True
-            action = "holding" if cfg.fs_gcs_hold else "continuing the mission"
+            action = ("continuing the mission", "holding", "returning to launch")[cfg.fs_gcs_action]
             self.events.append((WARNING, f"GCS link lost ({cfg.fs_gcs_timeout_s:g} s silent): {action}"))
             return True
         return False

@@ -1,7 +1,7 @@
 """The flight computer: ``step(measurement) -> command``, the one object every front end wraps.
 
 Owns: guidance, the lateral (brake) and longitudinal (thrust) channels — each a LESO plus the
-sliding-mode law or the LADRC baseline — the mode (idle / auto / hold), the paper's "zero
+sliding-mode law or the LADRC baseline — the mode (idle / auto / hold / rtl), the paper's "zero
 inputs for the first 20 s", and the reference prefilter. It sees only what a flight
 controller sends (time, position, velocity, attitude) and returns actuator commands; it
 knows nothing of the simulator, sockets or clocks, so an in-process experiment and a
@@ -39,7 +39,7 @@ import math
 from dataclasses import dataclass, field, replace
 from enum import Enum
 
-from missions.geometry import Arc, Path, wrap_pi
+from missions.geometry import Arc, Line, Path, circle_entry, wrap_pi
 
 from .control import Ladrc, LadrcGains, Leso, Prefilter, SlidingMode, SmcGains
 from .guidance import Guidance, GuidanceOutput
@@ -53,6 +53,7 @@ class Mode(str, Enum):
     IDLE = "idle"  # zero inputs, observers running
     AUTO = "auto"  # fly the mission
     HOLD = "hold"  # loiter about the current point
+    RTL = "rtl"  # return to launch: a line to home, then loiter about it
 
 
 @dataclass(frozen=True)
@@ -112,13 +113,14 @@ class FlightConfig:
     prefilter_omega: float = 0.15
     prefilter_rate_max_m_s: float = 1.2
     hold_radius_m: float = 60.0
+    rtl_alt_m: float = 0.0  # height above home to return at; 0: the height when RTL began
     # Failsafes (autopilot.failsafe): GPS loss, altitude floor, silent links.
     fs_gps_timeout_s: float = 2.0
     fs_level_thrust_N: float = 150.0  # level flight at the default mass (model.md §7.2: 150.5 N)
     fs_alt_floor_m: float = 0.0  # 0: off
     fs_alt_hysteresis_m: float = 2.0
     fs_gcs_timeout_s: float = 5.0
-    fs_gcs_hold: bool = False  # on GCS loss: False = keep flying the mission, True = hold
+    fs_gcs_action: int = 0  # on GCS loss: 0 = keep flying the mission, 1 = hold, 2 = RTL
     fs_vehicle_timeout_s: float = 2.0
 
     def __post_init__(self) -> None:
@@ -145,6 +147,10 @@ class FlightConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: must be > 0, got {value!r}")
+        if self.fs_gcs_action not in (0, 1, 2):
+            raise ValueError(f"fs_gcs_action: 0, 1 or 2, got {self.fs_gcs_action!r}")
+        if not (math.isfinite(self.rtl_alt_m) and self.rtl_alt_m >= 0):
+            raise ValueError(f"rtl_alt_m: must be >= 0, got {self.rtl_alt_m!r}")
         if not (math.isfinite(self.startup_delay_s) and self.startup_delay_s >= 0):
             raise ValueError(f"startup_delay_s: must be >= 0, got {self.startup_delay_s!r}")
 
@@ -281,7 +287,7 @@ class FlightComputer:
         self._crab_rate = 0.0
         self.wind_ne_m_s = (0.0, 0.0)  # low-passed v_ground − V_a·(cos ψ, sin ψ)
         self.alt_ref = (math.nan, 0.0, 0.0)
-        self._hold_guidance: Guidance | None = None
+        self._own_guidance: Guidance | None = None  # HOLD's or RTL's path, made as the mode began
 
     # ---- live reconfiguration (MAVLink parameters) ----------------------------------------------
 
@@ -310,7 +316,7 @@ class FlightComputer:
         prefilter = Prefilter(config.prefilter_omega, 1.0, config.prefilter_rate_max_m_s)
         old = self.prefilter
         prefilter.r, prefilter.r_dot, prefilter.r_ddot = old.r, old.r_dot, old.r_ddot
-        for g in (self.guidance, self._hold_guidance):
+        for g in (self.guidance, self._own_guidance):
             if g is not None:
                 g.k_e_m = config.k_e_m
         self.config, self.lateral, self.longitudinal, self.prefilter = (
@@ -329,25 +335,39 @@ class FlightComputer:
             self.guidance.reset(start_segment)
 
     def set_mode(self, mode: Mode, measurement: Measurement | None = None) -> None:
-        """Switch mode; HOLD needs the current measurement to place its loiter circle."""
+        """Switch mode; HOLD and RTL need the current measurement to place their path."""
         if mode is Mode.AUTO and self.guidance is None:
             raise ValueError("auto: no mission loaded")
-        if mode is Mode.HOLD:
+        if mode in (Mode.HOLD, Mode.RTL):
             if measurement is None:
-                raise ValueError("hold: needs the current position")
-            self._hold_here(measurement)
+                raise ValueError(f"{mode.value}: needs the current position")
+            path = self._hold_here(measurement) if mode is Mode.HOLD else self._return_home(measurement)
+            self._own_guidance = Guidance(path, self.config.k_e_m)
         self.mode = mode
 
-    def _hold_here(self, m: Measurement) -> None:
-        n, e, d = m.position_ned_m
+    def _current_alt_m(self, m: Measurement) -> float:
+        return self.alt_target_m if self.alt_target_m is not None else -m.position_ned_m[2]
+
+    def _hold_here(self, m: Measurement) -> Path:
+        """A clockwise loiter through the current position, entered along the current course."""
+        n, e, _ = m.position_ned_m
         course = math.atan2(m.velocity_ned_m_s[1], m.velocity_ned_m_s[0])
         r = self.config.hold_radius_m
         center = (n + r * math.cos(course + math.pi / 2), e + r * math.sin(course + math.pi / 2))
-        alt = self.alt_target_m if self.alt_target_m is not None else -d
+        alt = self._current_alt_m(m)
         start_bearing = math.atan2(e - center[1], n - center[0])
-        self._hold_guidance = Guidance(
-            Path((Arc(center, r, start_bearing, math.inf, alt, alt),)), self.config.k_e_m
-        )
+        return Path((Arc(center, r, start_bearing, math.inf, alt, alt),))
+
+    def _return_home(self, m: Measurement) -> Path:
+        """A line to the nearest point of a clockwise loiter about home (the local origin), at
+        ``rtl_alt_m`` (or the current height), then that loiter for ever."""
+        here = (m.position_ned_m[0], m.position_ned_m[1])
+        alt = self._current_alt_m(m)
+        rtl_alt = self.config.rtl_alt_m or alt
+        circle = circle_entry((0.0, 0.0), self.config.hold_radius_m, True, rtl_alt, from_ne=here)
+        if math.hypot(circle.start_ne[0] - here[0], circle.start_ne[1] - here[1]) < 1.0:
+            return Path((circle,))  # already on the circle
+        return Path((Line(here, circle.start_ne, alt, rtl_alt), circle))
 
     # ---- the control step -----------------------------------------------------------------------
 
@@ -370,7 +390,7 @@ class FlightComputer:
             self.lateral.idle()
             self.longitudinal.idle()
             return NEUTRAL
-        guidance = self._hold_guidance if self.mode is Mode.HOLD else self.guidance
+        guidance = self.guidance if self.mode is Mode.AUTO else self._own_guidance
         if guidance is None:  # the mission was cleared while flying it
             self.events.append((m.t_s, "auto: no mission loaded: idle"))
             self.mode = Mode.IDLE

@@ -73,7 +73,8 @@ def _specs() -> list[ParamSpec]:
             integer=True, doc="0 = LESO + sliding mode (the paper), 1 = LADRC",
         ),
         ParamSpec("GUID_KE", 1.0, 500.0, *_top("k_e_m"), doc="guidance length k_e (m)"),
-        ParamSpec("HOLD_RADIUS", 20.0, 1000.0, *_top("hold_radius_m"), doc="hold (loiter) radius (m)"),
+        ParamSpec("HOLD_RADIUS", 20.0, 1000.0, *_top("hold_radius_m"), doc="hold and RTL loiter radius (m)"),
+        ParamSpec("RTL_ALT", 0.0, 5000.0, *_top("rtl_alt_m"), doc="RTL height above home (m, 0 = current)"),
         ParamSpec("START_DELAY", 0.0, 600.0, *_top("startup_delay_s"), doc="zero inputs for this long (s)"),
         ParamSpec("THR_MAX", 1.0, 2000.0, *_top("thrust_max_N"), doc="thrust at full throttle (N)"),
         ParamSpec("THR_RATE", 1.0, 10000.0, *_top("thrust_rate_N_s"), doc="thrust command rate limit (N/s)"),
@@ -94,9 +95,8 @@ def _specs() -> list[ParamSpec]:
         ParamSpec("FS_ALT_MIN", 0.0, 5000.0, *_top("fs_alt_floor_m"), doc="altitude floor (m, 0 = off)"),
         ParamSpec("FS_GCS_TIMEOUT", 1.0, 600.0, *_top("fs_gcs_timeout_s"), doc="GCS lost after (s)"),
         ParamSpec(
-            "FS_GCS_ACTION", 0, 1, lambda c: float(c.fs_gcs_hold),
-            lambda c, v: replace(c, fs_gcs_hold=bool(int(v))), integer=True,
-            doc="on GCS loss: 0 = continue the mission, 1 = hold",
+            "FS_GCS_ACTION", 0, 2, *_top("fs_gcs_action", int), integer=True,
+            doc="on GCS loss: 0 = continue the mission, 1 = hold, 2 = return to launch",
         ),
         ParamSpec("PREF_VMAX", 0.1, 10.0, *_top("prefilter_rate_max_m_s"), doc="altitude prefilter rate"),
     ]  # fmt: skip

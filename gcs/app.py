@@ -8,8 +8,8 @@ thread worker and does the talking.
 Tabs: Flight (link, mode, GPS, telemetry, controller internals as sparklines, the track with
 the mission drawn as its lines and arcs), Mission (items, transfer progress, status), Params
 (filter, edit), Messages (STATUSTEXT and the GCS's own events by severity). The footer shows
-the keys that work where you are: everywhere 1–4, start, pause, open, fetch parameters and
-quit; a tab's own keys on that tab; the replay's keys on a replay. The mouse works too.
+the keys that work where you are: everywhere 1–4, start, pause, rtl, open and quit; a tab's
+own keys on that tab (all of them fit in 80 columns); the replay's keys on a replay. The mouse works too.
 The layout fits 80 × 24 and grows with the terminal. On a replay the screens are read-only:
 nothing is sent, and the keys that would talk to a vehicle say so.
 """
@@ -170,9 +170,10 @@ class GcsApp(App):
         Binding("4", "tab('messages')", "messages", show=False),
         Binding("s", "start", "start"),
         Binding("p", "pause", "pause"),
+        Binding("h", "return_to_launch", "rtl"),
         Binding("o", "open", "open"),
-        Binding("u", "upload", "upload"),
-        Binding("d", "download", "download"),
+        Binding("u", "upload", "up"),  # short labels: a tab's every key fits in 80 columns
+        Binding("d", "download", "down"),
         Binding("c", "set_current", "current"),
         Binding("x", "clear", "clear"),
         Binding("w", "save", "save"),
@@ -228,7 +229,7 @@ class GcsApp(App):
                 yield RichLog(id="log", wrap=True, markup=False, max_lines=1000, min_width=20)
         if not self.source.live:
             yield Static(id="replay")
-        yield Footer()
+        yield Footer(compact=True, show_command_palette=False)  # every key of a tab fits in 80 columns
 
     def _w(self, selector):
         """A widget of the main screen, looked up once (a CSS query per redraw adds up)."""
@@ -404,11 +405,12 @@ class GcsApp(App):
 
     TAB_ACTIONS: ClassVar = {  # keys that act on what a tab shows work there (and show there)
         "mission": {"upload", "download", "set_current", "clear", "save", "edit"},
-        "params": {"filter", "edit"},
+        "params": {"filter", "edit", "refresh_params"},
     }
     VEHICLE_ACTIONS: ClassVar = {
         "start",
         "pause",
+        "return_to_launch",
         "upload",
         "download",
         "set_current",
@@ -512,6 +514,9 @@ class GcsApp(App):
 
     def action_pause(self) -> None:
         self._vehicle(lambda s, now: s.pause(now))
+
+    def action_return_to_launch(self) -> None:
+        self._vehicle(lambda s, now: s.return_to_launch(now))
 
     def action_set_current(self) -> None:
         seq = self._w("#items").cursor_row

@@ -350,6 +350,10 @@ class GcsSession:
     def pause(self, now_s: float) -> list:
         return self._set_mode(Mode.HOLD, "pause (hold)", now_s)
 
+    def return_to_launch(self, now_s: float) -> list:
+        """MAV_CMD_NAV_RETURN_TO_LAUNCH: every autopilot's own number for it (ppf, PX4, ArduPilot)."""
+        return self._command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, "return to launch", now_s)
+
     def _set_mode(self, mode: Mode, label: str, now_s: float) -> list:
         """DO_SET_MODE in the vehicle's own numbering: ppf and PX4 share PX4's custom mode (main
         mode, sub mode); ArduPilot numbers its modes per vehicle type (pymavlink's tables)."""

@@ -139,6 +139,35 @@ def test_gps_blackout_neutral_brakes_level_thrust_then_back_to_the_mission():
     assert ap.mode is Mode.AUTO
 
 
+def test_return_to_launch_flies_home_and_loiters_about_it():
+    """NAV_RETURN_TO_LAUNCH (QGC's RTL, MAVSDK's return_to_launch) 700 m out on the S-path:
+    a line back, then the HOLD_RADIUS loiter about home at RTL_ALT."""
+    ap = Autopilot()
+    rtl_alt = mavlink.MAVLink_param_set_message(1, 1, b"RTL_ALT", 200.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    assert ap.on_gcs(_from_gcs(rtl_alt), 0.0)[0].param_value == 200.0
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    _started(ap, v, S_PATH)
+    log: list = []
+    _fly_core(ap, v, 150.0, log)
+    assert math.hypot(*v.sim.x[0:2]) > 700.0
+    rtl = mavlink.MAVLink_command_long_message(
+        1, 1, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0, 0
+    )
+    ack = [m for m in ap.on_gcs(_from_gcs(rtl), 0.0) if m.get_type() == "COMMAND_ACK"]
+    assert ack[0].result == mavlink.MAV_RESULT_ACCEPTED and ap.mode is Mode.RTL
+    assert ap.heartbeat().custom_mode == MODE_ENCODING[Mode.RTL]
+    track = []
+    while v.t_s < 450.0:
+        _fly_core(ap, v, v.t_s + 1.0, log)
+        track.append((v.t_s, math.hypot(*v.sim.x[0:2]), -v.sim.x[2]))
+    # The last 60 s: on the 60 m circle about home and at 200 m. In calm air the controllers
+    # hold a circle to about 0.5 m (the paper circle's final |e_p|); 2 m and 1 m leave room for
+    # the tighter turn, and fail if the loiter is placed or flown wrongly by anything more.
+    settled = [(r, h) for t, r, h in track if t > 390.0]
+    assert all(abs(r - 60.0) < 2.0 and abs(h - 200.0) < 1.0 for r, h in settled), settled[::10]
+    assert ap.mode is Mode.RTL
+
+
 def test_altitude_floor_gives_full_thrust_until_above_it():
     circle, _ = load_mission(example_path("circle"))
     from dataclasses import replace
@@ -163,7 +192,7 @@ def test_gcs_and_vehicle_link_loss_are_reported_and_gcs_loss_can_hold():
     from autopilot.params import Parameters
 
     circle, _ = load_mission(example_path("circle"))
-    ap = Autopilot(params=Parameters(replace(Parameters().config, fs_gcs_hold=True)))
+    ap = Autopilot(params=Parameters(replace(Parameters().config, fs_gcs_action=1)))
     v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
     _started(ap, v, circle)
     ap.on_vehicle(_from_gcs(mavlink.MAVLink_heartbeat_message(1, 0, 0, 0, 0, 3)), now_s=0.0)
@@ -191,6 +220,20 @@ def test_a_mission_cleared_in_flight_holds_instead_of_gliding_idle():
     assert any("mission cleared in flight: holding" in text for _, text in ap.status)
     _tick(ap, v)
     assert ap.mode is Mode.HOLD  # the loiter flies on; nothing idles the vehicle
+
+
+def test_gcs_loss_can_return_to_launch_and_the_mission_resumes_when_it_is_back():
+    from dataclasses import replace
+
+    from autopilot.params import Parameters
+
+    ap = Autopilot(params=Parameters(replace(Parameters().config, fs_gcs_action=2)))
+    _started(ap, SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME), S_PATH)
+    ap.on_gcs(_from_gcs(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 0.0)
+    texts = [m.text for m in ap.streams(6.0, 0) if m.get_type() == "STATUSTEXT"]
+    assert ap.mode is Mode.RTL and any(t.endswith("returning to launch") for t in texts)
+    ap.on_gcs(_from_gcs(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 7.0)
+    assert ap.mode is Mode.AUTO
 
 
 def test_lockstep_ticks_wait_for_their_nmea_fix():

@@ -58,6 +58,22 @@ async def _download_with_mavsdk(gcs_port: int) -> list:
         return await MissionRawAsync(system).download_mission()
 
 
+def test_every_key_of_every_tab_shows_in_an_80_column_footer():
+    from textual.widgets._footer import FooterKey
+
+    async def run() -> None:
+        app = GcsApp(LinkSource(f"udpin:127.0.0.1:{free_udp_port()}"))
+        async with app.run_test(size=(80, 24)) as pilot:
+            for key, tab in (("1", "flight"), ("2", "mission"), ("3", "params"), ("4", "messages")):
+                await pilot.press(key)
+                await pilot.pause()
+                shown = {k.description: k.region for k in app.query(FooterKey)}
+                assert {"start", "pause", "rtl", "open", "quit"} <= set(shown), tab
+                assert all(r.width > 0 and r.right <= 80 for r in shown.values()), (tab, shown)
+
+    asyncio.run(run())
+
+
 def test_open_upload_start_watch_and_tune_from_the_gcs(tmp_path):
     pytest.importorskip("mavsdk.asyncio")
     s_path, _ = load_mission(example_path("s-path"))
@@ -91,7 +107,7 @@ def test_open_upload_start_watch_and_tune_from_the_gcs(tmp_path):
                 await _until(pilot, lambda: model.mode == "auto", what="auto")
                 await _until(pilot, lambda: model.mission_current >= 2, 30.0, "the second leg")
                 assert math.isfinite(model.alt_rel_m) and len(model.trail) > 10
-                await pilot.press("r")
+                await pilot.press("3", "r")  # the Params tab, and fetch
                 await _until(pilot, lambda: model.param_count and len(model.params) == model.param_count)
                 await pilot.press("slash")
                 await _answer_prompt(pilot, app, "GUID_KE")
@@ -99,6 +115,8 @@ def test_open_upload_start_watch_and_tune_from_the_gcs(tmp_path):
                 await pilot.press("e")
                 await _answer_prompt(pilot, app, "25")
                 await _until(pilot, lambda: any(m.text == "GUID_KE = 25" for m in model.messages))
+                await pilot.press("h")  # return to launch: the vehicle's heartbeat says rtl
+                await _until(pilot, lambda: model.mode == "rtl", what="rtl")
 
         asyncio.run(fly_and_tune())
         link = Link(url, 255, 190)

@@ -1,4 +1,5 @@
-"""MAVSDK 4 (the real native library) flies ppf: connect, MissionRaw upload/download/start, telemetry."""
+"""MAVSDK 4 (the real native library) flies ppf: connect, MissionRaw upload/download/start,
+telemetry, and Action's return to launch."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ mavsdk = pytest.importorskip("mavsdk.asyncio")
 
 async def _fly_with_mavsdk(gcs_port: int, items) -> dict:
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
     from mavsdk.plugins.mission_raw import MissionItem
@@ -43,7 +45,17 @@ async def _fly_with_mavsdk(gcs_port: int, items) -> dict:
             if len(positions) >= 5:
                 break
         progress = await mission.mission_progress()
-        return {"uploaded": uploaded, "downloaded": downloaded, "positions": positions, "progress": progress}
+        await ActionAsync(system).return_to_launch()  # MAV_CMD_NAV_RETURN_TO_LAUNCH, acknowledged
+        async for mode in telemetry.subscribe_flight_mode():  # PX4's AUTO.RTL custom mode, decoded
+            if mode.name == "RETURN_TO_LAUNCH":
+                break
+        return {
+            "uploaded": uploaded,
+            "downloaded": downloaded,
+            "positions": positions,
+            "progress": progress,
+            "rtl_mode": mode.name,
+        }
 
 
 def _fields(item) -> tuple:
@@ -51,7 +63,7 @@ def _fields(item) -> tuple:
             item.param4, item.x, item.y, item.z)  # fmt: skip
 
 
-def test_mavsdk_uploads_downloads_starts_and_reads_position(tmp_path):
+def test_mavsdk_uploads_downloads_starts_reads_position_and_returns_to_launch(tmp_path):
     items, _ = load_mission(example_path("s-path"))
     with running_stack(tmp_path, sitl_args=("--speedup", "4")) as stack:
         result = asyncio.run(asyncio.wait_for(_fly_with_mavsdk(stack.gcs_port, items), timeout=90))
@@ -63,3 +75,4 @@ def test_mavsdk_uploads_downloads_starts_and_reads_position(tmp_path):
     assert math.isfinite(lat) and abs(lat - 49.1) < 0.01 and abs(lon - 8.7) < 0.01
     assert 100.0 < alt < 240.0  # the paper's start at 230 m, descending toward 160 m
     assert result["progress"].total == len(items)
+    assert result["rtl_mode"] == "RETURN_TO_LAUNCH"
