@@ -177,6 +177,7 @@ class GcsApp(App):
         Binding("c", "set_current", "current"),
         Binding("x", "clear", "clear"),
         Binding("w", "save", "save"),
+        Binding("l", "load_params", "load"),
         Binding("r", "refresh_params", "fetch"),
         Binding("slash", "filter", "filter"),
         Binding("e", "edit", "edit"),
@@ -405,7 +406,7 @@ class GcsApp(App):
 
     TAB_ACTIONS: ClassVar = {  # keys that act on what a tab shows work there (and show there)
         "mission": {"upload", "download", "set_current", "clear", "save", "edit"},
-        "params": {"filter", "edit", "refresh_params"},
+        "params": {"filter", "edit", "refresh_params", "save", "load_params"},
     }
     VEHICLE_ACTIONS: ClassVar = {
         "start",
@@ -416,6 +417,7 @@ class GcsApp(App):
         "set_current",
         "clear",
         "refresh_params",
+        "load_params",
     }
     REPLAY_ACTIONS: ClassVar = {"play_pause", "speed", "seek", "goto"}
 
@@ -486,11 +488,28 @@ class GcsApp(App):
             self.action_tab("mission")
 
     def action_save(self) -> None:
+        params = self._w(TabbedContent).active == "params"
+
         def entered(path: str | None) -> None:
             if path and path.strip():
-                self._do(lambda s, now: s.save_mission(os.path.expanduser(path.strip()), now))
+                path = os.path.expanduser(path.strip())
+                save = GcsSession.save_params if params else GcsSession.save_mission
+                self._do(lambda s, now: save(s, path, now))
 
-        self.push_screen(Prompt("Save the mission on screen as (.plan, or .waypoints for WPL 110):"), entered)
+        question = (
+            "Save the vehicle's parameters as (QGC .params):"
+            if params
+            else "Save the mission on screen as (.plan, or .waypoints for WPL 110):"
+        )
+        self.push_screen(Prompt(question), entered)
+
+    def action_load_params(self) -> None:
+        def entered(path: str | None) -> None:
+            if path and path.strip():
+                path = os.path.expanduser(path.strip())
+                self._vehicle(lambda s, now: s.load_params(path, now))
+
+        self.push_screen(Prompt("Load parameters from (QGC .params, or ArduPilot/MAVProxy .parm):"), entered)
 
     def action_clear(self) -> None:
         reason = self._cannot_send()

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -35,6 +36,7 @@ from missions.geometry import Path as FlightPath
 from missions.model import MissionError, MissionItem, mission_path
 
 from .model import VehicleModel
+from .paramfile import FLOAT32_MAX, ParamFileError, read_params, write_params
 from .transfer import MissionDownload, MissionUpload, result_name
 
 GCS_IDS = (255, 190)
@@ -42,7 +44,6 @@ COMMAND_TIMEOUT_S = 1.5
 COMMAND_RETRIES = 3
 PARAM_TIMEOUT_S = 1.0
 PARAM_GAP_S = 1.0  # a fetch is stalled after this long without a PARAM_VALUE: ask for the gaps
-FLOAT32_MAX = 3.4028234663852886e38  # MAVLink carries parameters and item fields as float32
 
 
 @dataclass
@@ -460,9 +461,66 @@ class GcsSession:
         self.param_sets[name] = PendingParam(name, value, now_s)
         return [self._param_set_message(name, value)], None
 
+    def save_params(self, path: str | Path, now_s: float) -> bool:
+        """Write the vehicle's parameters, as fetched, to a QGC parameter file."""
+        m = self.model
+        if not m.params:
+            self._fail(now_s, "save: no parameters yet (fetch them first)")
+            return False
+        if m.param_count and len(m.params) < m.param_count:
+            self._fail(now_s, f"save: only {len(m.params)} of {m.param_count} parameters fetched")
+            return False
+        try:
+            write_params(path, {n: (p.value, p.type) for n, p in m.params.items()}, self.target)
+        except OSError as exc:
+            self._fail(now_s, f"save: {path}: {exc.strerror or exc}")
+            return False
+        self.status = f"saved {len(m.params)} parameters to {Path(path).name}"
+        self._event(now_s, self.status)
+        return True
+
+    def load_params(self, path: str | Path, now_s: float) -> list:
+        """Set every parameter a file gives a new value, as QGC's "load from file" does. All or
+        nothing: one value out of range (or not a number) and none is sent. Names the vehicle
+        does not have are skipped and named."""
+        if not self.model.params:
+            return self._fail(now_s, "load: fetch the vehicle's parameters first")
+        try:
+            wanted = read_params(path)
+        except ParamFileError as exc:
+            return self._fail(now_s, f"load: {exc}")
+        unknown = sorted(n for n in wanted if n not in self.model.params)
+        changes = {
+            n: v
+            for n, v in wanted.items()
+            if n in self.model.params and not _same_float32(v, self.model.params[n].value)
+        }
+        for name, value in changes.items():
+            limits = self.param_range(name)
+            if limits is not None and not limits[0] <= value <= limits[1]:
+                bounds = f"{limits[0]:g}..{limits[1]:g}"
+                return self._fail(now_s, f"load: {name} = {value:g} is outside {bounds}; nothing was set")
+        out = []
+        for name, value in changes.items():
+            out += self.set_param(name, value, now_s)[0]
+        unchanged = len(wanted) - len(changes) - len(unknown)
+        self.status = f"{Path(path).name}: setting {len(changes)}, {unchanged} unchanged"
+        severity = mavlink.MAV_SEVERITY_INFO
+        if unknown:
+            shown = ", ".join(unknown[:5]) + (", …" if len(unknown) > 5 else "")
+            self.status += f"; not on this vehicle: {shown}"
+            severity = mavlink.MAV_SEVERITY_WARNING
+        self._event(now_s, self.status, severity)
+        return out
+
     def _param_set_message(self, name: str, value: float):
         kind = self.model.params[name].type if name in self.model.params else mavlink.MAV_PARAM_TYPE_REAL32
         return mavlink.MAVLink_param_set_message(*self.target, name.encode(), value, kind)
+
+
+def _same_float32(a: float, b: float) -> bool:
+    """Equal once both are float32, as the vehicle stores them."""
+    return struct.pack("<f", a) == struct.pack("<f", b)
 
 
 def items_summary(items: Sequence[MissionItem]) -> list[tuple[str, ...]]:

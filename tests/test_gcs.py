@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import math
 import os
+import re
+
+import numpy as np
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink
@@ -14,6 +17,7 @@ from autopilot.core import Autopilot, _statustext
 from autopilot.flight import Mode
 from gcs.canvas import BrailleCanvas
 from gcs.model import VehicleModel
+from gcs.paramfile import read_params
 from gcs.session import GcsSession
 from missions.examples import example_path
 from missions.formats import load_mission
@@ -142,6 +146,38 @@ def test_parameters_are_range_checked_before_sending_and_confirmed_after():
     _exchange(session, ap, msgs)
     assert ap.params.value("GUID_KE") == 25.0 and session.model.params["GUID_KE"].value == 25.0
     assert session.model.messages[-1].text == "GUID_KE = 25"
+
+
+def test_parameters_saved_to_a_file_and_loaded_back_all_or_nothing(tmp_path):
+    ap, session = Autopilot(), GcsSession()
+    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    assert not session.save_params(tmp_path / "none.params", 0.0)  # nothing fetched yet
+    _exchange(session, ap, session.fetch_params(0.0))
+    saved = tmp_path / "ppf.params"
+    assert session.save_params(saved, 0.0)
+    rows = [line.split("\t") for line in saved.read_text().splitlines() if not line.startswith("#")]
+    assert len(rows) == len(ap.params.names) and all(len(r) == 5 and r[:2] == ["1", "1"] for r in rows)
+    # What the vehicle sent, exactly: 9 significant digits give back the same float32.
+    back = {n: np.float32(v) for n, v in read_params(saved).items()}
+    assert back == {n: np.float32(ap.params.value(n)) for n in ap.params.names}
+    # A QGC file with two changes, one unchanged value and one name this vehicle lacks.
+    tuned = saved.read_text().replace("\tGUID_KE\t", "\tXX\t")
+    tuned += "1\t1\tGUID_KE\t25\t9\n"
+    tuned = re.sub(r"\tLAT_K1\t[^\t]+\t", "\tLAT_K1\t0.5\t", tuned)
+    (tmp_path / "tuned.params").write_text(tuned.replace("\tXX\t", "\tNOT_OURS\t"))
+    _exchange(session, ap, session.load_params(tmp_path / "tuned.params", 1.0), 1.0)
+    assert ap.params.value("GUID_KE") == 25.0 and ap.params.value("LAT_K1") == 0.5
+    assert "setting 2" in session.status and "not on this vehicle: NOT_OURS" in session.status
+    # ArduPilot / MAVProxy .parm: one value out of range, so none is sent.
+    (tmp_path / "bad.parm").write_text("# tuning\nGUID_KE 30\nHOLD_RADIUS,5\n")
+    assert session.load_params(tmp_path / "bad.parm", 2.0) == []
+    assert "HOLD_RADIUS = 5 is outside 20..1000; nothing was set" in session.status
+    assert ap.params.value("GUID_KE") == 25.0
+    # A malformed line: one clear line with the file and line number; nothing sent.
+    (tmp_path / "broken.parm").write_text("GUID_KE 30\nGUID_KE thirty\n")
+    assert session.load_params(tmp_path / "broken.parm", 3.0) == []
+    assert session.status.endswith("broken.parm:2: GUID_KE: 'thirty' is not a number")
+    assert session.load_params(tmp_path / "missing.parm", 3.0) == [] and "No such file" in session.status
 
 
 def test_start_and_pause_are_the_modes_mavsdk_sends():

@@ -22,6 +22,7 @@ from textual.widgets import Input, RichLog, TabbedContent
 
 from benchmarks.gcs import telemetry_at_50_hz
 from gcs.app import GcsApp
+from gcs.paramfile import read_params
 from gcs.sources import LinkSource
 from missions.examples import example_path
 from missions.formats import load_mission, save_mission
@@ -115,6 +116,10 @@ def test_open_upload_start_watch_and_tune_from_the_gcs(tmp_path):
                 await pilot.press("e")
                 await _answer_prompt(pilot, app, "25")
                 await _until(pilot, lambda: any(m.text == "GUID_KE = 25" for m in model.messages))
+                await pilot.press("w")  # on the Params tab: the parameters to a QGC file
+                await _answer_prompt(pilot, app, str(tmp_path / "tuned.params"))
+                await _until(pilot, lambda: (tmp_path / "tuned.params").exists(), what="the saved file")
+                assert read_params(tmp_path / "tuned.params")["GUID_KE"] == 25.0
                 await pilot.press("h")  # return to launch: the vehicle's heartbeat says rtl
                 await _until(pilot, lambda: model.mode == "rtl", what="rtl")
 
