@@ -33,7 +33,7 @@ from autopilot.params import BY_NAME as PPF_PARAMS
 from missions.formats import load_mission, save_mission
 from missions.geo import Home
 from missions.geometry import Path as FlightPath
-from missions.model import MissionError, MissionItem, mission_path
+from missions.model import AMSL_FRAMES, RELATIVE_FRAMES, MissionError, MissionItem, mission_path
 
 from .model import VehicleModel
 from .paramfile import FLOAT32_MAX, ParamFileError, read_params, write_params
@@ -238,6 +238,14 @@ class GcsSession:
         return True
 
     def set_item_altitude(self, seq: int, alt_m: float) -> bool:
+        """The item's altitude in its own frame (AMSL, or above home); never below home."""
+        if 0 <= seq < len(self.items) and math.isfinite(alt_m):
+            item, home = self.items[seq], self.model.home or self.file_home
+            floor = home.alt_m if item.frame in AMSL_FRAMES and home is not None else 0.0
+            if item.frame in AMSL_FRAMES + RELATIVE_FRAMES and alt_m < floor:
+                where = f"{floor:g} m AMSL, the home's" if item.frame in AMSL_FRAMES else "0 m, home"
+                self.status = f"item {seq}: {alt_m:g} m is below {where}"
+                return False
         return self._edit(seq, z=alt_m)
 
     def set_item_radius(self, seq: int, radius_m: float) -> bool:
@@ -248,6 +256,10 @@ class GcsSession:
         item = self.items[seq]
         if item.command not in (17, 18, 19):
             self.status = f"item {seq} is not a loiter: it has no radius"
+            return False
+        low = PPF_PARAMS["HOLD_RADIUS"].low
+        if math.isfinite(radius_m) and radius_m < low:  # the tightest loiter ppf will fly in hold
+            self.status = f"item {seq}: a radius under {low:g} m (HOLD_RADIUS's least) is too tight"
             return False
         return self._edit(seq, param3=math.copysign(radius_m, item.param3 or 1.0))
 

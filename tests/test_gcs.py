@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import os
 import re
+from dataclasses import replace
 
 import numpy as np
 
@@ -178,6 +179,19 @@ def test_parameters_saved_to_a_file_and_loaded_back_all_or_nothing(tmp_path):
     assert session.load_params(tmp_path / "broken.parm", 3.0) == []
     assert session.status.endswith("broken.parm:2: GUID_KE: 'thirty' is not a number")
     assert session.load_params(tmp_path / "missing.parm", 3.0) == [] and "No such file" in session.status
+
+
+def test_mission_edits_below_home_or_tighter_than_a_hold_are_refused():
+    session = GcsSession()
+    assert session.open_mission(example_path("circle"), 0.0)  # one loiter, 160 m above home
+    assert not session.set_item_altitude(0, -5.0) and "below 0 m, home" in session.status
+    assert not session.set_item_radius(0, 5.0) and "too tight" in session.status
+    assert session.items[0].z == 160.0 and session.items[0].param3 == 120.0  # kept as they were
+    assert session.set_item_altitude(0, 150.0) and session.set_item_radius(0, 80.0)
+    assert (session.items[0].z, session.items[0].param3) == (150.0, 80.0)
+    amsl = replace(session.items[0], frame=mavlink.MAV_FRAME_GLOBAL)  # AMSL: home is 110 m
+    session.items[0] = amsl
+    assert not session.set_item_altitude(0, 100.0) and "below 110 m AMSL" in session.status
 
 
 def test_start_and_pause_are_the_modes_mavsdk_sends():
