@@ -51,7 +51,7 @@ from .session import GcsSession, items_summary
 
 REFRESH_S = 0.2
 SPEEDS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)  # replay speeds, + and - step along
-WARNING = 4  # MAV_SEVERITY_WARNING
+WARNING, ERROR = 4, 3  # MAV_SEVERITY_WARNING, MAV_SEVERITY_ERROR
 SEVERITY_STYLES = {
     0: "bold red",
     1: "bold red",
@@ -118,8 +118,11 @@ class Track(Static):
         for pts, owner in zip(segments, owners, strict=True):  # the current item's segments stand out
             canvas.polyline(pts, LAYER_TARGET if owner == model.mission_current else LAYER_PATH)
         canvas.polyline(trail, LAYER_TRAIL)
-        for pts, owner in zip(segments, owners, strict=True):  # each leg's end: its waypoint
-            canvas.mark(*pts[-1], LAYER_TARGET if owner == model.mission_current else LAYER_PATH)
+        for k, (pts, owner) in enumerate(zip(segments, owners, strict=True)):  # leg ends: waypoints
+            layer = LAYER_TARGET if owner == model.mission_current else LAYER_PATH
+            canvas.mark(*pts[-1], layer)
+            if k + 1 == len(owners) or owners[k + 1] != owner:  # an item's last leg: its number
+                canvas.label(*pts[-1], str(owner), layer)
         if model.home is not None or session.file_home is not None:
             canvas.mark(0.0, 0.0, LAYER_HOME)
         if trail:
@@ -131,6 +134,14 @@ class Track(Static):
         else:
             self.border_title = f"N ↑ · {canvas.metres_per_column:.0f} m/column"
         self.update(text)
+
+
+def _to_go(target: tuple[int, float, float] | None) -> str:
+    """ "  → item 2 340 m 42 s": the way to the item being flown, for the telemetry box."""
+    if target is None:
+        return ""
+    seq, distance, eta = target
+    return f"  → item {seq} {distance:.0f} m" + (f" {eta:.0f} s" if math.isfinite(eta) else "")
 
 
 def _refill(table: DataTable, rows: list) -> None:
@@ -202,6 +213,7 @@ class GcsApp(App):
         self._items_shown: list | None = None
         self._params_shown: tuple | None = None
         self._widgets: dict = {}
+        self._display_fault = ""  # the last drawing fault said, so a repeating one is said once
         self.param_filter = ""
 
     # ---- layout -----------------------------------------------------------------------------
@@ -260,7 +272,18 @@ class GcsApp(App):
     # ---- views ------------------------------------------------------------------------------
 
     def refresh_views(self) -> None:
-        """Redraw the visible tab from the session (hidden tabs catch up when shown)."""
+        """Redraw the visible tab from the session (hidden tabs catch up when shown). A fault in
+        drawing is said once in Messages and the rest goes on: the link must outlive a view."""
+        try:
+            self._refresh_views()
+        except Exception as exc:
+            text = f"display: {type(exc).__name__}: {exc}"
+            if text != self._display_fault:
+                self._display_fault = text
+                with self.source.lock:
+                    self.source.session.model.event(self.source.now(), text, ERROR)
+
+    def _refresh_views(self) -> None:
         tab = self._w(TabbedContent).active
         with self.source.lock:
             session, now = self.source.session, self.source.now()
@@ -319,7 +342,7 @@ class GcsApp(App):
             f"pos  {_num(m.lat_deg, '.6f')} {_num(m.lon_deg, '.6f')}{stale}",
             f"alt  {_num(m.alt_rel_m, '.1f', ' m')} rel · {_num(m.alt_amsl_m, '.1f', ' m')} AMSL",
             f"hdg  {_num(m.heading_deg, '05.1f', '°')}  gs {_num(m.ground_speed_m_s, '.1f', ' m/s')}",
-            f"climb {_num(m.climb_m_s, '+.2f', ' m/s')}",
+            f"climb {_num(m.climb_m_s, '+.2f', ' m/s')}{_to_go(session.to_current_item())}",
             f"wind {wind_text}",
             f"brk  L {_num(left, '.2f')} R {_num(right, '.2f')}  thr {_num(m.throttle * 100, '.0f', ' %')}",
         ]

@@ -1,6 +1,7 @@
 """A braille-dot canvas for the track view: lines and points in metres, scaled to fit a box.
 
-Owns the drawing of the mission path, the trail and the vehicle into terminal cells. Each cell
+Owns the drawing of the mission path, the trail, the vehicle and the waypoints' numbers into
+terminal cells. Each cell
 is a Unicode braille character (2 × 4 dots), so a 60 × 20 cell view has 120 × 80 dots, and the
 dots are square on a terminal whose cells are twice as tall as wide, so circles stay round.
 A cell shows one colour: that of the highest-priority layer drawn in it. Pure: points in,
@@ -28,6 +29,7 @@ class BrailleCanvas:
         self.cols, self.rows = max(1, cols), max(1, rows)
         self.width, self.height = 2 * self.cols, 4 * self.rows  # dots
         self.cells: dict[tuple[int, int], list[int]] = {}  # (col, row) → [bits, layer priority]
+        self.labels: dict[tuple[int, int], tuple[str, int]] = {}  # (col, row) → (character, layer)
         self.scale = 1.0  # dots per metre
         self.origin_ne = (0.0, 0.0)  # the world point at the canvas centre
 
@@ -66,6 +68,18 @@ class BrailleCanvas:
             self.dot(x + k, y, layer)
             self.dot(x, y + k, layer)
 
+    def label(self, n: float, e: float, text: str, layer: int) -> None:
+        """``text`` in the cells just right of (n, e) (a waypoint's number), over any dots."""
+        if not (math.isfinite(n) and math.isfinite(e)):
+            return
+        x, y = self.to_dot(n, e)
+        col, row = x // 2 + 1, y // 4
+        if not 0 <= row < self.rows:
+            return
+        for k, char in enumerate(text):
+            if 0 <= col + k < self.cols:
+                self.labels[(col + k, row)] = (char, layer)
+
     @property
     def metres_per_column(self) -> float:
         """The scale, for a legend: a cell is two dots wide."""
@@ -87,10 +101,13 @@ class BrailleCanvas:
         for row in range(self.rows):
             run, run_style = [], ""  # consecutive cells of one style go in as one span
             for col in range(self.cols):
-                cell = self.cells.get((col, row))
-                char, style = (
-                    (" ", "") if cell is None else (chr(BRAILLE_BASE + cell[0]), styles.get(cell[1], ""))
-                )
+                cell, label = self.cells.get((col, row)), self.labels.get((col, row))
+                if label is not None:
+                    char, style = label[0], styles.get(label[1], "")
+                elif cell is None:
+                    char, style = " ", ""
+                else:
+                    char, style = chr(BRAILLE_BASE + cell[0]), styles.get(cell[1], "")
                 if style != run_style and run:
                     text.append("".join(run), run_style)
                     run = []

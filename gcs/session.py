@@ -33,7 +33,14 @@ from autopilot.params import BY_NAME as PPF_PARAMS
 from missions.formats import load_mission, save_mission
 from missions.geo import Home
 from missions.geometry import Path as FlightPath
-from missions.model import AMSL_FRAMES, RELATIVE_FRAMES, MissionError, MissionItem, mission_path
+from missions.model import (
+    AMSL_FRAMES,
+    DEFAULT_LOITER_RADIUS_M,
+    RELATIVE_FRAMES,
+    MissionError,
+    MissionItem,
+    mission_path,
+)
 
 from .model import VehicleModel
 from .paramfile import FLOAT32_MAX, ParamFileError, read_params, write_params
@@ -341,6 +348,23 @@ class GcsSession:
         if d is not None and not d.done:
             return 0.0 if not d.count else len(d.items) / d.count
         return None
+
+    def to_current_item(self) -> tuple[int, float, float] | None:
+        """(seq, distance m, time to go s) from the vehicle to the item it flies: to a waypoint or
+        an arc's end, or to the edge of a loiter's circle; the time at the present ground speed
+        (NaN when nearly still). None without a current item, a position or a home."""
+        m, home = self.model, self.model.home or self.file_home
+        here = m.position_ne_m
+        if here is None or home is None or not 0 <= m.mission_current < len(self.items):
+            return None
+        item = self.items[m.mission_current]
+        n, e, _ = home.to_local(item.x, item.y, home.alt_m)
+        distance = math.hypot(n - here[0], e - here[1])
+        if item.command in (17, 18, 19):  # a loiter: to its circle
+            distance = abs(distance - (abs(item.param3) or DEFAULT_LOITER_RADIUS_M))
+        speed = m.ground_speed_m_s
+        eta = distance / speed if math.isfinite(speed) and speed > 0.5 else math.nan
+        return m.mission_current, distance, eta
 
     def path(self) -> tuple[FlightPath, tuple[int, ...]] | None:
         """The on-screen mission as the path it describes, from where the vehicle was first

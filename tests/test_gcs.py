@@ -253,6 +253,25 @@ def test_the_canvas_draws_a_mission_to_fit():
     assert abs(canvas.metres_per_column - 2 * 240 / (0.9 * 48)) < 1e-4 * 11.1
 
 
+def test_waypoint_numbers_and_the_way_to_the_current_item():
+    items, home = load_mission(example_path("s-path"))
+    session = GcsSession()
+    session.items, session.file_home = items, home
+    canvas = BrailleCanvas(40, 12)
+    canvas.fit([(0.0, 0.0), (100.0, 100.0)])
+    canvas.polyline([(0.0, 0.0), (100.0, 100.0)], 1)
+    canvas.label(50.0, 50.0, "12", 2)
+    line = canvas.render({1: "blue", 2: "bold"}).plain.split("\n")[canvas.to_dot(50.0, 50.0)[1] // 4]
+    col = canvas.to_dot(50.0, 50.0)[0] // 2
+    assert line[col + 1 : col + 3] == "12" and len(line) == 40  # right of the point, over the line
+    assert session.to_current_item() is None  # no position yet
+    n, e, _ = home.to_local(items[2].x, items[2].y, home.alt_m)
+    session.model.trail.append((n - 300.0, e + 400.0))  # 500 m from item 2
+    session.model.mission_current, session.model.ground_speed_m_s = 2, 8.0
+    seq, distance, eta = session.to_current_item()
+    assert seq == 2 and abs(distance - 500.0) < 1e-6 and abs(eta - 62.5) < 1e-6
+
+
 def test_one_transfer_at_a_time_and_the_vehicle_coming_and_going_is_said():
     ap, session = Autopilot(), GcsSession()
     session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
