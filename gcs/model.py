@@ -9,8 +9,10 @@ Owns the GCS's picture of one vehicle, independent of any screen or socket:
 - Telemetry: position (lat/lon, relative and AMSL altitude), heading, ground speed, climb,
   brakes and throttle (SERVO_OUTPUT_RAW), wind and controller internals (NAMED_VALUE_FLOAT),
   with short histories for sparklines, and the track as local north/east metres about home.
-- Mission progress (MISSION_CURRENT, MISSION_ITEM_REACHED), parameters (PARAM_VALUE), and the
-  message list: STATUSTEXT (chunks joined) and the GCS's own events, with severities.
+- Mission progress (MISSION_CURRENT, MISSION_ITEM_REACHED), parameters (PARAM_VALUE: values
+  as the vehicle means them; PX4 packs integer parameters bytewise into the float, ArduPilot
+  and ppf cast them), and the message list: STATUSTEXT (chunks joined) and the GCS's own
+  events, with severities.
 
 Time is passed in (``now_s``: the wall clock for a live link, log time for a replay), so a
 replay renders the same screens every time.
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import math
 import os
+import struct
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -45,6 +48,44 @@ STATE_NAMES = {
 HISTORY = 120  # samples kept per sparkline (at 5 Hz: the last 24 s)
 TRAIL = 3000  # track points kept (at 10 Hz: the last 5 minutes)
 INTERNAL_SERIES = ("lat_e1", "lat_sigma", "lat_z3", "alt_e1", "alt_sigma", "alt_z3", "xtrack_m")
+# MAV_PARAM_TYPE → (struct format, size) of the integer types, as packed bytewise.
+PARAM_INTS = {
+    mavlink.MAV_PARAM_TYPE_UINT8: "<B",
+    mavlink.MAV_PARAM_TYPE_INT8: "<b",
+    mavlink.MAV_PARAM_TYPE_UINT16: "<H",
+    mavlink.MAV_PARAM_TYPE_INT16: "<h",
+    mavlink.MAV_PARAM_TYPE_UINT32: "<I",
+    mavlink.MAV_PARAM_TYPE_INT32: "<i",
+}
+
+
+def param_from_wire(value: float, kind: int, bytewise: bool) -> float:
+    """A PARAM_VALUE's float as the value it stands for: with bytewise encoding an integer type
+    is the integer in the float's first bytes (little-endian); otherwise the float is the value."""
+    fmt = PARAM_INTS.get(kind)
+    if not bytewise or fmt is None:
+        return float(value)
+    raw = struct.pack("<f", value)
+    return float(struct.unpack(fmt, raw[: struct.calcsize(fmt)])[0])
+
+
+def param_to_wire(value: float, kind: int, bytewise: bool) -> float:
+    """The inverse, for PARAM_SET; raises ValueError for an integer type given a value that is
+    not a whole number within the type's range."""
+    fmt = PARAM_INTS.get(kind)
+    if fmt is None:
+        return float(value)
+    if value != int(value):
+        raise ValueError(f"{value:g} is not a whole number (an integer parameter)")
+    if not bytewise:
+        return float(value)
+    try:
+        raw = struct.pack(fmt, int(value)).ljust(4, b"\x00")
+    except struct.error:
+        raise ValueError(
+            f"{value:g} does not fit the parameter's {struct.calcsize(fmt) * 8}-bit type"
+        ) from None
+    return struct.unpack("<f", raw)[0]
 
 
 @dataclass
@@ -98,6 +139,7 @@ class VehicleModel:
         self.last_heartbeat_s: float | None = None
         self.vehicle_type = ""
         self.autopilot = mavlink.MAV_AUTOPILOT_INVALID  # from the heartbeat: whose mode numbers apply
+        self.capabilities = 0  # AUTOPILOT_VERSION's, when it has come
         self.mav_type = 0
         self.ppf = False  # a ppf autopilot (MAV_TYPE_PARAFOIL): its mode names and parameters
         self.mode = "—"
@@ -244,9 +286,23 @@ class VehicleModel:
     def _on_mission_count(self, msg, now_s: float) -> None:
         self.mission_count = msg.count
 
+    @property
+    def params_bytewise(self) -> bool:
+        """Integer parameters packed bytewise: PX4, or what AUTOPILOT_VERSION says."""
+        if self.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST:
+            return False
+        return bool(
+            self.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+            or self.autopilot == mavlink.MAV_AUTOPILOT_PX4
+        )
+
+    def _on_autopilot_version(self, msg, now_s: float) -> None:
+        self.capabilities = msg.capabilities
+
     def _on_param_value(self, msg, now_s: float) -> None:
         name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
-        self.params[name.rstrip("\x00")] = Param(float(msg.param_value), msg.param_index, msg.param_type)
+        value = param_from_wire(msg.param_value, msg.param_type, self.params_bytewise)
+        self.params[name.rstrip("\x00")] = Param(value, msg.param_index, msg.param_type)
         self.param_count = msg.param_count
 
     def _on_statustext(self, msg, now_s: float) -> None:

@@ -42,7 +42,7 @@ from missions.model import (
     mission_path,
 )
 
-from .model import VehicleModel
+from .model import VehicleModel, param_from_wire, param_to_wire
 from .paramfile import FLOAT32_MAX, ParamFileError, read_params, write_params
 from .transfer import MissionDownload, MissionUpload, result_name
 
@@ -158,14 +158,15 @@ class GcsSession:
         pending = self.param_sets.get(name)
         if pending is None:
             return
-        if math.isclose(msg.param_value, pending.value, rel_tol=1e-6, abs_tol=1e-6):
+        value = param_from_wire(msg.param_value, msg.param_type, self.model.params_bytewise)
+        if math.isclose(value, pending.value, rel_tol=1e-6, abs_tol=1e-6):
             del self.param_sets[name]
-            self._event(now_s, f"{name} = {msg.param_value:g}")
+            self._event(now_s, f"{name} = {value:g}")
         elif self.fetch is None:  # during a fetch, a PARAM_VALUE may be the list's, not our answer
             del self.param_sets[name]
             self._event(
                 now_s,
-                f"{name}: the vehicle kept {msg.param_value:g} (asked {pending.value:g})",
+                f"{name}: the vehicle kept {value:g} (asked {pending.value:g})",
                 mavlink.MAV_SEVERITY_WARNING,
             )
 
@@ -439,12 +440,13 @@ class GcsSession:
             self._event(now_s, "vehicle lost: no heartbeat for 3 s", mavlink.MAV_SEVERITY_CRITICAL)
 
     def _stream_requests(self) -> list:
-        """Once the vehicle is known: ask for its home, and an ArduPilot for its streams."""
+        """Once the vehicle is known: ask for its home and its capabilities (AUTOPILOT_VERSION:
+        how it packs integer parameters), and an ArduPilot for its streams."""
         out = [
             mavlink.MAVLink_command_long_message(
-                *self.target, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
-                float(mavlink.MAVLINK_MSG_ID_HOME_POSITION), 0, 0, 0, 0, 0, 0,
+                *self.target, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, float(msg_id), 0, 0, 0, 0, 0, 0,
             )
+            for msg_id in (mavlink.MAVLINK_MSG_ID_HOME_POSITION, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         ]  # fmt: skip
         if self.model.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
             out.append(
@@ -494,6 +496,10 @@ class GcsSession:
         limits = self.param_range(name)
         if limits is not None and not limits[0] <= value <= limits[1]:
             return [], f"{name}: {value:g} is outside {limits[0]:g}..{limits[1]:g}"
+        try:
+            param_to_wire(value, self.model.params[name].type, self.model.params_bytewise)
+        except ValueError as exc:
+            return [], f"{name}: {exc}"
         self.param_sets[name] = PendingParam(name, value, now_s)
         return [self._param_set_message(name, value)], None
 
@@ -551,7 +557,8 @@ class GcsSession:
 
     def _param_set_message(self, name: str, value: float):
         kind = self.model.params[name].type if name in self.model.params else mavlink.MAV_PARAM_TYPE_REAL32
-        return mavlink.MAVLink_param_set_message(*self.target, name.encode(), value, kind)
+        wire = param_to_wire(value, kind, self.model.params_bytewise)
+        return mavlink.MAVLink_param_set_message(*self.target, name.encode(), wire, kind)
 
 
 def _same_float32(a: float, b: float) -> bool:

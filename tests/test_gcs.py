@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import struct
 from dataclasses import replace
 
 import numpy as np
@@ -192,6 +193,50 @@ def test_mission_edits_below_home_or_tighter_than_a_hold_are_refused():
     amsl = replace(session.items[0], frame=mavlink.MAV_FRAME_GLOBAL)  # AMSL: home is 110 m
     session.items[0] = amsl
     assert not session.set_item_altitude(0, 100.0) and "below 110 m AMSL" in session.status
+
+
+def test_px4_integer_parameters_are_packed_bytewise_and_ardupilots_are_cast():
+    """PX4 carries an INT32 parameter's bits in the float (4001 is 5.6e-42 as a float); ArduPilot
+    and ppf send the number itself. The GCS shows and sets the integer either way."""
+    bits = struct.unpack("<f", struct.pack("<i", 4001))[0]
+    for autopilot, wire_value in (
+        (mavlink.MAV_AUTOPILOT_PX4, bits),
+        (mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 4001.0),
+    ):
+        session = GcsSession()
+        hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_FIXED_WING, autopilot, 0, 0, 3, 3)
+        session.handle(_wire(hb, VEHICLE), 0.0)
+        value = mavlink.MAVLink_param_value_message(
+            b"SYS_AUTOSTART", wire_value, mavlink.MAV_PARAM_TYPE_INT32, 1, 0
+        )
+        session.handle(_wire(value, VEHICLE), 0.0)
+        assert session.model.params["SYS_AUTOSTART"].value == 4001.0
+        assert session.set_param("SYS_AUTOSTART", 2.5, 0.0) == (
+            [],
+            "SYS_AUTOSTART: 2.5 is not a whole number (an integer parameter)",
+        )
+        msgs, error = session.set_param("SYS_AUTOSTART", 4010.0, 0.0)
+        sent = _wire(msgs[0], GCS)
+        expected = struct.unpack("<f", struct.pack("<i", 4010))[0] if wire_value == bits else 4010.0
+        assert (
+            error is None and sent.param_value == expected and sent.param_type == mavlink.MAV_PARAM_TYPE_INT32
+        )
+        echo = mavlink.MAVLink_param_value_message(
+            b"SYS_AUTOSTART", expected, mavlink.MAV_PARAM_TYPE_INT32, 1, 0
+        )
+        session.handle(_wire(echo, VEHICLE), 1.0)
+        assert session.model.messages[-1].text == "SYS_AUTOSTART = 4010"  # confirmed, decoded
+    # A vehicle that says so in AUTOPILOT_VERSION (ppf does not: it casts) is decoded bytewise too.
+    model = VehicleModel()
+    caps = mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    model.handle(
+        _wire(
+            mavlink.MAVLink_autopilot_version_message(caps, 0, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0),
+            VEHICLE,
+        ),
+        0.0,
+    )
+    assert model.params_bytewise and not VehicleModel().params_bytewise
 
 
 def test_start_and_pause_are_the_modes_mavsdk_sends():
