@@ -192,7 +192,7 @@ class Measurement:
 
     def finite(self) -> bool:
         values = (self.t_s, *self.position_ned_m, *self.velocity_ned_m_s, *self.attitude_rad)
-        return all(math.isfinite(v) for v in values)
+        return all(map(math.isfinite, values))
 
 
 @dataclass(frozen=True)

@@ -72,6 +72,7 @@ class Sensors:
 
     def sample(self, t_s: float, x: np.ndarray) -> SensorSample:
         if self.due(t_s):
+            x = x.tolist() if isinstance(x, np.ndarray) else x  # plain floats: numpy scalars are slow
             v = velocity_ned_of(x)
             pos = (float(x[0]), float(x[1]), float(x[2]))
             if self.cfg.gps_noise_m > 0:

@@ -166,7 +166,7 @@ class Simulator:
     def hold(self, command: tuple[float, float, float], n_steps: int) -> None:
         """Like :meth:`advance` but returns nothing and reuses its buffers: the closed-loop fast
         path (the caller logs what it needs from :attr:`x` and :attr:`actuators`)."""
-        if not (n_steps >= 1 and all(math.isfinite(v) for v in command)):
+        if not (n_steps >= 1 and all(map(math.isfinite, command))):
             raise ValueError(
                 f"command: expected 3 finite values and n_steps >= 1, got {command!r}, {n_steps!r}"
             )
@@ -197,7 +197,7 @@ class Simulator:
             pos = self.x[0:3].copy()
             for k in range(n):
                 winds[k] = self.wind(self.t_s + k * self.dt_s, pos)
-            if not np.all(np.isfinite(winds)):
+            if not np.isfinite(winds).all():
                 raise ValueError(f"wind: the wind field returned a non-finite value near t={self.t_s:.3f} s")
         done = integrate(
             self.x, self.actuators, commands, winds, self.dt_s, self._cs, states, applied, tension
