@@ -17,13 +17,12 @@ and the brake's turn authority (17°/s at full brake, model.md §7.4).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from missions.geometry import Arc, Path, Projection, wrap_pi
 
 
-@dataclass(frozen=True)
-class GuidanceOutput:
+class GuidanceOutput(NamedTuple):  # a NamedTuple: made every tick, 4× cheaper than a frozen dataclass
     segment: int
     along_m: float
     cross_track_m: float  # e_p, positive left of the path

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 TWO_PI = 2.0 * math.pi
 
@@ -26,9 +27,8 @@ def wrap_pi(a: float) -> float:
     return w - math.pi
 
 
-@dataclass(frozen=True)
-class Projection:
-    """Where a point lies relative to a segment."""
+class Projection(NamedTuple):
+    """Where a point lies relative to a segment (a NamedTuple: made every control tick)."""
 
     along_m: float  # s: distance along the segment from its start
     cross_track_m: float  # e_p: signed, positive left of the path direction
