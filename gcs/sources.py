@@ -18,6 +18,7 @@ import os
 import select
 import threading
 import time
+from dataclasses import replace
 from collections.abc import Callable
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -225,10 +226,11 @@ class ReplaySource:
             self.parser = mavlink.MAVLink(None, *GCS_IDS)
             self.parser.robust_parsing = True
             self._feed(self.replay.history())
-            if old is not None:  # the operator's own lines are not the log's: they stay
+            if old is not None:  # the operator's own lines are not the log's: they stay, none
+                now = self.now()  # none later than the moment now shown (after a seek back)
                 for message in old.model.messages:
                     if message.source == "gcs" and message not in self.session.model.messages:
-                        self.session.model.add_message(message)
+                        self.session.model.add_message(replace(message, t_s=min(message.t_s, now)))
 
     def run(self, stop: threading.Event) -> None:
         last = self.clock()

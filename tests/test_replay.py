@@ -336,3 +336,19 @@ def test_bad_input_is_one_line_and_exit_2(logs, tmp_path, args, says):
     assert run.returncode == 2
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("ppf replay: error:") and says in lines[0], run.stderr
+
+
+def test_the_operators_lines_stay_in_time_order_after_a_seek_back():
+    from gcs.sources import ReplaySource, uploaded_missions
+
+    log = Path(__file__).parent / "data" / "gcs-s-path.mcap"
+    contents = read_log(log)
+    replay = Replay.from_contents(contents, log)
+    source = ReplaySource(replay, uploaded_missions(contents))
+    source.seek(100.0)
+    source.session.model.event(source.now(), "operator: a note at 100 s")
+    source.seek(20.0)
+    notes = [m for m in source.session.model.messages if m.text == "operator: a note at 100 s"]
+    assert len(notes) == 1 and notes[0].t_s == pytest.approx(20.0)  # kept, and not in the future
+    times = [m.t_s for m in source.session.model.messages]
+    assert times == sorted(times)
