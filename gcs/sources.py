@@ -18,8 +18,8 @@ import os
 import select
 import threading
 import time
-from dataclasses import replace
 from collections.abc import Callable
+from dataclasses import replace
 
 os.environ.setdefault("MAVLINK20", "1")
 
