@@ -489,19 +489,26 @@ class GcsSession:
 
     def set_param(self, name: str, value: float, now_s: float) -> tuple[list, str | None]:
         """(messages, None), or ([], the reason it was not sent)."""
+        error = self._param_error(name, value)
+        if error is not None:
+            return [], error
+        self.param_sets[name] = PendingParam(name, value, now_s)
+        return [self._param_set_message(name, value)], None
+
+    def _param_error(self, name: str, value: float) -> str | None:
+        """Why ``value`` cannot be sent for ``name``, or None."""
         if name not in self.model.params:
-            return [], f"{name}: no such parameter on the vehicle (refresh the list)"
+            return f"{name}: no such parameter on the vehicle (refresh the list)"
         if not math.isfinite(value) or abs(value) > FLOAT32_MAX:
-            return [], f"{name}: {value} is not a number MAVLink can carry (float32)"
+            return f"{name}: {value} is not a number MAVLink can carry (float32)"
         limits = self.param_range(name)
         if limits is not None and not limits[0] <= value <= limits[1]:
-            return [], f"{name}: {value:g} is outside {limits[0]:g}..{limits[1]:g}"
+            return f"{name}: {value:g} is outside {limits[0]:g}..{limits[1]:g}"
         try:
             param_to_wire(value, self.model.params[name].type, self.model.params_bytewise)
         except ValueError as exc:
-            return [], f"{name}: {exc}"
-        self.param_sets[name] = PendingParam(name, value, now_s)
-        return [self._param_set_message(name, value)], None
+            return f"{name}: {exc}"
+        return None
 
     def save_params(self, path: str | Path, now_s: float) -> bool:
         """Write the vehicle's parameters, as fetched, to a QGC parameter file."""
@@ -538,10 +545,9 @@ class GcsSession:
             if n in self.model.params and not _same_float32(v, self.model.params[n].value)
         }
         for name, value in changes.items():
-            limits = self.param_range(name)
-            if limits is not None and not limits[0] <= value <= limits[1]:
-                bounds = f"{limits[0]:g}..{limits[1]:g}"
-                return self._fail(now_s, f"load: {name} = {value:g} is outside {bounds}; nothing was set")
+            error = self._param_error(name, value)
+            if error is not None:
+                return self._fail(now_s, f"load: {error}; nothing was set")
         out = []
         for name, value in changes.items():
             out += self.set_param(name, value, now_s)[0]

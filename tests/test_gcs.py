@@ -173,7 +173,7 @@ def test_parameters_saved_to_a_file_and_loaded_back_all_or_nothing(tmp_path):
     # ArduPilot / MAVProxy .parm: one value out of range, so none is sent.
     (tmp_path / "bad.parm").write_text("# tuning\nGUID_KE 30\nHOLD_RADIUS,5\n")
     assert session.load_params(tmp_path / "bad.parm", 2.0) == []
-    assert "HOLD_RADIUS = 5 is outside 20..1000; nothing was set" in session.status
+    assert "HOLD_RADIUS: 5 is outside 20..1000; nothing was set" in session.status
     assert ap.params.value("GUID_KE") == 25.0
     # A malformed line: one clear line with the file and line number; nothing sent.
     (tmp_path / "broken.parm").write_text("GUID_KE 30\nGUID_KE thirty\n")
