@@ -9,8 +9,8 @@ Tabs: Flight (link, mode, GPS, telemetry, controller internals as sparklines, th
 the mission drawn as its lines and arcs), Mission (items, transfer progress, status), Params
 (filter, edit), Messages (STATUSTEXT and the GCS's own events by severity). The footer shows
 the keys that work where you are: everywhere 1–4, start, pause, rtl, open and quit; a tab's
-own keys on that tab (all of them fit in 80 columns); the replay's keys on a replay. The mouse works too.
-The layout fits 80 × 24 and grows with the terminal. On a replay the screens are read-only:
+own keys on that tab (all of them fit in 80 columns); the replay's keys on a replay. The mouse
+works too. The layout fits 80 × 24 and grows with the terminal. On a replay the screens are read-only:
 nothing is sent, and the keys that would talk to a vehicle say so.
 """
 
@@ -137,7 +137,7 @@ class Track(Static):
 
 
 def _to_go(target: tuple[int, float, float] | None) -> str:
-    """ "  → item 2 340 m 42 s": the way to the item being flown, for the telemetry box."""
+    """The way to the item being flown, for the telemetry box: ``  → item 2 340 m 42 s``."""
     if target is None:
         return ""
     seq, distance, eta = target

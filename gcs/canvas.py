@@ -1,9 +1,9 @@
 """A braille-dot canvas for the track view: lines and points in metres, scaled to fit a box.
 
 Owns the drawing of the mission path, the trail, the vehicle and the waypoints' numbers into
-terminal cells. Each cell
-is a Unicode braille character (2 × 4 dots), so a 60 × 20 cell view has 120 × 80 dots, and the
-dots are square on a terminal whose cells are twice as tall as wide, so circles stay round.
+terminal cells. Each cell is a Unicode braille character (2 × 4 dots), so a 60 × 20 cell view
+has 120 × 80 dots, and the dots are square on a terminal whose cells are twice as tall as wide,
+so circles stay round. A label (a waypoint's number) replaces the dots of the cells it covers.
 A cell shows one colour: that of the highest-priority layer drawn in it. Pure: points in,
 a ``rich.text.Text`` out. (No maintained library draws braille into Rich text; this is the
 40 lines it takes.)
