@@ -25,7 +25,6 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from missions.geo import DEFAULT_HOME
 from telemetry import TelemetryLog
 from telemetry.link import Link, LinkError
 
@@ -198,7 +197,7 @@ class Loop:
         self.nmea_held: tuple[int, float] | None = None  # (held tick ms, since when) waiting for NMEA
         if links.nmea is not None:
             self.selector.register(links.nmea.fileno(), selectors.EVENT_READ, "nmea")
-            self.nmea = NmeaReader(DEFAULT_HOME, NmeaFix())
+            self.nmea = NmeaReader(None, NmeaFix())
             autopilot.vehicle.position_from_mavlink = False
         self.last_logged_step = -1
         self.latency_ms = float("nan")  # vehicle datagram read → actuator command sent, last step
@@ -297,11 +296,10 @@ class Loop:
         except Exception as exc:
             ap.say(mavlink.MAV_SEVERITY_WARNING, f"NMEA port: {exc}")
             return
-        if ap.vehicle.home is not None:
-            reader.home = ap.vehicle.home
+        reader.set_home(ap.vehicle.home)  # local metres are about the vehicle's home, once it is known
         updates, epochs = reader.updates, reader.epochs
         reader.feed(data.decode("ascii", "replace"))
-        if reader.updates > updates and ap.vehicle.home is not None:  # local metres need the home
+        if reader.updates > updates and reader.fix.position_ned_m is not None:
             f = reader.fix
             ap.vehicle.use_nmea(f.position_ned_m, f.velocity_ne_m_s, f.quality, f.satellites)
         if reader.epochs > epochs:

@@ -59,6 +59,25 @@ def test_a_repeated_burst_is_not_a_new_epoch():
     assert reader.epochs == 2
 
 
+def test_no_position_about_a_guessed_home():
+    """A GGA before the vehicle's home gives no position, and a home that arrives between a GGA
+    and its RMC does not make the GGA's position (about no home, or the old one) current."""
+    from missions.geo import Home
+
+    gga, rmc = sentences(_sample(), DEFAULT_HOME)
+    reader = NmeaReader(None, NmeaFix())
+    reader.feed(gga)
+    assert reader.fix.position_ned_m is None and reader.fix.quality == 1
+    reader.set_home(DEFAULT_HOME)
+    reader.feed(rmc)
+    assert reader.fix.position_ned_m is None and reader.fix.velocity_ne_m_s is not None
+    reader.feed(gga)
+    n, e, _ = reader.fix.position_ned_m
+    assert abs(n - 123.4) < 2e-3 and abs(e + 56.7) < 2e-3
+    reader.set_home(Home(49.2, 8.7, 110.0))  # a new home: the old position is about the old one
+    assert reader.fix.position_ned_m is None
+
+
 def test_bad_checksums_and_garbage_are_counted_and_skipped():
     reader = NmeaReader(DEFAULT_HOME, NmeaFix())
     good = sentences(_sample(), DEFAULT_HOME)

@@ -34,7 +34,7 @@ class NmeaFix:
 class NmeaReader:
     """Feeds NMEA text (any chunking) and keeps the latest fix; bad sentences are counted."""
 
-    home: Home
+    home: Home | None  # None until known: a GGA then gives no position (it is about the home)
     fix: NmeaFix
     sentences: int = 0
     checksum_errors: int = 0
@@ -44,6 +44,12 @@ class NmeaReader:
     _buffer: str = ""
     _stamps: dict = field(default_factory=dict)  # sentence type → its latest time stamp
     _epoch_stamp: object = None  # the time stamp of the latest epoch
+
+    def set_home(self, home: Home | None) -> None:
+        """A new home: the position from before it was about the old one, so it is dropped."""
+        if home != self.home:
+            self.home = home
+            self.fix.position_ned_m = None
 
     def feed(self, text: str) -> int:
         """Take bytes as text; returns how many GGA fixes it completed."""
@@ -82,7 +88,7 @@ class NmeaReader:
         if isinstance(msg, pynmea2.GGA):
             f.quality = int(msg.gps_qual or 0)
             f.satellites = int(msg.num_sats or 0)
-            if f.quality <= 0 or msg.altitude is None:
+            if f.quality <= 0 or msg.altitude is None or self.home is None:
                 return 0
             f.position_ned_m = self.home.to_local(msg.latitude, msg.longitude, float(msg.altitude))
             self.updates += 1
