@@ -396,8 +396,11 @@ class Autopilot:
                 if event == "cleared":  # as PX4 and ArduPilot do: loiter here, never glide idle
                     self.fc.set_mission(None)
                     error = self.set_mode(Mode.HOLD)
-                    if error is None:
-                        self.say(mavlink.MAV_SEVERITY_WARNING, "mission cleared in flight: holding here")
+                    self.say(
+                        mavlink.MAV_SEVERITY_WARNING,
+                        "mission cleared in flight: "
+                        + ("holding here" if error is None else f"cannot hold ({error}): idle"),
+                    )
                 else:
                     error = self.start_mission(0)
                     if error:
@@ -548,9 +551,12 @@ class Autopilot:
     def streams(self, now_s: float, wall_unix_us: int) -> list:
         """The periodic GCS messages due at wall time ``now_s``."""
         cfg = self.fc.config
-        if self.failsafes.check_links(cfg, now_s) and cfg.fs_gcs_action and self.fc.mode is Mode.AUTO:
-            action = Mode.HOLD if cfg.fs_gcs_action == 1 else Mode.RTL
-            self.held_for_gcs = self.set_mode(action) is None
+        target = self.failsafes.check_links(cfg, now_s, self.fc.mode)
+        if target is not None:
+            error = self.set_mode(target)
+            if error is not None:
+                self.say(mavlink.MAV_SEVERITY_WARNING, f"GCS failsafe: cannot {target.value}: {error}")
+            self.held_for_gcs = error is None and target is Mode.HOLD  # a hold resumes; an RTL does not
         self._failsafe_events()
         out = []
         while self.status:

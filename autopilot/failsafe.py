@@ -10,8 +10,9 @@ I/O; vehicle time for the GPS and altitude checks, wall time for the links):
 - Altitude floor (``fs_alt_floor_m`` > 0): below it, full thrust and neutral brakes until
   ``fs_alt_hysteresis_m`` above it.
 - GCS link lost (nothing from the GCS for ``fs_gcs_timeout_s`` after it was heard): keep
-  flying the mission, hold or return to launch (``fs_gcs_action``); when the GCS is back, the
-  mode it left.
+  flying the mission, hold or return to launch (``fs_gcs_action``; only from auto). When the GCS
+  is back, a hold goes back to the mission; a return to launch carries on (as PX4's and
+  ArduPilot's do), until the operator changes the mode.
 - Vehicle link lost (nothing for ``fs_vehicle_timeout_s``): a CRITICAL status; the link
   layer keeps listening, so when the vehicle is back it says so and carries on.
 
@@ -23,7 +24,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from .flight import Command, FlightConfig
+from .flight import Command, FlightConfig, Mode
 from .link.decode import VehicleState
 
 INFO, WARNING, CRITICAL = 6, 4, 2  # MAV_SEVERITY
@@ -95,8 +96,9 @@ class Failsafes:
             self.vehicle_lost = False
             self.events.append((INFO, "vehicle link regained"))
 
-    def check_links(self, cfg: FlightConfig, now_s: float) -> bool:
-        """Look for silent links; True if the GCS has just been declared lost."""
+    def check_links(self, cfg: FlightConfig, now_s: float, mode: Mode) -> Mode | None:
+        """Look for silent links. When the GCS has just been declared lost while flying the
+        mission (``mode`` auto), the mode ``fs_gcs_action`` asks for (None: carry on)."""
         silent_s = math.inf if self.last_vehicle_s is None else now_s - self.last_vehicle_s
         if not self.vehicle_lost and math.isfinite(silent_s) and silent_s > cfg.fs_vehicle_timeout_s:
             self.vehicle_lost = True
@@ -107,7 +109,11 @@ class Failsafes:
             and now_s - self.last_gcs_s > cfg.fs_gcs_timeout_s
         ):
             self.gcs_lost = True
-            action = ("continuing the mission", "holding", "returning to launch")[cfg.fs_gcs_action]
+            target = (None, Mode.HOLD, Mode.RTL)[cfg.fs_gcs_action] if mode is Mode.AUTO else None
+            if target is not None:
+                action = "holding" if target is Mode.HOLD else "returning to launch"
+            else:
+                action = "continuing the mission" if mode is Mode.AUTO else f"staying in {mode.value}"
             self.events.append((WARNING, f"GCS link lost ({cfg.fs_gcs_timeout_s:g} s silent): {action}"))
-            return True
-        return False
+            return target
+        return None

@@ -360,9 +360,9 @@ class FlightComputer:
 
     def _return_home(self, m: Measurement) -> Path:
         """A line to the nearest point of a clockwise loiter about home (the local origin), at
-        ``rtl_alt_m`` (or the current height), then that loiter for ever."""
+        ``rtl_alt_m`` (or the height measured now), then that loiter for ever."""
         here = (m.position_ned_m[0], m.position_ned_m[1])
-        alt = self._current_alt_m(m)
+        alt = -m.position_ned_m[2]  # not the last reference: after a failsafe or idle, it is stale
         rtl_alt = self.config.rtl_alt_m or alt
         circle = circle_entry((0.0, 0.0), self.config.hold_radius_m, True, rtl_alt, from_ne=here)
         if math.hypot(circle.start_ne[0] - here[0], circle.start_ne[1] - here[1]) < 1.0:

@@ -4,8 +4,8 @@ Owns the GCS's picture of one vehicle, independent of any screen or socket:
 
 - Link: heartbeat age, packet loss from MAVLink sequence numbers (per sender), bytes and
   messages received.
-- Status: mode name (ppf's idle/auto/hold from its PX4-style custom mode; pymavlink's names for
-  ArduPilot and PX4), armed, system status, GPS fix and satellites.
+- Status: mode name (ppf's idle/auto/hold/rtl from its PX4-style custom mode; pymavlink's
+  names for ArduPilot and PX4), armed, system status, GPS fix and satellites.
 - Telemetry: position (lat/lon, relative and AMSL altitude), heading, ground speed, climb,
   brakes and throttle (SERVO_OUTPUT_RAW), wind and controller internals (NAMED_VALUE_FLOAT),
   with short histories for sparklines, and the track as local north/east metres about home.

@@ -222,18 +222,27 @@ def test_a_mission_cleared_in_flight_holds_instead_of_gliding_idle():
     assert ap.mode is Mode.HOLD  # the loiter flies on; nothing idles the vehicle
 
 
-def test_gcs_loss_can_return_to_launch_and_the_mission_resumes_when_it_is_back():
+def test_gcs_loss_can_return_to_launch_which_carries_on_when_the_gcs_is_back():
+    """As PX4's NAV_DLL_ACT and ArduPlane's long failsafe: a flapping link must not toggle the
+    vehicle between going home and the mission; and the text says what was done."""
     from dataclasses import replace
 
     from autopilot.params import Parameters
 
+    heartbeat = _from_gcs(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
     ap = Autopilot(params=Parameters(replace(Parameters().config, fs_gcs_action=2)))
     _started(ap, SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME), S_PATH)
-    ap.on_gcs(_from_gcs(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 0.0)
+    ap.on_gcs(heartbeat, 0.0)
     texts = [m.text for m in ap.streams(6.0, 0) if m.get_type() == "STATUSTEXT"]
-    assert ap.mode is Mode.RTL and any(t.endswith("returning to launch") for t in texts)
-    ap.on_gcs(_from_gcs(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 7.0)
-    assert ap.mode is Mode.AUTO
+    assert ap.mode is Mode.RTL and "GCS link lost (5 s silent): returning to launch" in texts
+    ap.on_gcs(heartbeat, 7.0)
+    assert ap.mode is Mode.RTL and not ap.failsafes.gcs_lost
+    held = Autopilot(params=Parameters(replace(Parameters().config, fs_gcs_action=2)))
+    _started(held, SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME), S_PATH)
+    assert held.set_mode(Mode.HOLD) is None
+    held.on_gcs(heartbeat, 0.0)
+    texts = [m.text for m in held.streams(6.0, 0) if m.get_type() == "STATUSTEXT"]
+    assert held.mode is Mode.HOLD and "GCS link lost (5 s silent): staying in hold" in texts
 
 
 def test_lockstep_ticks_wait_for_their_nmea_fix():
