@@ -59,14 +59,26 @@ PARAM_INTS = {
 }
 
 
-def param_from_wire(value: float, kind: int, bytewise: bool) -> float:
+def param_from_wire(value: float, kind: int, bytewise: bool, raw: bytes | None = None) -> float:
     """A PARAM_VALUE's float as the value it stands for: with bytewise encoding an integer type
-    is the integer in the float's first bytes (little-endian); otherwise the float is the value."""
+    is the integer in the float's first bytes (little-endian); otherwise the float is the value.
+    ``raw``: the field's 4 bytes as received (a float32 that is a signalling NaN does not survive
+    the trip through a Python float: its quiet bit gets set)."""
     fmt = PARAM_INTS.get(kind)
     if not bytewise or fmt is None:
         return float(value)
-    raw = struct.pack("<f", value)
+    raw = raw if raw is not None and len(raw) == 4 else struct.pack("<f", value)
     return float(struct.unpack(fmt, raw[: struct.calcsize(fmt)])[0])
+
+
+def _value_bytes(msg) -> bytes | None:
+    """PARAM_VALUE's param_value field as received: the frame's first 4 payload bytes (after a
+    10-byte MAVLink 2 or 6-byte MAVLink 1 header), or None for a message not from the wire."""
+    frame = msg.get_msgbuf() if hasattr(msg, "get_msgbuf") else None
+    if not frame or frame[0] not in (0xFD, 0xFE):
+        return None
+    start, length = (10 if frame[0] == 0xFD else 6), frame[1]
+    return bytes(frame[start : start + min(4, length)]).ljust(4, b"\x00")  # v2 trims trailing zeros
 
 
 def param_to_wire(value: float, kind: int, bytewise: bool) -> float:
@@ -77,15 +89,18 @@ def param_to_wire(value: float, kind: int, bytewise: bool) -> float:
         return float(value)
     if value != int(value):
         raise ValueError(f"{value:g} is not a whole number (an integer parameter)")
-    if not bytewise:
-        return float(value)
     try:
         raw = struct.pack(fmt, int(value)).ljust(4, b"\x00")
     except struct.error:
         raise ValueError(
             f"{value:g} does not fit the parameter's {struct.calcsize(fmt) * 8}-bit type"
         ) from None
-    return struct.unpack("<f", raw)[0]
+    if not bytewise:
+        return float(value)
+    wire = struct.unpack("<f", raw)[0]
+    if struct.pack("<f", wire) != raw:  # the bits are a signalling NaN, which a float cannot carry
+        raise ValueError(f"{value:g} cannot be sent bytewise through pymavlink (its bits are a NaN)")
+    return wire
 
 
 @dataclass
@@ -301,7 +316,7 @@ class VehicleModel:
 
     def _on_param_value(self, msg, now_s: float) -> None:
         name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
-        value = param_from_wire(msg.param_value, msg.param_type, self.params_bytewise)
+        value = param_from_wire(msg.param_value, msg.param_type, self.params_bytewise, _value_bytes(msg))
         self.params[name.rstrip("\x00")] = Param(value, msg.param_index, msg.param_type)
         self.param_count = msg.param_count
 

@@ -9,7 +9,9 @@ Owns the two formats a ground station meets:
 :func:`read_params` accepts either, line by line. A malformed line, a name MAVLink cannot carry
 (over 16 characters), a value that is not a finite float32, or a name given twice gives a
 :class:`ParamFileError` naming the file and line; nothing is returned then. Values are written
-with 9 significant digits, which round-trips every float32 exactly.
+with 9 significant digits, which round-trips every float32 exactly; integer parameters (PX4's
+INT32 can have 10 digits) as integers, which QGC's loader needs. A UTF-8 byte-order mark, as
+Windows editors write, is skipped.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from collections.abc import Mapping
 from pathlib import Path
 
 FLOAT32_MAX = 3.4028234663852886e38  # MAVLink carries parameters and item fields as float32
+INTEGER_TYPES = frozenset(range(1, 9))  # MAV_PARAM_TYPE UINT8 .. INT64 (9, 10: REAL32, REAL64)
 _NAME = re.compile(r"^[A-Za-z0-9_]{1,16}$")
 
 
@@ -38,14 +41,15 @@ def write_params(
         "# Vehicle-Id Component-Id Name Value Type",
     ]
     for name, (value, kind) in sorted(params.items()):
-        lines.append(f"{sysid}\t{compid}\t{name}\t{value:.9g}\t{kind}")
+        text = str(int(value)) if kind in INTEGER_TYPES and float(value).is_integer() else f"{value:.9g}"
+        lines.append(f"{sysid}\t{compid}\t{name}\t{text}\t{kind}")
     Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
 def read_params(path: str | Path) -> dict[str, float]:
     """name → value from a QGC or ArduPilot/MAVProxy parameter file."""
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = Path(path).read_text(encoding="utf-8-sig")
     except UnicodeDecodeError:
         raise ParamFileError(f"{path}: not a text file") from None
     except OSError as exc:

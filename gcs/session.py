@@ -42,8 +42,8 @@ from missions.model import (
     mission_path,
 )
 
-from .model import VehicleModel, param_from_wire, param_to_wire
-from .paramfile import FLOAT32_MAX, ParamFileError, read_params, write_params
+from .model import Param, VehicleModel, param_to_wire
+from .paramfile import FLOAT32_MAX, INTEGER_TYPES, ParamFileError, read_params, write_params
 from .transfer import MissionDownload, MissionUpload, result_name
 
 GCS_IDS = (255, 190)
@@ -158,7 +158,7 @@ class GcsSession:
         pending = self.param_sets.get(name)
         if pending is None:
             return
-        value = param_from_wire(msg.param_value, msg.param_type, self.model.params_bytewise)
+        value = self.model.params[name].value if name in self.model.params else math.nan
         if math.isclose(value, pending.value, rel_tol=1e-6, abs_tol=1e-6):
             del self.param_sets[name]
             self._event(now_s, f"{name} = {value:g}")
@@ -532,8 +532,9 @@ class GcsSession:
         """Set every parameter a file gives a new value, as QGC's "load from file" does. All or
         nothing: one value out of range (or not a number) and none is sent. Names the vehicle
         does not have are skipped and named."""
-        if not self.model.params:
-            return self._fail(now_s, "load: fetch the vehicle's parameters first")
+        m = self.model
+        if not m.params or (m.param_count and len(m.params) < m.param_count):
+            return self._fail(now_s, "load: fetch all of the vehicle's parameters first")
         try:
             wanted = read_params(path)
         except ParamFileError as exc:
@@ -542,7 +543,7 @@ class GcsSession:
         changes = {
             n: v
             for n, v in wanted.items()
-            if n in self.model.params and not _same_float32(v, self.model.params[n].value)
+            if n in self.model.params and not _same_value(v, self.model.params[n])
         }
         for name, value in changes.items():
             error = self._param_error(name, value)
@@ -567,9 +568,12 @@ class GcsSession:
         return mavlink.MAVLink_param_set_message(*self.target, name.encode(), wire, kind)
 
 
-def _same_float32(a: float, b: float) -> bool:
-    """Equal once both are float32, as the vehicle stores them."""
-    return struct.pack("<f", a) == struct.pack("<f", b)
+def _same_value(value: float, param: Param) -> bool:
+    """Whether ``value`` is what the vehicle has: an integer parameter as an integer (float32
+    would merge neighbours above 2^24), a float once both are float32, as the vehicle stores it."""
+    if param.type in INTEGER_TYPES:
+        return value == param.value
+    return struct.pack("<f", value) == struct.pack("<f", param.value)
 
 
 def items_summary(items: Sequence[MissionItem]) -> list[tuple[str, ...]]:

@@ -239,6 +239,55 @@ def test_px4_integer_parameters_are_packed_bytewise_and_ardupilots_are_cast():
     assert model.params_bytewise and not VehicleModel().params_bytewise
 
 
+def test_integer_parameters_survive_the_wire_and_files_exactly(tmp_path):
+    """PX4 INT32s whose bits are a float32 signalling NaN (-5000000) or that need 10 digits
+    (1234567891), a negative INT8, and an ArduPilot UINT8 out of its range."""
+    session = GcsSession()
+    hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_PX4, 0, 0, 3, 3)
+    session.handle(_wire(hb, VEHICLE), 0.0)
+    table = [(b"NAN_BITS", -5000000, mavlink.MAV_PARAM_TYPE_INT32, "<i"),
+             (b"TEN_DIGITS", 1234567891, mavlink.MAV_PARAM_TYPE_INT32, "<i"),
+             (b"SMALL", -3, mavlink.MAV_PARAM_TYPE_INT8, "<b")]  # fmt: skip
+    for index, (name, value, kind, fmt) in enumerate(table):
+        bits = struct.unpack("<f", struct.pack(fmt, value).ljust(4, b"\x00"))[0]
+        msg = mavlink.MAVLink_param_value_message(name, bits, kind, len(table), index)
+        frame = bytearray(msg.pack(VEHICLE))
+        frame[10:14] = struct.pack(fmt, value).ljust(4, b"\x00")  # the exact bits, as PX4 sends them
+        frame[-2:] = struct.pack("<H", _crc(frame))
+        session.handle(mavlink.MAVLink(None, 0, 0).decode(frame), 0.0)
+    assert {n: p.value for n, p in session.model.params.items()} == {
+        "NAN_BITS": -5000000.0, "TEN_DIGITS": 1234567891.0, "SMALL": -3.0}  # fmt: skip
+    assert "cannot be sent bytewise" in session.set_param("NAN_BITS", -5000001.0, 0.0)[1]
+    saved = tmp_path / "px4.params"
+    assert session.save_params(saved, 0.0)
+    assert "\tTEN_DIGITS\t1234567891\t6" in saved.read_text()  # as QGC writes it, no exponent
+    (tmp_path / "bom.params").write_bytes(
+        b"\xef\xbb\xbf" + saved.read_bytes().replace(b"1234567891", b"1234567892")
+    )
+    msgs = session.load_params(tmp_path / "bom.params", 1.0)
+    assert len(msgs) == 1 and "setting 1, 2 unchanged" in session.status  # float32 would merge them
+    ardupilot = GcsSession()
+    hb = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 3, 3
+    )
+    ardupilot.handle(_wire(hb, VEHICLE), 0.0)
+    value = mavlink.MAVLink_param_value_message(b"SERIAL1_PROT", 2.0, mavlink.MAV_PARAM_TYPE_UINT8, 2, 0)
+    ardupilot.handle(_wire(value, VEHICLE), 0.0)
+    assert "does not fit the parameter's 8-bit type" in ardupilot.set_param("SERIAL1_PROT", 300.0, 0.0)[1]
+    (tmp_path / "one.parm").write_text("SERIAL1_PROT 1\n")
+    assert ardupilot.load_params(tmp_path / "one.parm", 0.0) == []  # 1 of 2 fetched: not yet
+    assert "fetch all of the vehicle's parameters first" in ardupilot.status
+
+
+def _crc(frame: bytearray) -> int:
+    """MAVLink's X.25 CRC of a PARAM_VALUE frame (without its checksum), with the CRC extra."""
+    from pymavlink.generator.mavcrc import x25crc
+
+    crc = x25crc(bytes(frame[1:-2]))
+    crc.accumulate(bytes([mavlink.MAVLink_param_value_message.crc_extra]))
+    return crc.crc
+
+
 def test_start_and_pause_are_the_modes_mavsdk_sends():
     ap, session = Autopilot(), GcsSession()
     session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
