@@ -122,7 +122,7 @@ class Track(Static):
             layer = LAYER_TARGET if owner == model.mission_current else LAYER_PATH
             canvas.mark(*pts[-1], layer)
             if k + 1 == len(owners) or owners[k + 1] != owner:  # an item's last leg: its number
-                canvas.label(*pts[-1], str(owner), layer)
+                canvas.label(*pts[-1], str(owner), layer, yield_to=LAYER_HOME)
         if model.home is not None or session.file_home is not None:
             canvas.mark(0.0, 0.0, LAYER_HOME)
         if trail:

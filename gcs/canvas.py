@@ -3,7 +3,8 @@
 Owns the drawing of the mission path, the trail, the vehicle and the waypoints' numbers into
 terminal cells. Each cell is a Unicode braille character (2 × 4 dots), so a 60 × 20 cell view
 has 120 × 80 dots, and the dots are square on a terminal whose cells are twice as tall as wide,
-so circles stay round. A label (a waypoint's number) replaces the dots of the cells it covers.
+so circles stay round. A label (a waypoint's number) replaces the dots of the cells it covers,
+unless a layer it yields to (the vehicle, home) was drawn there.
 A cell shows one colour: that of the highest-priority layer drawn in it. Pure: points in,
 a ``rich.text.Text`` out. (No maintained library draws braille into Rich text; this is the
 40 lines it takes.)
@@ -29,7 +30,8 @@ class BrailleCanvas:
         self.cols, self.rows = max(1, cols), max(1, rows)
         self.width, self.height = 2 * self.cols, 4 * self.rows  # dots
         self.cells: dict[tuple[int, int], list[int]] = {}  # (col, row) → [bits, layer priority]
-        self.labels: dict[tuple[int, int], tuple[str, int]] = {}  # (col, row) → (character, layer)
+        # (col, row) → (character, its layer, the layer of dots it yields to)
+        self.labels: dict[tuple[int, int], tuple[str, int, int]] = {}
         self.scale = 1.0  # dots per metre
         self.origin_ne = (0.0, 0.0)  # the world point at the canvas centre
 
@@ -68,8 +70,9 @@ class BrailleCanvas:
             self.dot(x + k, y, layer)
             self.dot(x, y + k, layer)
 
-    def label(self, n: float, e: float, text: str, layer: int) -> None:
-        """``text`` in the cells just right of (n, e) (a waypoint's number), over any dots."""
+    def label(self, n: float, e: float, text: str, layer: int, yield_to: int | None = None) -> None:
+        """``text`` in the cells just right of (n, e) (a waypoint's number), over the dots drawn
+        there, except those of layer ``yield_to`` and above (the vehicle's mark stays visible)."""
         if not (math.isfinite(n) and math.isfinite(e)):
             return
         x, y = self.to_dot(n, e)
@@ -78,7 +81,7 @@ class BrailleCanvas:
             return
         for k, char in enumerate(text):
             if 0 <= col + k < self.cols:
-                self.labels[(col + k, row)] = (char, layer)
+                self.labels[(col + k, row)] = (char, layer, layer + 1 if yield_to is None else yield_to)
 
     @property
     def metres_per_column(self) -> float:
@@ -102,7 +105,7 @@ class BrailleCanvas:
             run, run_style = [], ""  # consecutive cells of one style go in as one span
             for col in range(self.cols):
                 cell, label = self.cells.get((col, row)), self.labels.get((col, row))
-                if label is not None:
+                if label is not None and (cell is None or cell[1] < label[2]):
                     char, style = label[0], styles.get(label[1], "")
                 elif cell is None:
                     char, style = " ", ""

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import os
 import struct
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -51,6 +52,7 @@ COMMAND_TIMEOUT_S = 1.5
 COMMAND_RETRIES = 3
 PARAM_TIMEOUT_S = 1.0
 PARAM_GAP_S = 1.0  # a fetch is stalled after this long without a PARAM_VALUE: ask for the gaps
+PARAMS_IN_FLIGHT = 5  # PARAM_SETs of a loaded file awaiting their answer at once
 
 
 @dataclass
@@ -82,6 +84,7 @@ class GcsSession:
         self.download: MissionDownload | None = None
         self.commands: dict[int, PendingCommand] = {}
         self.param_sets: dict[str, PendingParam] = {}
+        self.param_queue: deque[tuple[str, float]] = deque()  # a file's values, not yet sent
         self.next_heartbeat_s = 0.0
         self.requested_streams = False
         self.was_connected = False
@@ -131,6 +134,7 @@ class GcsSession:
                 self._fail(now_s, f"clear refused: {result_name(msg.type)}")
         elif kind == "PARAM_VALUE":
             self._param_value(msg, now_s)
+            out += self._send_queued_params(now_s)  # an answer frees a place for the next
         return out
 
     def _command_ack(self, msg, now_s: float) -> None:
@@ -205,6 +209,7 @@ class GcsSession:
             pending.sent_s = now_s
             out.append(self._command_message(pending))
         out += self._param_gaps(now_s)
+        out += self._send_queued_params(now_s)
         for name, pending in list(self.param_sets.items()):
             if now_s - pending.sent_s < PARAM_TIMEOUT_S:
                 continue
@@ -250,14 +255,16 @@ class GcsSession:
         if 0 <= seq < len(self.items) and math.isfinite(alt_m):
             item, home = self.items[seq], self.model.home or self.file_home
             floor = home.alt_m if item.frame in AMSL_FRAMES and home is not None else 0.0
-            if item.frame in AMSL_FRAMES + RELATIVE_FRAMES and alt_m < floor:
+            known = item.frame in RELATIVE_FRAMES or (item.frame in AMSL_FRAMES and home is not None)
+            if known and alt_m < floor:
                 where = f"{floor:g} m AMSL, the home's" if item.frame in AMSL_FRAMES else "0 m, home"
                 self.status = f"item {seq}: {alt_m:g} m is below {where}"
                 return False
         return self._edit(seq, z=alt_m)
 
     def set_item_radius(self, seq: int, radius_m: float) -> bool:
-        """A loiter's radius (param3; its sign, the direction, is kept). Other items have none."""
+        """A loiter's radius (param3: positive clockwise, negative counter-clockwise; a positive
+        one keeps the item's direction). Other items have none."""
         if not 0 <= seq < len(self.items):
             self.status = f"no item {seq}"
             return False
@@ -266,9 +273,12 @@ class GcsSession:
             self.status = f"item {seq} is not a loiter: it has no radius"
             return False
         low = PPF_PARAMS["HOLD_RADIUS"].low
-        if math.isfinite(radius_m) and radius_m < low:  # the tightest loiter ppf will fly in hold
+        # 0 is MAVLink's "the default radius"; on ppf, nothing tighter than its tightest hold.
+        if self.model.ppf and math.isfinite(radius_m) and 0 < abs(radius_m) < low:
             self.status = f"item {seq}: a radius under {low:g} m (HOLD_RADIUS's least) is too tight"
             return False
+        if radius_m < 0:  # a negative radius is how a user writes counter-clockwise
+            return self._edit(seq, param3=radius_m)
         return self._edit(seq, param3=math.copysign(radius_m, item.param3 or 1.0))
 
     def _edit(self, seq: int, **changes: float) -> bool:
@@ -359,6 +369,8 @@ class GcsSession:
         if here is None or home is None or not 0 <= m.mission_current < len(self.items):
             return None
         item = self.items[m.mission_current]
+        if item.command not in (16, 17, 18, 19, 36) or (item.x, item.y) == (0.0, 0.0):
+            return None  # a DO_ command, or a place the item does not give (RTL, land)
         n, e, _ = home.to_local(item.x, item.y, home.alt_m)
         distance = math.hypot(n - here[0], e - here[1])
         if item.command in (17, 18, 19):  # a loiter: to its circle
@@ -549,9 +561,8 @@ class GcsSession:
             error = self._param_error(name, value)
             if error is not None:
                 return self._fail(now_s, f"load: {error}; nothing was set")
-        out = []
-        for name, value in changes.items():
-            out += self.set_param(name, value, now_s)[0]
+        self.param_queue.extend(changes.items())
+        out = self._send_queued_params(now_s)
         unchanged = len(wanted) - len(changes) - len(unknown)
         self.status = f"{Path(path).name}: setting {len(changes)}, {unchanged} unchanged"
         severity = mavlink.MAV_SEVERITY_INFO
@@ -560,6 +571,18 @@ class GcsSession:
             self.status += f"; not on this vehicle: {shown}"
             severity = mavlink.MAV_SEVERITY_WARNING
         self._event(now_s, self.status, severity)
+        return out
+
+    def _send_queued_params(self, now_s: float) -> list:
+        """A file's values a few at a time, as QGC does: a slow radio is not flooded, and each
+        is confirmed (or retried) before the queue moves on."""
+        out = []
+        while self.param_queue and len(self.param_sets) < PARAMS_IN_FLIGHT:
+            name, value = self.param_queue.popleft()
+            msgs, error = self.set_param(name, value, now_s)
+            if error is not None:  # checked before queueing; the list may have changed since
+                self._event(now_s, error, mavlink.MAV_SEVERITY_WARNING)
+            out += msgs
         return out
 
     def _param_set_message(self, name: str, value: float):

@@ -18,6 +18,7 @@ import os
 import select
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -226,11 +227,16 @@ class ReplaySource:
             self.parser = mavlink.MAVLink(None, *GCS_IDS)
             self.parser.robust_parsing = True
             self._feed(self.replay.history())
-            if old is not None:  # the operator's own lines are not the log's: they stay, none
-                now = self.now()  # none later than the moment now shown (after a seek back)
-                for message in old.model.messages:
-                    if message.source == "gcs" and message not in self.session.model.messages:
-                        self.session.model.add_message(replace(message, t_s=min(message.t_s, now)))
+            if old is not None:  # the operator's own lines are not the log's: they stay, in time
+                model, now = self.session.model, self.now()  # order, none later than the moment shown
+                kept = [
+                    replace(m, t_s=min(m.t_s, now))
+                    for m in old.model.messages
+                    if m.source == "gcs" and m not in model.messages
+                ]
+                merged = sorted([*model.messages, *kept], key=lambda m: m.t_s)  # stable: ties keep order
+                model.messages = deque(merged, maxlen=model.messages.maxlen)
+                model.messages_total += len(kept)
 
     def run(self, stop: threading.Event) -> None:
         last = self.clock()

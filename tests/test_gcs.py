@@ -184,12 +184,16 @@ def test_parameters_saved_to_a_file_and_loaded_back_all_or_nothing(tmp_path):
 
 def test_mission_edits_below_home_or_tighter_than_a_hold_are_refused():
     session = GcsSession()
+    session.handle(_wire(Autopilot().heartbeat(), VEHICLE), 0.0)  # a ppf vehicle: its hold limit
     assert session.open_mission(example_path("circle"), 0.0)  # one loiter, 160 m above home
     assert not session.set_item_altitude(0, -5.0) and "below 0 m, home" in session.status
     assert not session.set_item_radius(0, 5.0) and "too tight" in session.status
+    assert not session.set_item_radius(0, -5.0) and "too tight" in session.status
     assert session.items[0].z == 160.0 and session.items[0].param3 == 120.0  # kept as they were
     assert session.set_item_altitude(0, 150.0) and session.set_item_radius(0, 80.0)
     assert (session.items[0].z, session.items[0].param3) == (150.0, 80.0)
+    assert session.set_item_radius(0, -80.0) and session.items[0].param3 == -80.0  # counter-clockwise
+    assert session.set_item_radius(0, 0.0) and session.items[0].param3 == 0.0  # MAVLink's default
     amsl = replace(session.items[0], frame=mavlink.MAV_FRAME_GLOBAL)  # AMSL: home is 110 m
     session.items[0] = amsl
     assert not session.set_item_altitude(0, 100.0) and "below 110 m AMSL" in session.status
@@ -237,6 +241,21 @@ def test_px4_integer_parameters_are_packed_bytewise_and_ardupilots_are_cast():
         0.0,
     )
     assert model.params_bytewise and not VehicleModel().params_bytewise
+
+
+def test_a_loaded_file_goes_out_five_at_a_time_and_all_arrive(tmp_path):
+    ap, session = Autopilot(), GcsSession()
+    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    _exchange(session, ap, session.fetch_params(0.0))
+    names = ["GUID_KE", "HOLD_RADIUS", "RTL_ALT", "LAT_K1", "LAT_K2", "ALT_K1", "ALT_K2", "LAT_C0", "ALT_C0",
+             "PREF_VMAX", "FS_GPS_TIMEOUT", "FS_GCS_TIMEOUT"]  # fmt: skip
+    wanted = {n: round(ap.params.value(n) * 1.1 + 1.0, 3) for n in names}
+    (tmp_path / "twelve.parm").write_text("".join(f"{n} {v}\n" for n, v in wanted.items()))
+    first = session.load_params(tmp_path / "twelve.parm", 1.0)
+    assert len(first) == 5 and len(session.param_queue) == 7
+    _exchange(session, ap, first, 1.0)  # each answer lets the next one go
+    assert not session.param_queue and not session.param_sets
+    assert {n: round(ap.params.value(n), 3) for n in names} == wanted
 
 
 def test_integer_parameters_survive_the_wire_and_files_exactly(tmp_path):
@@ -354,16 +373,21 @@ def test_waypoint_numbers_and_the_way_to_the_current_item():
     canvas = BrailleCanvas(40, 12)
     canvas.fit([(0.0, 0.0), (100.0, 100.0)])
     canvas.polyline([(0.0, 0.0), (100.0, 100.0)], 1)
-    canvas.label(50.0, 50.0, "12", 2)
+    canvas.label(50.0, 50.0, "12", 2, yield_to=3)
     line = canvas.render({1: "blue", 2: "bold"}).plain.split("\n")[canvas.to_dot(50.0, 50.0)[1] // 4]
     col = canvas.to_dot(50.0, 50.0)[0] // 2
     assert line[col + 1 : col + 3] == "12" and len(line) == 40  # right of the point, over the line
+    canvas.mark(50.0, 50.0 + 2.0 / canvas.scale, 3)  # a higher layer (the vehicle) in the label's cell
+    line = canvas.render({1: "blue", 2: "bold"}).plain.split("\n")[canvas.to_dot(50.0, 50.0)[1] // 4]
+    assert line[col + 1] != "1" and line[col + 2] == "2"
     assert session.to_current_item() is None  # no position yet
     n, e, _ = home.to_local(items[2].x, items[2].y, home.alt_m)
     session.model.trail.append((n - 300.0, e + 400.0))  # 500 m from item 2
     session.model.mission_current, session.model.ground_speed_m_s = 2, 8.0
     seq, distance, eta = session.to_current_item()
     assert seq == 2 and abs(distance - 500.0) < 1e-6 and abs(eta - 62.5) < 1e-6
+    session.items[2] = MissionItem(command=20, x=0.0, y=0.0, z=0.0)  # NAV_RETURN_TO_LAUNCH: no place
+    assert session.to_current_item() is None
 
 
 def test_one_transfer_at_a_time_and_the_vehicle_coming_and_going_is_said():

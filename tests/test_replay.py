@@ -352,3 +352,6 @@ def test_the_operators_lines_stay_in_time_order_after_a_seek_back():
     assert len(notes) == 1 and notes[0].t_s == pytest.approx(20.0)  # kept, and not in the future
     times = [m.t_s for m in source.session.model.messages]
     assert times == sorted(times)
+    source.seek(140.0)  # forward: the log's later lines go after the note, not before it
+    times = [m.t_s for m in source.session.model.messages]
+    assert times == sorted(times) and len(times) > len(notes)
