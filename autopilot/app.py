@@ -161,6 +161,9 @@ def run(args: argparse.Namespace) -> int:
         nmea_rate_hz=args.gps_nmea_rate if args.gps_nmea else None,
     )
     autopilot = Autopilot(params, missions, options)
+    for severity, text in autopilot.status:  # the stored state's troubles: the GCS hears them too
+        if severity <= mavlink.MAV_SEVERITY_WARNING:
+            print(f"ppf autopilot: {text}", file=sys.stderr)
     try:
         vehicle = Link(args.vehicle, *VEHICLE_IDS, baud=args.baud)
         gcs = Link(args.gcs, SYSID, COMPID)

@@ -132,9 +132,9 @@ class Autopilot:
         self.events_seen = 0
         self.statustexts_sent = 0
         self.dropped = 0
-        for note in self.params.warnings + self.missions.notes:
+        for note in self.params.warnings:
             self.say(mavlink.MAV_SEVERITY_WARNING, note)
-        self.missions.notes.clear()
+        self._mission_notes()
 
     # ---- status -------------------------------------------------------------------------------
 
@@ -386,10 +386,13 @@ class Autopilot:
             return self._param(msg)
         return []
 
-    def _mission_events(self) -> None:
-        for note in self.missions.notes:
-            self.say(mavlink.MAV_SEVERITY_INFO, note)
+    def _mission_notes(self) -> None:
+        for severity, note in self.missions.notes:
+            self.say(severity, note)
         self.missions.notes.clear()
+
+    def _mission_events(self) -> None:
+        self._mission_notes()
         events, self.missions.events = self.missions.events, []
         for event in events:
             if event in ("uploaded", "cleared") and self.fc.mode is Mode.AUTO:

@@ -56,7 +56,7 @@ class MissionServer:
         self.upload: _Upload | None = None
         self.completed: tuple[int, int, int] | None = None  # (sysid, compid, count) of the last upload
         self.events: list[str] = []
-        self.notes: list[str] = []
+        self.notes: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) for the GCS
         if path is not None and path.exists():
             self._load(path)
 
@@ -72,7 +72,7 @@ class MissionServer:
             tmp.write_text(json.dumps(data, indent=1), encoding="utf-8")
             os.replace(tmp, self.path)  # atomic: a crash leaves the old mission or the new one
         except OSError as exc:  # the mission still flies; only the copy on disk is stale
-            self.notes.append(f"mission not saved to {self.path}: {exc}")
+            self.notes.append((mavlink.MAV_SEVERITY_WARNING, f"mission not saved to {self.path}: {exc}"))
 
     def _load(self, path: Path) -> None:
         try:
@@ -82,10 +82,15 @@ class MissionServer:
                 item.validate(seq)
             current = int(data.get("current", 0))
         except (OSError, ValueError, KeyError, TypeError) as exc:
-            self.notes.append(f"stored mission {path} unreadable ({exc}): starting with none")
+            self.notes.append(
+                (
+                    mavlink.MAV_SEVERITY_WARNING,
+                    f"stored mission {path} unreadable ({exc}): starting with none",
+                )
+            )
             return
         self.items, self.current = items, current if 0 <= current < max(1, len(items)) else 0
-        self.notes.append(f"stored mission loaded: {len(items)} items")
+        self.notes.append((mavlink.MAV_SEVERITY_INFO, f"stored mission loaded: {len(items)} items"))
 
     # ---- public operations ---------------------------------------------------------------------
 
@@ -122,7 +127,12 @@ class MissionServer:
             return []
         if up.retries >= ITEM_RETRIES:
             self.upload = None
-            self.notes.append(f"mission upload cancelled: item {len(up.items)} never arrived")
+            self.notes.append(
+                (
+                    mavlink.MAV_SEVERITY_WARNING,
+                    f"mission upload cancelled: item {len(up.items)} never arrived",
+                )
+            )
             return [self._ack(up.system, up.component, mavlink.MAV_MISSION_OPERATION_CANCELLED)]
         up.retries += 1
         return [self._request(up, now_s)]
@@ -146,7 +156,12 @@ class MissionServer:
         if self.upload is not None and src != (self.upload.system, self.upload.component):
             return [self._ack(*src, mavlink.MAV_MISSION_DENIED)]  # another GCS is uploading
         if msg.count > MAX_ITEMS:
-            self.notes.append(f"mission upload refused: {msg.count} items (at most {MAX_ITEMS})")
+            self.notes.append(
+                (
+                    mavlink.MAV_SEVERITY_WARNING,
+                    f"mission upload refused: {msg.count} items (at most {MAX_ITEMS})",
+                )
+            )
             return [self._ack(*src, mavlink.MAV_MISSION_NO_SPACE)]
         self.upload = _Upload(*src, msg.count)  # a new count restarts any transfer in progress
         return [self._request(self.upload, now_s)]
@@ -192,12 +207,14 @@ class MissionServer:
         self.completed = (up.system, up.component, up.count)
         self._save()
         self.events.append("uploaded")
-        self.notes.append(f"mission accepted: {len(self.items)} items")
+        self.notes.append((mavlink.MAV_SEVERITY_INFO, f"mission accepted: {len(self.items)} items"))
         return [self._ack(up.system, up.component, mavlink.MAV_MISSION_ACCEPTED)]
 
     def _refuse(self, up: _Upload, exc: MissionError) -> list:
         self.upload = None
-        self.notes.append(f"mission upload refused, previous mission kept: {exc}")
+        self.notes.append(
+            (mavlink.MAV_SEVERITY_WARNING, f"mission upload refused, previous mission kept: {exc}")
+        )
         return [self._ack(up.system, up.component, exc.result)]
 
     def _on_mission_request_list(self, msg, now_s: float) -> list:
@@ -247,7 +264,12 @@ class MissionServer:
 
     def _on_mission_set_current(self, msg, now_s: float) -> list:
         if not self.set_current(msg.seq):
-            self.notes.append(f"set current: item {msg.seq} is not in the mission ({len(self.items)} items)")
+            self.notes.append(
+                (
+                    mavlink.MAV_SEVERITY_WARNING,
+                    f"set current: item {msg.seq} is not in the mission ({len(self.items)} items)",
+                )
+            )
         return [self.mission_current()]
 
     def mission_current(self):

@@ -18,6 +18,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+from missions.model import MIN_LOITER_RADIUS_M
+
 from .control import LadrcGains
 from .flight import CONTROLLERS, CRAB_SOURCES, ChannelConfig, FlightConfig
 
@@ -73,7 +75,10 @@ def _specs() -> list[ParamSpec]:
             integer=True, doc="0 = LESO + sliding mode (the paper), 1 = LADRC",
         ),
         ParamSpec("GUID_KE", 1.0, 500.0, *_top("k_e_m"), doc="guidance length k_e (m)"),
-        ParamSpec("HOLD_RADIUS", 20.0, 1000.0, *_top("hold_radius_m"), doc="hold and RTL loiter radius (m)"),
+        ParamSpec(
+            "HOLD_RADIUS", MIN_LOITER_RADIUS_M, 1000.0, *_top("hold_radius_m"),
+            doc="hold and RTL loiter radius (m)",
+        ),
         ParamSpec("RTL_ALT", 0.0, 5000.0, *_top("rtl_alt_m"), doc="RTL height above home (m, 0 = current)"),
         ParamSpec("START_DELAY", 0.0, 600.0, *_top("startup_delay_s"), doc="zero inputs for this long (s)"),
         ParamSpec("THR_MAX", 1.0, 2000.0, *_top("thrust_max_N"), doc="thrust at full throttle (N)"),

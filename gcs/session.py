@@ -516,6 +516,9 @@ class GcsSession:
         limits = self.param_range(name)
         if limits is not None and not limits[0] <= value <= limits[1]:
             return f"{name}: {value:g} is outside {limits[0]:g}..{limits[1]:g}"
+        spec = PPF_PARAMS.get(name) if self.model.ppf else None
+        if spec is not None and spec.integer and not value.is_integer():  # ppf sends them as REAL32
+            return f"{name}: {value:g} is not a whole number (an integer parameter)"
         try:
             param_to_wire(value, self.model.params[name].type, self.model.params_bytewise)
         except ValueError as exc:

@@ -49,6 +49,8 @@ MISSION_INVALID_SEQUENCE, MISSION_DENIED, MISSION_OPERATION_CANCELLED = 13, 14, 
 NOMINAL_GROUND_SPEED_M_S = 8.0
 DEFAULT_LOITER_RADIUS_M = 60.0
 MIN_LEG_M = 1.0  # legs shorter than this are skipped (e.g. a start already on the circle)
+MIN_LOITER_RADIUS_M = 20.0  # the tightest loiter flown (HOLD_RADIUS's least); 0 means the default
+MAX_HEIGHT_M = 10_000.0  # above home: twice a powered parafoil's ceiling; more is a typing slip
 
 
 class MissionError(ValueError):
@@ -148,6 +150,11 @@ def mission_path(
             continue
         n, e, _ = home.to_local(item.x, item.y, home.alt_m)
         alt = item.height_above_home_m(home)
+        if not 0.0 <= alt <= MAX_HEIGHT_M:
+            where = (
+                f"{-alt:g} m below home" if alt < 0 else f"{alt:g} m above home (at most {MAX_HEIGHT_M:g})"
+            )
+            raise MissionError(f"altitude {item.z:g} m is {where}", MISSION_INVALID_PARAM7, seq)
         if item.command == NAV_WAYPOINT:
             if math.hypot(n - prev[0], e - prev[1]) >= MIN_LEG_M:
                 segments.append(Line(prev, (n, e), prev_alt, alt))
@@ -162,6 +169,12 @@ def mission_path(
             prev = (n, e)
         else:
             radius = abs(item.param3) or DEFAULT_LOITER_RADIUS_M
+            if radius < MIN_LOITER_RADIUS_M:
+                raise MissionError(
+                    f"loiter radius {radius:g} m is under the {MIN_LOITER_RADIUS_M:g} m least",
+                    MISSION_INVALID_PARAM3,
+                    seq,
+                )
             if item.command == NAV_LOITER_UNLIM:
                 turns = math.inf
             elif item.command == NAV_LOITER_TURNS:

@@ -10,6 +10,7 @@ log. What the messages mean is the caller's business.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
 import socket
@@ -45,11 +46,32 @@ def check_url(url: str) -> str:
     return url
 
 
+def _refuse_a_taken_udp_port(url: str) -> None:
+    """pymavlink binds a listening UDP socket with SO_REUSEADDR, so a second process on the same
+    port starts without a word and steals half the first one's datagrams. A probe bound without
+    it fails on a port anyone holds: that is one clear line instead."""
+    m = _URL.match(url)
+    if m is None or m.group(1) not in ("udpin", "udp"):
+        return
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        probe.bind((m.group(2) or "0.0.0.0", int(m.group(3))))
+    except OSError as exc:
+        if exc.errno == errno.EADDRINUSE:
+            raise LinkError(
+                f"link {url}: port {m.group(3)} is in use (another ppf process or GCS?)"
+            ) from None
+        raise LinkError(f"link {url}: {exc.strerror or exc}") from None
+    finally:
+        probe.close()
+
+
 class Link:
     """One MAVLink connection as a given (sysid, compid)."""
 
     def __init__(self, url: str, source_system: int, source_component: int, baud: int = 115200) -> None:
         device = check_url(url)
+        _refuse_a_taken_udp_port(url)
         try:
             self.conn = mavutil.mavlink_connection(
                 device,

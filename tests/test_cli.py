@@ -90,3 +90,18 @@ def test_bench_json_keys():
     assert e["circle_wall_s"] > 0 and e["monte_carlo_10_wall_s"] > 0
     g = json.loads(out.stdout)["gcs"]
     assert g["cpu_percent_50hz"] > 0 and g["telemetry_messages_per_s"] > 400
+
+
+def test_a_second_autopilot_on_a_taken_port_says_so_and_leaves_the_first_alone(tmp_path):
+    """pymavlink listens with SO_REUSEADDR, so without a check a second process would share the
+    port silently and take half the first one's datagrams."""
+    from telemetry.link import Link, free_udp_port
+
+    port = free_udp_port()
+    first = Link(f"udpin:127.0.0.1:{port}", 1, 1)
+    try:
+        out = ppf("autopilot", "--vehicle", f"udpin:0.0.0.0:{port}", "--state-dir", str(tmp_path), "--no-log")
+        assert out.returncode == 2 and f"port {port} is in use" in out.stderr
+        assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    finally:
+        first.close()

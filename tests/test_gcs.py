@@ -171,6 +171,11 @@ def test_parameters_saved_to_a_file_and_loaded_back_all_or_nothing(tmp_path):
     assert ap.params.value("GUID_KE") == 25.0 and ap.params.value("LAT_K1") == 0.5
     assert "setting 2" in session.status and "not on this vehicle: NOT_OURS" in session.status
     # ArduPilot / MAVProxy .parm: one value out of range, so none is sent.
+    (tmp_path / "half.parm").write_text("GUID_KE 31\nCTRL_TYPE 0.5\n")  # ppf's integers travel as REAL32
+    assert (
+        session.load_params(tmp_path / "half.parm", 2.0) == []
+        and "CTRL_TYPE: 0.5 is not a whole" in session.status
+    )
     (tmp_path / "bad.parm").write_text("# tuning\nGUID_KE 30\nHOLD_RADIUS,5\n")
     assert session.load_params(tmp_path / "bad.parm", 2.0) == []
     assert "HOLD_RADIUS: 5 is outside 20..1000; nothing was set" in session.status

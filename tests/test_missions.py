@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 
 import pytest
 from hypothesis import given, settings
@@ -18,6 +19,7 @@ from missions.model import (
     NAV_WAYPOINT,
     MissionError,
     MissionItem,
+    mission_path,
     mission_to_path,
 )
 
@@ -166,3 +168,24 @@ def test_ardupilot_home_at_item_0_is_kept_but_not_flown():
     # A real first waypoint over home, at flying height, is flown (here: a zero-length start leg).
     over_home = MissionItem(NAV_WAYPOINT, DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, 160.0)
     assert mission_path([over_home, *legs], DEFAULT_HOME, start_ne=(-50.0, 0.0))[1] == (0, 1, 2)
+
+
+def test_a_mission_below_home_too_high_or_with_a_loiter_too_tight_is_refused():
+    """The vehicle refuses what it cannot fly with the MAV_MISSION_RESULT naming the field, as
+    for a bad latitude; a WPL home placeholder at 0 m and MAVLink's radius 0 still pass."""
+    from missions.model import MISSION_INVALID_PARAM3, MISSION_INVALID_PARAM7
+
+    here = (DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg)
+    north = (DEFAULT_HOME.lat_deg + 0.003, DEFAULT_HOME.lon_deg)
+    cases = [
+        (MissionItem(NAV_WAYPOINT, *north, -50.0), MISSION_INVALID_PARAM7, "50 m below home"),
+        (MissionItem(NAV_WAYPOINT, *north, 1e6), MISSION_INVALID_PARAM7, "above home (at most 10000)"),
+        (MissionItem(NAV_LOITER_UNLIM, *north, 100.0, param3=-5.0), MISSION_INVALID_PARAM3, "under the 20 m"),
+    ]
+    for item, result, text in cases:
+        with pytest.raises(MissionError, match=re.escape(text)) as err:
+            mission_path([item], DEFAULT_HOME)
+        assert err.value.result == result and err.value.seq == 0
+    placeholder = MissionItem(NAV_WAYPOINT, *here, 0.0)
+    path, owners = mission_path([placeholder, MissionItem(NAV_LOITER_UNLIM, *north, 100.0)], DEFAULT_HOME)
+    assert owners[-1] == 1 and path.segments[-1].radius_m == 60.0  # radius 0: the default
