@@ -131,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--speedup: must be >= 0, got {args.speedup!r}")
     mission = Path(args.mission) if args.mission else example_path("circle")
     wind = args.wind if args.wind is not None else ([] if args.mission else [PAPER_WIND])
+    parse_wind(wind)  # a bad spec is said here (it names the --wind), not in the SITL's log
     stamp = time.strftime("%Y%m%d-%H%M%S")
     controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
     summary: dict = {"mission": str(mission), "logs": []}
@@ -217,8 +218,10 @@ def _fly(
         t_upload = time.monotonic()
         _upload(gcs, items, procs)
         _start(gcs, procs)
-        _wait_end(procs, o)
+        _wait_end(procs, o, gcs)
         wall_s = time.monotonic() - t_upload
+    except FlyError as exc:  # say which run's processes.log holds the children's own words
+        raise FlyError(str(exc).replace("(see processes.log)", f"(see {o.out / 'processes.log'})")) from None
     finally:
         for p in procs:
             if p.poll() is None:
@@ -290,15 +293,24 @@ def _start(gcs: Link, procs, timeout_s: float = 30.0) -> None:
     raise FlyError("the autopilot did not start the mission")
 
 
-def _wait_end(procs: list[subprocess.Popen], o: FlyOptions) -> None:
-    """Until the SITL ends the flight (its --duration); the autopilot must stay up meanwhile."""
+def _wait_end(procs: list[subprocess.Popen], o: FlyOptions, gcs: Link) -> None:
+    """Until the SITL ends the flight (its --duration); the autopilot must stay up meanwhile.
+    The GCS keeps its 1 Hz heartbeat, so the autopilot's log holds no false "GCS link lost"."""
     pace = o.speedup if o.speedup > 0 else 5.0  # flat out is well above 5× on any machine we know
     if o.serial_baud is not None:  # the line paces lockstep: ≤ 400 bytes a 50 Hz tick, 8N1
         pace = min(pace, o.serial_baud / 10.0 / 400.0 / 50.0)
     limit = 60.0 + o.duration_s / (1.0 if o.realtime else pace)
     autopilot, sitl = procs
     deadline = time.monotonic() + limit
+    heartbeat = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3
+    )
+    next_beat = 0.0
     while sitl.poll() is None:
+        if time.monotonic() >= next_beat:
+            gcs.send([heartbeat])
+            gcs.receive()  # what the vehicle says meanwhile is in the autopilot's log
+            next_beat = time.monotonic() + 1.0
         if autopilot.poll() is not None:
             raise FlyError(
                 f"ppf autopilot exited with code {autopilot.returncode} mid-flight (see processes.log)"

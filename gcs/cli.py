@@ -36,6 +36,9 @@ def run(args: argparse.Namespace) -> int:
     if source.error:
         raise ValueError(source.error)
     if args.mission:
+        from missions.formats import load_mission
+
+        load_mission(args.mission)  # a bad file: one line now, not only in the Messages tab
         source.submit(lambda s, now: s.open_mission(args.mission, now))
     GcsApp(source, args.url).run(headless=args.headless)
     return 0

@@ -67,6 +67,7 @@ def read_params(path: str | Path) -> dict[str, float]:
             name, value_text = fields
         else:
             raise ParamFileError(f"{path}:{number}: not NAME VALUE, nor QGC's 5 columns: {raw.strip()!r}")
+        name = name.upper()  # MAVProxy writes and reads names in any case; vehicles' are upper
         if not _NAME.match(name):
             raise ParamFileError(f"{path}:{number}: {name!r} is not a parameter name (A-Z, 0-9, _; ≤ 16)")
         try:

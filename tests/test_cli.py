@@ -69,6 +69,7 @@ def test_simulate_table_and_csv(tmp_path):
         (["simulate", "--wind", "1,2"], "--wind"),
         (["simulate", "--duration", "-5"], "--duration"),
         (["trim", "--params", "/nonexistent/p.toml"], "cannot read"),
+        (["fly", "--wind", "1,2"], "--wind '1,2'"),  # before any process starts
     ],
 )
 def test_user_mistakes_are_one_line_errors(args, message):
