@@ -150,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise ValueError(f"--rate: {exc}") from None
     if not (math.isfinite(args.gps_nmea_rate) and 0 < args.gps_nmea_rate <= 50):
-        raise ValueError(f"--gps-nmea-rate: within 0..50 Hz, got {args.gps_nmea_rate!r}")
+        raise ValueError(f"--gps-nmea-rate: must be > 0 and at most 50 Hz, got {args.gps_nmea_rate!r}")
     missions = MissionServer(state / "mission.json")
     options = AutopilotOptions(
         backend=args.backend,

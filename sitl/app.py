@@ -112,7 +112,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--realtime", action="store_true", help="free-running on the wall clock instead of lockstep"
     )
     p.add_argument("--rate", type=float, default=50.0, help="control ticks per second (default 50)")
-    p.add_argument("--gps-rate", type=float, default=5.0, help="GPS_RAW_INT rate, 1-10 Hz (default 5)")
+    p.add_argument(
+        "--gps-rate", type=float, default=5.0, help="GPS_RAW_INT rate in Hz, up to --rate (default 5)"
+    )
     p.add_argument("--wind", action="append", default=[], metavar="N,E,D[@T]", help="wind schedule, m/s NED")
     p.add_argument("--turbulence", choices=("light", "moderate", "severe"), help="Dryden turbulence")
     p.add_argument(
@@ -164,7 +166,9 @@ def build(args: argparse.Namespace) -> tuple[SitlVehicle, SitlOptions]:
     if not (math.isfinite(args.rate) and args.rate > 0):
         raise ValueError(f"--rate: must be > 0 Hz, got {args.rate!r}")
     if not (math.isfinite(args.gps_rate) and 0 < args.gps_rate <= args.rate):
-        raise ValueError(f"--gps-rate: must be within 0..{args.rate:g} Hz, got {args.gps_rate!r}")
+        raise ValueError(
+            f"--gps-rate: must be > 0 and at most --rate ({args.rate:g} Hz), got {args.gps_rate!r}"
+        )
     if not (math.isfinite(args.speedup) and args.speedup >= 0):
         raise ValueError(f"--speedup: must be >= 0, got {args.speedup!r}")
     params = load_params(args.params) if args.params else default_params()
@@ -193,7 +197,9 @@ def build(args: argparse.Namespace) -> tuple[SitlVehicle, SitlOptions]:
     )
     if args.nmea:
         if not (math.isfinite(args.nmea_rate) and 0 < args.nmea_rate <= args.rate):
-            raise ValueError(f"--nmea-rate: must be within 0..{args.rate:g} Hz, got {args.nmea_rate!r}")
+            raise ValueError(
+                f"--nmea-rate: must be > 0 and at most --rate ({args.rate:g} Hz), got {args.nmea_rate!r}"
+            )
         if not (math.isfinite(args.nmea_corrupt) and 0 <= args.nmea_corrupt <= 1):
             raise ValueError(f"--nmea-corrupt: a probability in 0..1, got {args.nmea_corrupt!r}")
         options.nmea = NmeaOut(args.nmea, args.nmea_baud, args.nmea_rate, args.nmea_corrupt, args.seed)
