@@ -31,7 +31,7 @@ from missions.model import MissionError, mission_path
 from telemetry.link import param_name, republish
 
 from .failsafe import Failsafes
-from .flight import NEUTRAL, Command, FlightComputer, Mode
+from .flight import NEUTRAL, Command, FlightComputer, Measurement, Mode
 from .link.backends import OutputMap, actuator_messages
 from .link.decode import VehicleState
 from .mission_server import MissionServer
@@ -317,11 +317,9 @@ class Autopilot:
         """Build the path from the vehicle's position and fly it; an error line, or None."""
         if not self.missions.items:
             return "no mission loaded"
-        if self.vehicle.home is None:
-            return "no home position from the vehicle yet"
-        m = self.vehicle.measurement()
+        m, error = self._position()
         if m is None:
-            return "no position from the vehicle yet"
+            return error
         items = self.missions.items[first:]
         try:
             path, owners = mission_path(items, self.vehicle.home, start_ne=m.position_ned_m[:2])
@@ -335,19 +333,25 @@ class Autopilot:
         self.say(mavlink.MAV_SEVERITY_INFO, f"mission started at item {first}")
         return None
 
+    def _position(self) -> tuple[Measurement | None, str | None]:
+        """The vehicle's latest measurement, or None and why (no home yet, no position yet)."""
+        if self.vehicle.home is None:
+            return None, "no home position from the vehicle yet"
+        m = self.vehicle.measurement()
+        return m, None if m is not None else "no position from the vehicle yet"
+
     def set_mode(self, mode: Mode) -> str | None:
         if mode is Mode.AUTO:  # resume at the current item; a finished mission starts over
             if self.fc.mode is Mode.AUTO and not self.mission_done:
                 return None  # already flying it (a GCS retry): do not restart the item
             return self.start_mission(0 if self.mission_done else self.missions.current)
+        m = None
         if mode in (Mode.HOLD, Mode.RTL):
             if self.fc.mode is mode:
                 return None  # a GCS retry: the loiter already placed stays where it is
-            if self.vehicle.home is None:
-                return "no home position from the vehicle yet"
-        m = self.vehicle.measurement()
-        if mode in (Mode.HOLD, Mode.RTL) and m is None:
-            return "no position from the vehicle yet"
+            m, error = self._position()
+            if m is None:
+                return error
         self.fc.set_mode(mode, m)
         self.say(mavlink.MAV_SEVERITY_INFO, f"mode {mode.value}")
         return None

@@ -345,16 +345,13 @@ class FlightComputer:
             self._own_guidance = Guidance(path, self.config.k_e_m)
         self.mode = mode
 
-    def _current_alt_m(self, m: Measurement) -> float:
-        return self.alt_target_m if self.alt_target_m is not None else -m.position_ned_m[2]
-
     def _hold_here(self, m: Measurement) -> Path:
         """A clockwise loiter through the current position, entered along the current course."""
-        n, e, _ = m.position_ned_m
+        n, e, d = m.position_ned_m
         course = math.atan2(m.velocity_ned_m_s[1], m.velocity_ned_m_s[0])
         r = self.config.hold_radius_m
         center = (n + r * math.cos(course + math.pi / 2), e + r * math.sin(course + math.pi / 2))
-        alt = self._current_alt_m(m)
+        alt = self.alt_target_m if self.alt_target_m is not None else -d
         start_bearing = math.atan2(e - center[1], n - center[0])
         return Path((Arc(center, r, start_bearing, math.inf, alt, alt),))
 

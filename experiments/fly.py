@@ -86,6 +86,10 @@ class FlyError(ChildProcessError):
     """A full-stack flight that could not be flown (an OSError, so the CLI prints one line)."""
 
 
+class _ProcessExitedError(FlyError):
+    """A child process ended early; :func:`fly` adds where its output is (processes.log)."""
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "fly",
@@ -220,8 +224,8 @@ def _fly(
         _start(gcs, procs)
         _wait_end(procs, o, gcs)
         wall_s = time.monotonic() - t_upload
-    except FlyError as exc:  # say which run's processes.log holds the children's own words
-        raise FlyError(str(exc).replace("(see processes.log)", f"(see {o.out / 'processes.log'})")) from None
+    except _ProcessExitedError as exc:  # the children's own words are in this run's processes.log
+        raise FlyError(f"{exc} (see {o.out / 'processes.log'})") from None
     finally:
         for p in procs:
             if p.poll() is None:
@@ -242,7 +246,7 @@ def _check_alive(procs: list[subprocess.Popen]) -> None:
     for p in procs:
         if p.poll() is not None and p.returncode != 0:
             name = p.args[3] if len(p.args) > 3 else "process"
-            raise FlyError(f"ppf {name} exited with code {p.returncode} (see processes.log)")
+            raise _ProcessExitedError(f"ppf {name} exited with code {p.returncode}")
 
 
 def _receive(gcs: Link, timeout_s: float) -> list:
@@ -312,14 +316,12 @@ def _wait_end(procs: list[subprocess.Popen], o: FlyOptions, gcs: Link) -> None:
             gcs.receive()  # what the vehicle says meanwhile is in the autopilot's log
             next_beat = time.monotonic() + 1.0
         if autopilot.poll() is not None:
-            raise FlyError(
-                f"ppf autopilot exited with code {autopilot.returncode} mid-flight (see processes.log)"
-            )
+            raise _ProcessExitedError(f"ppf autopilot exited with code {autopilot.returncode} mid-flight")
         if time.monotonic() > deadline:
             raise FlyError(f"the flight did not end within {limit:.0f} s of wall time")
         time.sleep(0.1)
     if sitl.returncode != 0:
-        raise FlyError(f"ppf sitl exited with code {sitl.returncode} (see processes.log)")
+        raise _ProcessExitedError(f"ppf sitl exited with code {sitl.returncode}")
 
 
 # ---- the summary, from the truth log ------------------------------------------------------------

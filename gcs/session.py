@@ -37,6 +37,7 @@ from missions.geometry import Path as FlightPath
 from missions.model import (
     AMSL_FRAMES,
     DEFAULT_LOITER_RADIUS_M,
+    MIN_LOITER_RADIUS_M,
     RELATIVE_FRAMES,
     MissionError,
     MissionItem,
@@ -272,8 +273,7 @@ class GcsSession:
         if item.command not in (17, 18, 19):
             self.status = f"item {seq} is not a loiter: it has no radius"
             return False
-        low = PPF_PARAMS["HOLD_RADIUS"].low
-        # 0 is MAVLink's "the default radius"; on ppf, nothing tighter than its tightest hold.
+        low = MIN_LOITER_RADIUS_M  # what a ppf vehicle refuses; 0 is MAVLink's "the default radius"
         if self.model.ppf and math.isfinite(radius_m) and 0 < abs(radius_m) < low:
             self.status = f"item {seq}: a radius under {low:g} m (HOLD_RADIUS's least) is too tight"
             return False
