@@ -16,14 +16,14 @@ from ppf import __version__
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from autopilot import app as autopilot_app
-    from benchmarks import cli as bench_cli
-    from experiments import cli as experiment_cli
-    from gcs import cli as gcs_cli
-    from gcs import replay
-    from sitl import app as sitl_app
-    from sitl import cli as sitl_cli
-    from telemetry import ptypair
+    from ppf.autopilot import app as autopilot_app
+    from ppf.benchmarks import cli as bench_cli
+    from ppf.experiments import cli as experiment_cli
+    from ppf.gcs import cli as gcs_cli
+    from ppf.gcs import replay
+    from ppf.sitl import app as sitl_app
+    from ppf.sitl import cli as sitl_cli
+    from ppf.telemetry import ptypair
 
     parser = argparse.ArgumentParser(
         prog="ppf", description="Powered-parafoil autopilot, simulator and ground station."

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sitl.model import PAPER_INITIAL_STATE, default_params
+from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
 
 PAPER_IC = np.array(PAPER_INITIAL_STATE)
 

@@ -10,7 +10,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from telemetry.link import Link, free_udp_port
+from ppf.telemetry.link import Link, free_udp_port
 
 
 @dataclass

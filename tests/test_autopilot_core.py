@@ -9,15 +9,15 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import MODE_ENCODING, Autopilot, AutopilotOptions
-from autopilot.flight import Mode
-from autopilot.mission_server import MissionServer
-from gcs.transfer import item_int_message
-from missions.examples import example_path
-from missions.formats import load_mission
-from missions.geo import DEFAULT_HOME
-from sitl.model import PAPER_INITIAL_STATE, default_params
-from sitl.vehicle import SitlVehicle
+from ppf.autopilot.core import MODE_ENCODING, Autopilot, AutopilotOptions
+from ppf.autopilot.flight import Mode
+from ppf.autopilot.mission_server import MissionServer
+from ppf.gcs.transfer import item_int_message
+from ppf.missions.examples import example_path
+from ppf.missions.formats import load_mission
+from ppf.missions.geo import DEFAULT_HOME
+from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
+from ppf.sitl.vehicle import SitlVehicle
 
 GCS = mavlink.MAVLink(None, 255, 190)
 S_PATH, _ = load_mission(example_path("s-path"))
@@ -172,7 +172,7 @@ def test_altitude_floor_gives_full_thrust_until_above_it():
     circle, _ = load_mission(example_path("circle"))
     from dataclasses import replace
 
-    from autopilot.params import Parameters
+    from ppf.autopilot.params import Parameters
 
     ap = Autopilot(params=Parameters(replace(Parameters().config, fs_alt_floor_m=200.0)))
     v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
@@ -189,7 +189,7 @@ def test_altitude_floor_gives_full_thrust_until_above_it():
 def test_gcs_and_vehicle_link_loss_are_reported_and_gcs_loss_can_hold():
     from dataclasses import replace
 
-    from autopilot.params import Parameters
+    from ppf.autopilot.params import Parameters
 
     circle, _ = load_mission(example_path("circle"))
     ap = Autopilot(params=Parameters(replace(Parameters().config, fs_gcs_action=1)))
@@ -227,7 +227,7 @@ def test_gcs_loss_can_return_to_launch_which_carries_on_when_the_gcs_is_back():
     vehicle between going home and the mission; and the text says what was done."""
     from dataclasses import replace
 
-    from autopilot.params import Parameters
+    from ppf.autopilot.params import Parameters
 
     heartbeat = _from_gcs(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
     ap = Autopilot(params=Parameters(replace(Parameters().config, fs_gcs_action=2)))

@@ -13,10 +13,10 @@ os.environ.setdefault("MAVLINK20", "1")
 from fullstack import ppf, receive, running_stack, start_mission, wait_for
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.flight import Command
-from autopilot.link.backends import BACKENDS, OutputMap, actuator_messages, fractions
-from telemetry import read_log
-from telemetry.link import Link, free_udp_port
+from ppf.autopilot.flight import Command
+from ppf.autopilot.link.backends import BACKENDS, OutputMap, actuator_messages, fractions
+from ppf.telemetry import read_log
+from ppf.telemetry.link import Link, free_udp_port
 
 THRUST_MAX_N = 272.7
 

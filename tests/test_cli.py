@@ -96,7 +96,7 @@ def test_bench_json_keys():
 def test_a_second_autopilot_on_a_taken_port_says_so_and_leaves_the_first_alone(tmp_path):
     """pymavlink listens with SO_REUSEADDR, so without a check a second process would share the
     port silently and take half the first one's datagrams."""
-    from telemetry.link import Link, free_udp_port
+    from ppf.telemetry.link import Link, free_udp_port
 
     port = free_udp_port()
     first = Link(f"udpin:127.0.0.1:{port}", 1, 1)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.control import Ladrc, LadrcGains, Leso, Prefilter, SlidingMode, SmcGains, sign
+from ppf.autopilot.control import Ladrc, LadrcGains, Leso, Prefilter, SlidingMode, SmcGains, sign
 
 
 def run_observer(omega_o, dt, f_of_t, t_end=30.0, b=1.0, b0=1.0, fine=1e-3):

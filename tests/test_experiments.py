@@ -12,8 +12,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from experiments import metrics, montecarlo
-from experiments.scenarios import circle, s_path
+from ppf.experiments import metrics, montecarlo
+from ppf.experiments.scenarios import circle, s_path
 
 
 def test_settling_time_definition():
@@ -124,8 +124,8 @@ def test_wind_step_bound_is_below_what_the_controller_flies():
     """The optimiser knows the wind in advance, so it must find a smaller peak than feedback
     does; and its first move is a large brake change away from the turn's trim brake (the
     crosswind has to be answered at once, at full authority)."""
-    from experiments.bound import wind_step_bound
-    from experiments.scenarios import circle
+    from ppf.experiments.bound import wind_step_bound
+    from ppf.experiments.scenarios import circle
 
     r = wind_step_bound(circle(), ("smc",), horizon_s=10.0, starts=1)
     assert 0.0 < r["bound_lateral_max_after_wind_m"] < r["lateral_max_after_wind_m"]["smc"]

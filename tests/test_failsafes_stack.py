@@ -13,11 +13,11 @@ from fullstack import autopilot_command, ppf, receive, running_stack, start_miss
 from pymavlink.dialects.v20 import common as mavlink
 from test_mission_protocol import CIRCLE, TARGET, upload
 
-from autopilot.core import MODE_ENCODING
-from autopilot.flight import Mode
-from telemetry import read_log
-from telemetry.link import Link, free_udp_port
-from telemetry.ptypair import PtyPair
+from ppf.autopilot.core import MODE_ENCODING
+from ppf.autopilot.flight import Mode
+from ppf.telemetry import read_log
+from ppf.telemetry.link import Link, free_udp_port
+from ppf.telemetry.ptypair import PtyPair
 
 
 def _set(link, name: bytes, value: float) -> None:

@@ -8,10 +8,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from autopilot.flight import NEUTRAL, FlightComputer, FlightConfig, Measurement, Mode
-from experiments.runner import FlightSetup, fly
-from missions.geometry import Line, Path
-from sitl.model import PAPER_INITIAL_STATE
+from ppf.autopilot.flight import NEUTRAL, FlightComputer, FlightConfig, Measurement, Mode
+from ppf.experiments.runner import FlightSetup, fly
+from ppf.missions.geometry import Line, Path
+from ppf.sitl.model import PAPER_INITIAL_STATE
 
 X0 = PAPER_INITIAL_STATE
 # A line 30 m to the east of the start, flown north, at 160 m.
@@ -94,7 +94,7 @@ def test_wind_estimate_and_wind_triangle_crab():
     Tolerance 0.4 m/s: the estimate assumes the nominal airspeed (7.9 m/s); the true one differs
     by a few percent with thrust and bank, an error of that size along the heading that the
     circle averages only partly."""
-    from experiments.scenarios import circle
+    from ppf.experiments.scenarios import circle
 
     sc = circle(wind_time_s=0.0, duration_s=300.0)
     flight = replace(sc.flight, crab_source="wind", crab_rate_compensation=True)

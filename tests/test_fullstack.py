@@ -14,18 +14,18 @@ import numpy as np
 from fullstack import running_stack
 from mcap.reader import make_reader
 
-from autopilot.flight import FlightConfig
-from experiments import metrics
-from experiments.fly import tracking, truth_arrays
-from experiments.runner import FlightSetup, fly, mavlink_measurement
-from missions.examples import example_path
-from missions.formats import load_mission
-from missions.geo import DEFAULT_HOME
-from missions.model import mission_path
-from sitl.model import PAPER_INITIAL_STATE, default_params
-from sitl.sensors import SensorConfig, Sensors
-from sitl.wind import parse_wind
-from telemetry import read_log
+from ppf.autopilot.flight import FlightConfig
+from ppf.experiments import metrics
+from ppf.experiments.fly import tracking, truth_arrays
+from ppf.experiments.runner import FlightSetup, fly, mavlink_measurement
+from ppf.missions.examples import example_path
+from ppf.missions.formats import load_mission
+from ppf.missions.geo import DEFAULT_HOME
+from ppf.missions.model import mission_path
+from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
+from ppf.sitl.sensors import SensorConfig, Sensors
+from ppf.sitl.wind import parse_wind
+from ppf.telemetry import read_log
 
 
 def _in_process_circle(duration_s: float) -> dict:

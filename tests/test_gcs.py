@@ -15,16 +15,16 @@ import numpy as np
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.core import Autopilot, _statustext
-from autopilot.flight import Mode
-from gcs.canvas import BrailleCanvas
-from gcs.model import VehicleModel
-from gcs.paramfile import read_params
-from gcs.session import GcsSession
-from missions.examples import example_path
-from missions.formats import load_mission
-from missions.geometry import segment_points
-from missions.model import MissionItem
+from ppf.autopilot.core import Autopilot, _statustext
+from ppf.autopilot.flight import Mode
+from ppf.gcs.canvas import BrailleCanvas
+from ppf.gcs.model import VehicleModel
+from ppf.gcs.paramfile import read_params
+from ppf.gcs.session import GcsSession
+from ppf.missions.examples import example_path
+from ppf.missions.formats import load_mission
+from ppf.missions.geometry import segment_points
+from ppf.missions.model import MissionItem
 
 VEHICLE = mavlink.MAVLink(None, 1, 1)
 GCS = mavlink.MAVLink(None, 255, 190)

@@ -20,15 +20,15 @@ from pymavlink.dialects.v20 import common as mavlink
 from textual import events
 from textual.widgets import Input, RichLog, TabbedContent
 
-from benchmarks.gcs import telemetry_at_50_hz
-from gcs.app import GcsApp
-from gcs.paramfile import read_params
-from gcs.sources import LinkSource
-from missions.examples import example_path
-from missions.formats import load_mission, save_mission
-from missions.geo import DEFAULT_HOME
-from missions.model import MissionItem
-from telemetry.link import Link, free_udp_port
+from ppf.benchmarks.gcs import telemetry_at_50_hz
+from ppf.gcs.app import GcsApp
+from ppf.gcs.paramfile import read_params
+from ppf.gcs.sources import LinkSource
+from ppf.missions.examples import example_path
+from ppf.missions.formats import load_mission, save_mission
+from ppf.missions.geo import DEFAULT_HOME
+from ppf.missions.model import MissionItem
+from ppf.telemetry.link import Link, free_udp_port
 
 SIZE = (100, 30)
 

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from gcs.app import GcsApp
-from gcs.replay import Replay
-from gcs.sources import ReplaySource, uploaded_missions
-from telemetry import read_log
+from ppf.gcs.app import GcsApp
+from ppf.gcs.replay import Replay
+from ppf.gcs.sources import ReplaySource, uploaded_missions
+from ppf.telemetry import read_log
 
 LOG = Path(__file__).parent / "data" / "gcs-s-path.mcap"
 

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from autopilot.flight import FlightConfig
-from experiments.stability import spectral_radius
-from sitl.model import simulate
-from sitl.model.linear import linearize, modes
-from sitl.model.trim import glide_trim
+from ppf.autopilot.flight import FlightConfig
+from ppf.experiments.stability import spectral_radius
+from ppf.sitl.model import simulate
+from ppf.sitl.model.linear import linearize, modes
+from ppf.sitl.model.trim import glide_trim
 
 # model.md §7.6, unpowered trim: (real, imag) of each mode, printed to 3 digits.
 MODES_7_6 = [(-4.95, 0.0), (-2.20, 0.0), (-0.443, 0.923), (-0.137, 0.949), (-0.080, 1.083), (-2.15, 3.87),

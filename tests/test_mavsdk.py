@@ -9,8 +9,8 @@ import math
 import pytest
 from fullstack import running_stack
 
-from missions.examples import example_path
-from missions.formats import load_mission
+from ppf.missions.examples import example_path
+from ppf.missions.formats import load_mission
 
 mavsdk = pytest.importorskip("mavsdk.asyncio")
 

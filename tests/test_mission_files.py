@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from experiments.scenarios import REFERENCE_ALT_M, S_PATH_WAYPOINTS, circle, s_path
-from missions.examples import EXAMPLES, example_path, quantise_deg, write_examples
-from missions.formats import (
+from ppf.experiments.scenarios import REFERENCE_ALT_M, S_PATH_WAYPOINTS, circle, s_path
+from ppf.missions.examples import EXAMPLES, example_path, quantise_deg, write_examples
+from ppf.missions.formats import (
     MissionFileError,
     dump_plan,
     dump_wpl,
@@ -21,9 +21,9 @@ from missions.formats import (
     load_wpl,
     save_mission,
 )
-from missions.geo import DEFAULT_HOME, Home
-from missions.geometry import Arc, Line
-from missions.model import (
+from ppf.missions.geo import DEFAULT_HOME, Home
+from ppf.missions.geometry import Arc, Line
+from ppf.missions.model import (
     AMSL_FRAMES,
     MISSION_UNSUPPORTED,
     MISSION_UNSUPPORTED_FRAME,
@@ -213,7 +213,7 @@ def test_committed_examples_are_what_write_examples_produces(tmp_path: Path) -> 
         name, suffix = path.stem, path.suffix
         committed = example_path(name, suffix)
         assert committed.read_bytes() == path.read_bytes(), (
-            f"{committed} is stale: python -m missions.examples"
+            f"{committed} is stale: python -m ppf.missions.examples"
         )
 
 

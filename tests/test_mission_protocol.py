@@ -12,10 +12,10 @@ os.environ.setdefault("MAVLINK20", "1")
 from fullstack import receive, running_stack, wait_for
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.transfer import MissionDownload, MissionUpload, item_int_message
-from missions.examples import example_path
-from missions.formats import load_mission
-from missions.model import MissionItem
+from ppf.gcs.transfer import MissionDownload, MissionUpload, item_int_message
+from ppf.missions.examples import example_path
+from ppf.missions.formats import load_mission
+from ppf.missions.model import MissionItem
 
 TARGET = (1, 1)
 S_PATH, _ = load_mission(example_path("s-path"))

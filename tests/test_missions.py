@@ -10,10 +10,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from autopilot.guidance import Guidance
-from missions.geo import DEFAULT_HOME, Home
-from missions.geometry import Arc, Line, Path, arc_through, circle_entry, wrap_pi
-from missions.model import (
+from ppf.autopilot.guidance import Guidance
+from ppf.missions.geo import DEFAULT_HOME, Home
+from ppf.missions.geometry import Arc, Line, Path, arc_through, circle_entry, wrap_pi
+from ppf.missions.model import (
     NAV_ARC_WAYPOINT,
     NAV_LOITER_UNLIM,
     NAV_WAYPOINT,
@@ -156,7 +156,7 @@ def test_zero_length_leg_is_skipped_but_an_empty_path_is_an_error():
 
 def test_ardupilot_home_at_item_0_is_kept_but_not_flown():
     """MAVProxy uploads a WPL file's home line as item 0 (ArduPilot's convention)."""
-    from missions.model import mission_path
+    from ppf.missions.model import mission_path
 
     home_item = MissionItem(
         NAV_WAYPOINT, DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg, DEFAULT_HOME.alt_m, frame=0
@@ -173,7 +173,7 @@ def test_ardupilot_home_at_item_0_is_kept_but_not_flown():
 def test_a_mission_below_home_too_high_or_with_a_loiter_too_tight_is_refused():
     """The vehicle refuses what it cannot fly with the MAV_MISSION_RESULT naming the field, as
     for a bad latitude; a WPL home placeholder at 0 m and MAVLink's radius 0 still pass."""
-    from missions.model import MISSION_INVALID_PARAM3, MISSION_INVALID_PARAM7
+    from ppf.missions.model import MISSION_INVALID_PARAM3, MISSION_INVALID_PARAM7
 
     here = (DEFAULT_HOME.lat_deg, DEFAULT_HOME.lon_deg)
     north = (DEFAULT_HOME.lat_deg + 0.003, DEFAULT_HOME.lon_deg)

@@ -7,8 +7,8 @@ import warnings
 
 import numpy as np
 
-from sitl.model import LinesSlackWarning, canopy_outputs, default_params, simulate
-from sitl.model.params import rot_x, rot_y, rot_z
+from ppf.sitl.model import LinesSlackWarning, canopy_outputs, default_params, simulate
+from ppf.sitl.model.params import rot_x, rot_y, rot_z
 
 FREE = default_params(rho_kg_m3=0.0, g_m_s2=0.0, twist_stiffness_N_m_rad=0.0, twist_damping_N_m_s_rad=0.0)
 

@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-from sitl.model import (
+from ppf.sitl.model import (
     LinesSlackWarning,
     SimulationDivergedError,
     Simulator,

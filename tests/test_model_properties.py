@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sitl.model import Simulator, simulate
-from sitl.model.params import rot_x, rot_y, rot_z
-from sitl.model.trim import glide_trim
-from sitl.wind import ConstantWind
+from ppf.sitl.model import Simulator, simulate
+from ppf.sitl.model.params import rot_x, rot_y, rot_z
+from ppf.sitl.model.trim import glide_trim
+from ppf.sitl.wind import ConstantWind
 
 MIRRORED = [1, 3, 5, 7, 9, 11, 13, 15]  # y_E, φ, ψ, ψr, v, p, r, ψ̇r change sign under y → −y
 

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from sitl.model import simulate
-from sitl.model.dynamics import velocity_ned
-from sitl.model.trim import glide_trim, level_trim, steady_turn
+from ppf.sitl.model import simulate
+from ppf.sitl.model.dynamics import velocity_ned
+from ppf.sitl.model.trim import glide_trim, level_trim, steady_turn
 
 SPEED_REL = 0.01  # ±1 % on speeds and thrust (issue check 3)
 ANGLE_DEG = 0.2  # ±0.2° on angles

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sitl.model import default_params, evaluate
-from sitl.model.reference import reference_accelerations
+from ppf.sitl.model import default_params, evaluate
+from ppf.sitl.model.reference import reference_accelerations
 
 # The test vectors were produced with the rounded joint constants below (model.md §4.5).
 P_TEST = default_params(twist_stiffness_N_m_rad=7.4688, twist_damping_N_m_s_rad=8.6253)

@@ -11,10 +11,10 @@ from fullstack import receive, running_stack, wait_for
 from pymavlink.dialects.v20 import common as mavlink
 from test_mission_protocol import TARGET, upload
 
-from autopilot.core import MODE_ENCODING, set_mode_params
-from autopilot.flight import Mode
-from missions.examples import example_path
-from missions.formats import load_mission
+from ppf.autopilot.core import MODE_ENCODING, set_mode_params
+from ppf.autopilot.flight import Mode
+from ppf.missions.examples import example_path
+from ppf.missions.formats import load_mission
 
 
 def _set_mode(link, mode: Mode):

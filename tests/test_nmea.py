@@ -13,19 +13,19 @@ import pytest
 from fullstack import autopilot_command, ppf, receive, start_mission, wait_for
 from test_mission_protocol import CIRCLE, upload
 
-from autopilot.flight import FlightConfig
-from autopilot.link.nmea import NmeaFix, NmeaReader
-from experiments import metrics
-from experiments.fly import in_process_reference, tracking, truth_arrays
-from missions.examples import example_path
-from missions.formats import load_mission
-from missions.geo import DEFAULT_HOME
-from sitl.model import PAPER_INITIAL_STATE, default_params
-from sitl.nmea import sentences
-from sitl.sensors import SensorConfig, Sensors
-from telemetry import read_log
-from telemetry.link import Link, free_udp_port
-from telemetry.ptypair import PtyPair
+from ppf.autopilot.flight import FlightConfig
+from ppf.autopilot.link.nmea import NmeaFix, NmeaReader
+from ppf.experiments import metrics
+from ppf.experiments.fly import in_process_reference, tracking, truth_arrays
+from ppf.missions.examples import example_path
+from ppf.missions.formats import load_mission
+from ppf.missions.geo import DEFAULT_HOME
+from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
+from ppf.sitl.nmea import sentences
+from ppf.sitl.sensors import SensorConfig, Sensors
+from ppf.telemetry import read_log
+from ppf.telemetry.link import Link, free_udp_port
+from ppf.telemetry.ptypair import PtyPair
 
 
 def _sample(offset_ne=(123.4, -56.7), t_s=7.5):
@@ -62,7 +62,7 @@ def test_a_repeated_burst_is_not_a_new_epoch():
 def test_no_position_about_a_guessed_home():
     """A GGA before the vehicle's home gives no position, and a home that arrives between a GGA
     and its RMC does not make the GGA's position (about no home, or the old one) current."""
-    from missions.geo import Home
+    from ppf.missions.geo import Home
 
     gga, rmc = sentences(_sample(), DEFAULT_HOME)
     reader = NmeaReader(None, NmeaFix())

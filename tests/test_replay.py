@@ -23,9 +23,9 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.replay import GCS_TOPIC, VEHICLE_TOPIC, Replay
-from telemetry import TelemetryLog, read_log
-from telemetry.link import free_udp_port
+from ppf.gcs.replay import GCS_TOPIC, VEHICLE_TOPIC, Replay
+from ppf.telemetry import TelemetryLog, read_log
+from ppf.telemetry.link import free_udp_port
 
 NS = 1_000_000_000
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -339,7 +339,7 @@ def test_bad_input_is_one_line_and_exit_2(logs, tmp_path, args, says):
 
 
 def test_the_operators_lines_stay_in_time_order_after_a_seek_back():
-    from gcs.sources import ReplaySource, uploaded_missions
+    from ppf.gcs.sources import ReplaySource, uploaded_missions
 
     log = Path(__file__).parent / "data" / "gcs-s-path.mcap"
     contents = read_log(log)

@@ -12,10 +12,10 @@ import time
 import numpy as np
 from fullstack import autopilot_command, ppf, wait_for
 
-from experiments.fly import truth_arrays
-from telemetry import read_log
-from telemetry.link import Link, free_udp_port
-from telemetry.ptypair import PtyPair
+from ppf.experiments.fly import truth_arrays
+from ppf.telemetry import read_log
+from ppf.telemetry.link import Link, free_udp_port
+from ppf.telemetry.ptypair import PtyPair
 
 
 def _fly(out, *extra: str) -> dict:

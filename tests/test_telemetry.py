@@ -22,7 +22,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from pymavlink.dialects.v20 import common as mavlink
 
-from telemetry.log import TelemetryLog, mavlink_frames, read_log
+from ppf.telemetry.log import TelemetryLog, mavlink_frames, read_log
 
 ROOT = Path(__file__).resolve().parents[1]
 NS = 1_000_000_000
@@ -393,7 +393,7 @@ KILLED_WRITER = textwrap.dedent(
     os.environ["MAVLINK20"] = "1"
     sys.path.insert(0, sys.argv[1])
     from pymavlink.dialects.v20 import common as mavlink
-    from telemetry.log import TelemetryLog
+    from ppf.telemetry.log import TelemetryLog
 
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     log = TelemetryLog(sys.argv[2], source="kill test")

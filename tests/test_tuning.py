@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from experiments.tuning import GRID, cost, defaults_match, tune
+from ppf.experiments.tuning import GRID, cost, defaults_match, tune
 
 
 def test_defaults_are_the_protocols_choice():

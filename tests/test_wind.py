@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from sitl.wind import (
+from ppf.sitl.wind import (
     ConstantWind,
     DrydenScales,
     DrydenTurbulence,

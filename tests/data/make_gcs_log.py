@@ -16,7 +16,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from telemetry import TelemetryLog, read_log
+from ppf.telemetry import TelemetryLog, read_log
 
 OUT = Path(__file__).with_name("gcs-s-path.mcap")
 

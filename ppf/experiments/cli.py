@@ -1,0 +1,267 @@
+"""``ppf experiment NAME``: the paper's scenarios in-process, with metrics, figures and a report."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from .report import json_safe, short
+
+NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune", "wind-bound")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "experiment",
+        help="the paper's scenarios in-process (circle, s-path, monte-carlo, hil, all; tune, wind-bound)",
+        description="Fly the paper's scenarios with the flight computer and the 8-DOF model in one "
+        "process, deterministically, and report the tracking metrics.",
+    )
+    p.add_argument("name", choices=NAMES)
+    p.add_argument("--controller", choices=("smc", "ladrc", "both"), default="both")
+    p.add_argument("--out", metavar="DIR", help="write figures, metrics.json and report.md here")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--duration", type=float, metavar="S", help="seconds to fly (default 400)")
+    p.add_argument("--radius", type=float, metavar="M", help="circle radius (default 120 m)")
+    p.add_argument(
+        "--wind", metavar="N,E,D", help="wind step in m/s NED (circle default 1,2,0); 0,0,0 for none"
+    )
+    p.add_argument("--wind-time", type=float, metavar="S", help="time of the wind step (default 200 s)")
+    p.add_argument("--payload-mass", type=float, metavar="KG", help="payload mass (default 76.5 kg)")
+    p.add_argument("--control-rate", type=float, metavar="HZ", help="controller rate (default 50, hil 1)")
+    p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="1-σ GPS position noise")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--law", choices=("paper", "no_beta2"), help="SMC law variant")
+    p.add_argument("--as-printed", action="store_true", help="the paper's controller exactly as printed")
+    p.add_argument("--lateral-feedback", choices=("heading", "course"))
+    p.add_argument("--no-crab", action="store_true", help="heading feedback without crab compensation")
+    p.add_argument("--k-e", type=float, metavar="M", help="guidance length k_e (default 20 m)")
+    p.add_argument("--runs", type=int, default=50, help="monte-carlo runs (default 50)")
+    p.add_argument("--workers", type=int, help="monte-carlo local processes (default: all cores)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run monte-carlo on a dask cluster")
+    p.set_defaults(handler=run)
+
+    from .fly import register as register_fly
+
+    register_fly(sub)
+
+
+def _vector(text: str, name: str) -> tuple[float, float, float]:
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise ValueError(f"--{name}: expected N,E,D in m/s, got {text!r}") from None
+    if len(v) != 3 or not all(math.isfinite(x) for x in v):
+        raise ValueError(f"--{name}: expected three finite numbers N,E,D, got {text!r}")
+    return v  # type: ignore[return-value]
+
+
+def _positive(args: argparse.Namespace, name: str) -> None:
+    value = getattr(args, name.replace("-", "_"))
+    if value is not None and not (math.isfinite(value) and value > 0):
+        raise ValueError(f"--{name}: must be > 0, got {value!r}")
+
+
+def build(name: str, args: argparse.Namespace):
+    from ppf.autopilot.flight import FlightConfig
+
+    from .scenarios import BUILDERS
+
+    for option in ("duration", "radius", "payload-mass", "control-rate", "k-e", "wind-time"):
+        _positive(args, option)
+    kw: dict = {}
+    if args.radius is not None:
+        if name == "s-path":
+            raise ValueError("--radius: the s-path has no circle")
+        kw["radius_m"] = args.radius
+        kw["center_ne"] = (0.0, args.radius)
+    scenario = BUILDERS["circle" if name == "monte-carlo" else name](**kw)  # monte-carlo varies the circle
+    flight = FlightConfig.as_printed() if args.as_printed else scenario.flight
+    if args.law:
+        flight = flight.with_law(args.law)
+    if args.lateral_feedback:
+        flight = replace(flight, lateral_feedback=args.lateral_feedback)
+    if args.no_crab:
+        flight = replace(flight, crab_compensation=False)
+    if args.k_e is not None:
+        flight = replace(flight, k_e_m=args.k_e)
+    changes: dict = {"flight": flight, "seed": args.seed}
+    if args.duration is not None:
+        changes["duration_s"] = args.duration
+    if args.wind is not None:
+        w = _vector(args.wind, "wind")
+        changes["wind_ned_m_s"] = None if not any(w) else w
+    if args.wind_time is not None:
+        changes["wind_time_s"] = args.wind_time
+    if args.payload_mass is not None:
+        changes["payload_mass_kg"] = args.payload_mass
+    if args.control_rate is not None:
+        changes["control_rate_hz"] = args.control_rate
+    if args.gps_noise:
+        if not (math.isfinite(args.gps_noise) and args.gps_noise >= 0):
+            raise ValueError(f"--gps-noise: must be >= 0, got {args.gps_noise!r}")
+        changes["gps_noise_m"] = args.gps_noise
+    return replace(scenario, **changes)
+
+
+def run(args: argparse.Namespace) -> int:
+    from . import montecarlo
+    from .report import render
+
+    if args.name == "tune":
+        return _tune(args)
+    controllers = ("smc", "ladrc") if args.controller == "both" else (args.controller,)
+    if args.name == "wind-bound":
+        return _wind_bound(args, controllers)
+    names = ("circle", "s-path", "monte-carlo", "hil") if args.name == "all" else (args.name,)
+    out = Path(args.out) if args.out else None
+    results: dict[str, dict] = {}
+    sections: dict[str, dict] = {}
+    variants = bound = None
+    for name in names:
+        scenario = build(name, args)
+        if name == "monte-carlo":
+            per = {}
+            series = {}
+            for c in controllers:
+                runs = montecarlo.run(c, args.runs, args.seed, args.workers, args.scheduler, base=scenario)
+                series[c] = [r.pop("_series") for r in runs]
+                per[c] = montecarlo.summary(runs)
+            results[name] = per
+            sections[name] = {
+                c: {k: v for k, v in m.items() if not isinstance(v, list)} for c, m in per.items()
+            }
+            if out:
+                from .figures import monte_carlo_figure
+
+                monte_carlo_figure(series, out)
+            continue
+        per, logs = {}, {}
+        for c in controllers:
+            per[c], logs[c] = scenario.run(c)
+        results[name] = per
+        sections[name] = per
+        if out:
+            from .figures import scenario_figures
+
+            scenario_figures(name, scenario.path, logs, out)
+            if name == "circle":
+                from .bound import wind_step_bound
+
+                variants = _variants(scenario)
+                if scenario.wind_ned_m_s is not None:
+                    bound = wind_step_bound(scenario, controllers, seed=args.seed)
+    payload = results[names[0]] if len(names) == 1 else results
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "metrics.json").write_text(json.dumps(json_safe(payload), indent=2), encoding="utf-8")
+        (out / "report.md").write_text(render(sections, variants, _stability(), bound), encoding="utf-8")
+        print(f"wrote {out}/report.md, metrics.json and figures", file=sys.stderr)
+    if args.json:
+        print(json.dumps(json_safe(payload), indent=2))
+    elif not out:
+        for name, per in results.items():
+            print(f"{name}:")
+            for c, m in per.items():
+                shown = {k: v for k, v in m.items() if not isinstance(v, list)}
+                print(f"  {c}: " + ", ".join(f"{k}={short(v)}" for k, v in shown.items()))
+    return 0
+
+
+def _wind_bound(args: argparse.Namespace, controllers: tuple[str, ...]) -> int:
+    from .bound import wind_step_bound
+
+    result = wind_step_bound(build("circle", args), controllers, seed=args.seed)
+    if args.json:
+        print(json.dumps(json_safe(result), indent=2))
+        return 0
+    flown = ", ".join(f"{c} {v:.2f} m" for c, v in result["lateral_max_after_wind_m"].items())
+    print(
+        f"wind step {result['wind_m_s']:.2f} m/s: no brake schedule found keeps |e_p| below "
+        f"{result['bound_lateral_max_after_wind_m']:.2f} m (starts: "
+        + ", ".join(f"{v:.2f}" for v in result["bound_starts_m"])
+        + f"); flown: {flown}; the paper: 0.65 / 0.97 m"
+    )
+    return 0
+
+
+def _tune(args: argparse.Namespace) -> int:
+    from .tuning import defaults_match, tune
+
+    result = tune(args.workers)
+    match = defaults_match(result["choice"])
+    if args.json:
+        print(json.dumps({"choice": result["choice"], "defaults_match": match}, indent=2))
+        return 0
+    for channel, c in result["choice"].items():
+        verdict = "matches the defaults" if match[channel] else "DIFFERS from FlightConfig's defaults"
+        print(
+            f"{channel}: observer ω_o = {c['omega_o']} rad/s, input lag {c['input_lag_s']} s, "
+            f"LADRC ω_c = {c['ladrc_omega_c']} rad/s "
+            f"(cost SMC {c['cost_smc']:.3f}, LADRC {c['cost_ladrc']:.3f}); {verdict}"
+        )
+    return 0
+
+
+def _variants(scenario) -> list[tuple[str, dict]]:
+    """The circle re-flown with each design choice switched, to show its effect."""
+    from ppf.autopilot.flight import FlightConfig
+
+    base = scenario.flight
+    cases = [
+        ("ppf defaults (SMC)", base, "smc"),
+        ("ppf defaults (LADRC)", base, "ladrc"),
+        ("law as printed (FlightConfig.as_printed)", FlightConfig.as_printed(), "smc"),
+        ("eq. 12 with −β2ε1, otherwise defaults", base.with_law("paper"), "smc"),
+        ("LESO without the input-lag model", _no_lag(base), "smc"),
+        ("lateral feedback: course over ground", replace(base, lateral_feedback="course"), "smc"),
+        ("heading without crab compensation", replace(base, crab_compensation=False), "smc"),
+        ("crab from the wind triangle", replace(base, crab_source="wind"), "smc"),
+        (
+            "crab from the wind triangle, with its rate",
+            replace(base, crab_source="wind", crab_rate_compensation=True),
+            "smc",
+        ),
+        ("k_e = 10 m", replace(base, k_e_m=10.0), "smc"),
+        ("k_e = 40 m", replace(base, k_e_m=40.0), "smc"),
+    ]
+    return [(label, replace(scenario, flight=cfg).run(c)[0]) for label, cfg, c in cases]
+
+
+def _stability() -> list:
+    from ppf.autopilot.flight import FlightConfig
+
+    from .stability import spectral_radius
+
+    d = FlightConfig()
+    cases = [
+        ("ppf defaults, SMC, 50 Hz", d),
+        ("ppf defaults, LADRC, 50 Hz", replace(d, controller="ladrc")),
+        ("law as printed, 50 Hz", FlightConfig.as_printed()),
+        ("defaults without the input-lag model", _no_lag(d)),
+        ("ppf defaults, SMC, 10 Hz", replace(d, control_rate_hz=10.0)),
+        ("ppf defaults, SMC, 2 Hz", replace(d, control_rate_hz=2.0)),
+        ("ppf defaults, SMC, 1 Hz", replace(d, control_rate_hz=1.0)),
+        ("ppf defaults, LADRC, 1 Hz", replace(d, controller="ladrc", control_rate_hz=1.0)),
+        ("LADRC, 1 Hz, altitude ω_o = 0.3, ω_c = 0.2", _slow_altitude(d)),
+    ]
+    return [(label, spectral_radius("lateral", c), spectral_radius("longitudinal", c)) for label, c in cases]
+
+
+def _slow_altitude(cfg):
+    from ppf.autopilot.control import LadrcGains
+
+    lon = replace(cfg.longitudinal, omega_o=0.3, ladrc=LadrcGains(0.2))
+    return replace(cfg, controller="ladrc", control_rate_hz=1.0, longitudinal=lon)
+
+
+def _no_lag(cfg):
+    return replace(
+        cfg,
+        lateral=replace(cfg.lateral, input_lag_s=0.0),
+        longitudinal=replace(cfg.longitudinal, input_lag_s=0.0),
+    )

@@ -1,0 +1,144 @@
+"""Closed-loop, in-process flights: the model (``sitl``) and the flight computer (``autopilot``)
+joined by a sensor model, on sim time.
+
+Owns the loop. The sensors are the SITL's own (:class:`sitl.sensors.Sensors`: truth sampled at
+the sensor rate and held, optional seeded GPS noise); with ``mavlink_home`` set, measurements
+and commands also take MAVLink's quantisation, through the same encode/decode functions the
+SITL and the autopilot use. At each control tick k the flight computer sees the latest
+sensor sample, and its command is held over the model steps to the next tick (zero-order
+hold, RK4 at 100 Hz inside).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ppf.autopilot.flight import Command, FlightComputer, FlightConfig, Measurement
+from ppf.autopilot.link.backends import hil_controls
+from ppf.autopilot.link.decode import attitude_from, position_from_global_int
+from ppf.autopilot.link.nmea import NmeaFix, NmeaReader
+from ppf.missions.geo import Home
+from ppf.missions.geometry import Path
+from ppf.sitl.model import Params, Simulator, default_params
+from ppf.sitl.nmea import sentences
+from ppf.sitl.sensors import (
+    SensorConfig,
+    Sensors,
+    SensorSample,
+    attitude_fields,
+    f32,
+    global_position_fields,
+    time_boot_ms,
+)
+from ppf.sitl.vehicle import command_from_hil_controls
+from ppf.sitl.wind import WindField
+
+
+@dataclass
+class FlightLog:
+    """Per control tick: time, truth state, command, guidance output and references."""
+
+    t_s: list[float] = field(default_factory=list)
+    states: list[np.ndarray] = field(default_factory=list)
+    commands: list[tuple[float, float, float]] = field(default_factory=list)
+    cross_track_m: list[float] = field(default_factory=list)
+    alt_ref_m: list[float] = field(default_factory=list)
+    alt_target_m: list[float] = field(default_factory=list)
+    segment: list[int] = field(default_factory=list)
+    final_internals: dict[str, float] = field(default_factory=dict)  # the flight computer's, at the end
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {
+            "t_s": np.asarray(self.t_s),
+            "states": np.asarray(self.states),
+            "commands": np.asarray(self.commands),
+            "cross_track_m": np.asarray(self.cross_track_m),
+            "alt_ref_m": np.asarray(self.alt_ref_m),
+            "alt_target_m": np.asarray(self.alt_target_m),
+            "segment": np.asarray(self.segment),
+        }
+
+
+@dataclass(frozen=True)
+class FlightSetup:
+    path: Path
+    x0: tuple[float, ...]
+    duration_s: float
+    flight: FlightConfig = field(default_factory=FlightConfig)
+    params: Params = field(default_factory=default_params)
+    sensors: SensorConfig = field(default_factory=SensorConfig)
+    wind: WindField | None = None
+    dt_s: float = 0.01
+    # Set: measurements and commands take MAVLink's path about this home (1e-7° lat/lon, mm,
+    # cm/s, float32 attitude and controls, ms stamps), exactly as ``ppf fly`` carries them.
+    mavlink_home: Home | None = None
+    # With mavlink_home: position and velocity come as NMEA GGA + RMC instead (the semi-physical
+    # rig: 1e-6 minutes, mm, 0.001 kn, 0.01°, no vertical velocity), the heading from ATTITUDE.
+    nmea: bool = False
+
+
+def fly(setup: FlightSetup) -> FlightLog:
+    """Fly ``setup`` in-process and return the per-tick log."""
+    cfg = setup.flight
+    steps_per_tick = round(cfg.dt_s / setup.dt_s)
+    if abs(steps_per_tick * setup.dt_s - cfg.dt_s) > 1e-9 or steps_per_tick < 1:
+        raise ValueError(f"control period {cfg.dt_s} s must be a multiple of the model step {setup.dt_s} s")
+    sim = Simulator(setup.params, np.array(setup.x0), wind=setup.wind, dt_s=setup.dt_s)
+    fc = FlightComputer(cfg, setup.path)
+    sensors = Sensors(setup.sensors)
+    home = setup.mavlink_home
+    log = FlightLog()
+    n_ticks = round(setup.duration_s / cfg.dt_s)
+    thrust_max = setup.params.thrust_max
+    for _ in range(n_ticks):
+        t = sim.t_s
+        sample = sensors.sample(t, sim.x)
+        if home is None:
+            m = Measurement(t, sample.position_ned_m, sample.velocity_ned_m_s, sample.attitude_rad)
+            cmd: Command = fc.step(m)
+            delta_a, thrust = cmd.delta_a, min(thrust_max, cmd.thrust_N)
+        else:
+            m = nmea_measurement(sample, home) if setup.nmea else mavlink_measurement(sample, home)
+            delta_a, thrust = _mavlink_step(fc, m, setup.params.thrust_max)
+        log.t_s.append(t)
+        log.states.append(sim.x)
+        log.commands.append((delta_a, 0.0, thrust))
+        g = fc.last_guidance
+        log.cross_track_m.append(g.cross_track_m if g else _cross_track_before_control(setup.path, sim.x))
+        log.alt_ref_m.append(fc.alt_ref[0])
+        log.alt_target_m.append(fc.alt_target_m if fc.alt_target_m is not None else math.nan)
+        log.segment.append(g.segment if g else 0)
+        sim.hold((delta_a, 0.0, thrust), steps_per_tick)
+    log.final_internals = fc.internals()
+    return log
+
+
+def mavlink_measurement(sample: SensorSample, home: Home) -> Measurement:
+    """What the autopilot measures from the SITL's ATTITUDE and GLOBAL_POSITION_INT."""
+    t_ms = time_boot_ms(sample.t_s)
+    position, velocity = position_from_global_int(global_position_fields(t_ms, sample, home), home)
+    return Measurement(t_ms / 1000.0, position, velocity, attitude_from(attitude_fields(t_ms, sample)))
+
+
+def nmea_measurement(sample: SensorSample, home: Home) -> Measurement:
+    """What the autopilot measures from NMEA GGA + RMC (``--gps-nmea``) and the SITL's ATTITUDE."""
+    t_ms = time_boot_ms(sample.t_s)
+    reader = NmeaReader(home, NmeaFix())
+    reader.feed("".join(sentences(sample, home)))
+    vn, ve = reader.fix.velocity_ne_m_s
+    attitude = attitude_from(attitude_fields(t_ms, sample))
+    return Measurement(t_ms / 1000.0, reader.fix.position_ned_m, (vn, ve, 0.0), attitude)
+
+
+def _mavlink_step(fc: FlightComputer, m: Measurement, thrust_max_N: float):
+    cmd = fc.step(m)
+    controls = [f32(c) for c in hil_controls(cmd, fc.config.thrust_max_N)]
+    (delta_a, _, thrust), _ = command_from_hil_controls(controls, thrust_max_N)
+    return delta_a, thrust
+
+
+def _cross_track_before_control(path: Path, x: np.ndarray) -> float:
+    return path.segments[0].project(x[0], x[1]).cross_track_m

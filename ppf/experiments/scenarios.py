@@ -1,0 +1,92 @@
+"""The paper's scenarios (§4–5) as :class:`Scenario` values, and running them.
+
+Shared set-up (paper §4.1): start at N = E = 0, h = 230 m, heading north, V_p = [8, 0, 1.5] m/s,
+other states zero; controls zero for the first 20 s; reference altitude 160 m; 400 s; RK4 at
+100 Hz; controller at 50 Hz unless stated.
+
+- ``circle``: radius 120 m, centre 120 m east (the start lies on the circle, heading along
+  it, clockwise); wind step [1, 2, 0] m/s NED at 200 s.
+- ``s-path``: (0,0) → (300,0) → (300,300) → (600,300) (N, E in m), joined directly at two 90°
+  corners turning opposite ways; no wind.
+- ``hil``: the circle with the semi-physical rig's constraints: position, velocity and heading
+  sampled at 1 Hz, the controller at 1 Hz, held between samples; optional GPS noise.
+- ``monte-carlo``: the circle with wind, payload mass uniform in 76.5 kg ± 30 %, seeded
+  (:mod:`experiments.montecarlo`).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field, replace
+
+from ppf.autopilot.flight import FlightConfig
+from ppf.missions.geometry import Line, Path, circle_entry
+from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
+from ppf.sitl.wind import StepWind
+
+from . import metrics
+from .runner import FlightSetup, SensorConfig, fly
+
+REFERENCE_ALT_M = 160.0
+CONTROLLERS = ("smc", "ladrc")
+
+#: The paper's reported numbers (SMC, LADRC) where it gives them.
+PAPER = {
+    "circle": {"lateral_max_after_wind_m": (0.65, 0.97), "altitude_settling_s": (76.32, 89.47)},
+    "s-path": {"lateral_settling_max_s": (54.38, 84.56), "altitude_settling_s": (79.45, 91.27)},
+    "monte-carlo": {"lateral_max_after_wind_m": (6.0, None), "altitude_settling_s": ((73.52, 82.39), None)},
+    "hil": {"altitude_overshoot_m": (5.62, None), "altitude_settling_s": (154.33, None)},
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    path: Path
+    duration_s: float = 400.0
+    wind_ned_m_s: tuple[float, float, float] | None = None
+    wind_time_s: float = 200.0
+    payload_mass_kg: float = 76.5
+    control_rate_hz: float = 50.0
+    sensor_rate_hz: float = 50.0
+    gps_noise_m: float = 0.0
+    seed: int = 0
+    flight: FlightConfig = field(default_factory=FlightConfig)
+
+    def setup(self, controller: str) -> FlightSetup:
+        flight = replace(self.flight, controller=controller, control_rate_hz=self.control_rate_hz)
+        wind = None
+        if self.wind_ned_m_s is not None:
+            wind = StepWind([(self.wind_time_s, self.wind_ned_m_s)])
+        params = default_params(payload_mass_kg=self.payload_mass_kg)
+        sensors = SensorConfig(rate_hz=self.sensor_rate_hz, gps_noise_m=self.gps_noise_m, seed=self.seed)
+        return FlightSetup(self.path, PAPER_INITIAL_STATE, self.duration_s, flight, params, sensors, wind)
+
+    def run(self, controller: str) -> tuple[dict, dict]:
+        """Fly it; returns (metrics, log arrays)."""
+        setup = self.setup(controller)
+        log = fly(setup).arrays()
+        wind_time = self.wind_time_s if self.wind_ned_m_s is not None else None
+        return metrics.compute(log, setup.params.thrust_max, wind_time), log
+
+
+def circle(radius_m: float = 120.0, center_ne: tuple[float, float] = (0.0, 120.0), **kw) -> Scenario:
+    arc = circle_entry(center_ne, radius_m, True, REFERENCE_ALT_M, from_ne=(0.0, 0.0))
+    kw.setdefault("wind_ned_m_s", (1.0, 2.0, 0.0))
+    return Scenario("circle", Path((arc,)), **kw)
+
+
+S_PATH_WAYPOINTS = ((0.0, 0.0), (300.0, 0.0), (300.0, 300.0), (600.0, 300.0))
+
+
+def s_path(waypoints=S_PATH_WAYPOINTS, **kw) -> Scenario:
+    legs = tuple(Line(a, b, REFERENCE_ALT_M, REFERENCE_ALT_M) for a, b in itertools.pairwise(waypoints))
+    return Scenario("s-path", Path(legs), **kw)
+
+
+def hil(gps_noise_m: float = 0.0, **kw) -> Scenario:
+    base = circle(**kw)
+    return replace(base, name="hil", control_rate_hz=1.0, sensor_rate_hz=1.0, gps_noise_m=gps_noise_m)
+
+
+BUILDERS = {"circle": circle, "s-path": s_path, "hil": hil}

@@ -1,0 +1,401 @@
+"""What the ground station knows about the vehicle, as plain Python: MAVLink messages in, state out.
+
+Owns the GCS's picture of one vehicle, independent of any screen or socket:
+
+- Link: heartbeat age, packet loss from MAVLink sequence numbers (per sender), bytes and
+  messages received.
+- Status: mode name (ppf's idle/auto/hold/rtl from its PX4-style custom mode; pymavlink's
+  names for ArduPilot and PX4), armed, system status, GPS fix and satellites.
+- Telemetry: position (lat/lon, relative and AMSL altitude), heading, ground speed, climb,
+  brakes and throttle (SERVO_OUTPUT_RAW), wind and controller internals (NAMED_VALUE_FLOAT),
+  with short histories for sparklines, and the track as local north/east metres about home.
+- Mission progress (MISSION_CURRENT, MISSION_ITEM_REACHED), parameters (PARAM_VALUE: values
+  as the vehicle means them; PX4 packs integer parameters bytewise into the float, ArduPilot
+  and ppf cast them), and the message list: STATUSTEXT (chunks joined) and the GCS's own
+  events, with severities.
+
+Time is passed in (``now_s``: the wall clock for a live link, log time for a replay), so a
+replay renders the same screens every time.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+from collections import deque
+from dataclasses import dataclass, field
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
+
+from ppf.autopilot.core import MODE_ENCODING
+from ppf.missions.geo import Home
+
+PPF_MODES = {code: mode.value for mode, code in MODE_ENCODING.items()}
+SEVERITY_NAMES = {
+    code: entry.name.removeprefix("MAV_SEVERITY_").lower()
+    for code, entry in mavlink.enums["MAV_SEVERITY"].items()
+    if entry.name.startswith("MAV_SEVERITY_") and entry.name != "MAV_SEVERITY_ENUM_END"
+}
+STATE_NAMES = {
+    code: entry.name.removeprefix("MAV_STATE_").lower()
+    for code, entry in mavlink.enums["MAV_STATE"].items()
+    if entry.name != "MAV_STATE_ENUM_END"
+}
+HISTORY = 120  # samples kept per sparkline (at 5 Hz: the last 24 s)
+TRAIL = 3000  # track points kept (at 10 Hz: the last 5 minutes)
+INTERNAL_SERIES = ("lat_e1", "lat_sigma", "lat_z3", "alt_e1", "alt_sigma", "alt_z3", "xtrack_m")
+# MAV_PARAM_TYPE → (struct format, size) of the integer types, as packed bytewise.
+PARAM_INTS = {
+    mavlink.MAV_PARAM_TYPE_UINT8: "<B",
+    mavlink.MAV_PARAM_TYPE_INT8: "<b",
+    mavlink.MAV_PARAM_TYPE_UINT16: "<H",
+    mavlink.MAV_PARAM_TYPE_INT16: "<h",
+    mavlink.MAV_PARAM_TYPE_UINT32: "<I",
+    mavlink.MAV_PARAM_TYPE_INT32: "<i",
+}
+
+
+def param_from_wire(value: float, kind: int, bytewise: bool, raw: bytes | None = None) -> float:
+    """A PARAM_VALUE's float as the value it stands for: with bytewise encoding an integer type
+    is the integer in the float's first bytes (little-endian); otherwise the float is the value.
+    ``raw``: the field's 4 bytes as received (a float32 that is a signalling NaN does not survive
+    the trip through a Python float: its quiet bit gets set)."""
+    fmt = PARAM_INTS.get(kind)
+    if not bytewise or fmt is None:
+        return float(value)
+    raw = raw if raw is not None and len(raw) == 4 else struct.pack("<f", value)
+    return float(struct.unpack(fmt, raw[: struct.calcsize(fmt)])[0])
+
+
+def _value_bytes(msg) -> bytes | None:
+    """PARAM_VALUE's param_value field as received: the frame's first 4 payload bytes (after a
+    10-byte MAVLink 2 or 6-byte MAVLink 1 header), or None for a message not from the wire."""
+    frame = msg.get_msgbuf() if hasattr(msg, "get_msgbuf") else None
+    if not frame or frame[0] not in (0xFD, 0xFE):
+        return None
+    start, length = (10 if frame[0] == 0xFD else 6), frame[1]
+    return bytes(frame[start : start + min(4, length)]).ljust(4, b"\x00")  # v2 trims trailing zeros
+
+
+def param_to_wire(value: float, kind: int, bytewise: bool) -> float:
+    """The inverse, for PARAM_SET; raises ValueError for an integer type given a value that is
+    not a whole number within the type's range."""
+    fmt = PARAM_INTS.get(kind)
+    if fmt is None:
+        return float(value)
+    if value != int(value):
+        raise ValueError(f"{value:g} is not a whole number (an integer parameter)")
+    try:
+        raw = struct.pack(fmt, int(value)).ljust(4, b"\x00")
+    except struct.error:
+        raise ValueError(
+            f"{value:g} does not fit the parameter's {struct.calcsize(fmt) * 8}-bit type"
+        ) from None
+    if not bytewise:
+        return float(value)
+    wire = struct.unpack("<f", raw)[0]
+    if struct.pack("<f", wire) != raw:  # the bits are a signalling NaN, which a float cannot carry
+        raise ValueError(f"{value:g} cannot be sent bytewise through pymavlink (its bits are a NaN)")
+    return wire
+
+
+@dataclass
+class Message:
+    t_s: float
+    severity: int
+    text: str
+    source: str  # "vehicle" or "gcs"
+
+    @property
+    def severity_name(self) -> str:
+        return SEVERITY_NAMES.get(self.severity, str(self.severity))
+
+
+@dataclass
+class Param:
+    value: float
+    index: int
+    type: int
+
+
+@dataclass
+class LinkStats:
+    received: int = 0
+    lost: int = 0
+    bad: int = 0  # frames that failed their checksum or would not parse (from the link)
+    last_seq: dict[tuple[int, int], int] = field(default_factory=dict)
+
+    def count(self, sender: tuple[int, int], seq: int) -> None:
+        last = self.last_seq.get(sender)
+        if last is not None:
+            gap = (seq - last - 1) % 256
+            if gap < 128:  # a larger jump is a restart or reordering, not 128+ lost frames
+                self.lost += gap
+        self.last_seq[sender] = seq
+        self.received += 1
+
+    @property
+    def loss_percent(self) -> float:
+        total = self.received + self.lost
+        return 100.0 * self.lost / total if total else 0.0
+
+
+class VehicleModel:
+    """The vehicle as the GCS sees it; :meth:`handle` every received message."""
+
+    def __init__(self, gcs_ids: tuple[int, int] = (255, 190)) -> None:
+        self.gcs_ids = gcs_ids
+        self.target: tuple[int, int] | None = None  # (sysid, compid) of the vehicle, from its heartbeat
+        self.link = LinkStats()
+        self.last_heartbeat_s: float | None = None
+        self.vehicle_type = ""
+        self.autopilot = mavlink.MAV_AUTOPILOT_INVALID  # from the heartbeat: whose mode numbers apply
+        self.capabilities = 0  # AUTOPILOT_VERSION's, when it has come
+        self.mav_type = 0
+        self.ppf = False  # a ppf autopilot (MAV_TYPE_PARAFOIL): its mode names and parameters
+        self.mode = "—"
+        self.armed = False
+        self.system_status = "—"
+        self.gps_fix = 0
+        self.satellites = 0
+        self.lat_deg = math.nan
+        self.position_time_s: float | None = None  # when the last position came
+        self.lon_deg = math.nan
+        self.alt_amsl_m = math.nan
+        self.alt_rel_m = math.nan
+        self.heading_deg = math.nan
+        self.ground_speed_m_s = math.nan
+        self.climb_m_s = math.nan
+        self.brakes = (math.nan, math.nan)  # left, right in 0..1
+        self.throttle = math.nan  # 0..1
+        self.internals: dict[str, float] = {}
+        self.history: dict[str, deque[float]] = {name: deque(maxlen=HISTORY) for name in INTERNAL_SERIES}
+        self.home: Home | None = None
+        self.trail: deque[tuple[float, float]] = deque(maxlen=TRAIL)
+        self.first_ne: tuple[float, float] | None = (
+            None  # where the vehicle was first seen (the trail forgets)
+        )
+        self.mission_current = -1
+        self.mission_count = 0
+        self.reached: set[int] = set()
+        self.params: dict[str, Param] = {}
+        self.param_count = 0
+        self.messages: deque[Message] = deque(maxlen=500)
+        self.messages_total = 0  # ever added (the deque keeps the last 500)
+        self._chunks: dict[int, tuple[int, list[bytes]]] = {}
+
+    # ---- input ------------------------------------------------------------------------------
+
+    def handle(self, msg, now_s: float) -> None:
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            self.link.bad += 1
+            return
+        header = _header(msg)
+        if header is None:
+            return
+        sender, seq = header
+        if sender == self.gcs_ids:
+            return
+        self.link.count(sender, seq)  # a message we cannot name still has its place in the sequence
+        handler = getattr(self, f"_on_{kind.lower()}", None)
+        if handler is None or kind.startswith("UNKNOWN"):
+            return
+        if self.target is None or sender == self.target or kind == "HEARTBEAT":
+            handler(msg, now_s)
+
+    def event(self, now_s: float, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
+        """The GCS's own event (an upload finished, a command refused), for the message list."""
+        self.add_message(Message(now_s, severity, text, "gcs"))
+
+    def add_message(self, message: Message) -> None:
+        """Append to the message list (the views show what is new by the running total)."""
+        self.messages.append(message)
+        self.messages_total += 1
+
+    def _on_heartbeat(self, msg, now_s: float) -> None:
+        if msg.type == mavlink.MAV_TYPE_GCS or msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
+            return  # another ground station, a gimbal, a companion computer: not the vehicle
+        if self.target is None:
+            self.target = (msg.get_srcSystem(), msg.get_srcComponent())
+        elif (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
+            return
+        self.last_heartbeat_s = now_s
+        self.autopilot, self.mav_type = msg.autopilot, msg.type
+        self.ppf = msg.type == mavlink.MAV_TYPE_PARAFOIL
+        entry = mavlink.enums["MAV_TYPE"].get(msg.type)
+        self.vehicle_type = entry.name.removeprefix("MAV_TYPE_").lower() if entry else str(msg.type)
+        if self.ppf:
+            self.mode = PPF_MODES.get(msg.custom_mode, f"custom 0x{msg.custom_mode:08x}")
+        else:
+            self.mode = mavutil.mode_string_v10(msg)
+        self.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+        self.system_status = STATE_NAMES.get(msg.system_status, str(msg.system_status))
+
+    def _on_gps_raw_int(self, msg, now_s: float) -> None:
+        self.gps_fix, self.satellites = msg.fix_type, msg.satellites_visible
+
+    def _on_global_position_int(self, msg, now_s: float) -> None:
+        if (msg.lat == 0 and msg.lon == 0) or abs(msg.lat) > 900_000_000 or abs(msg.lon) > 1_800_000_000:
+            return  # no fix yet (ArduPilot sends 0, 0) or not a position
+        self.position_time_s = now_s
+        self.lat_deg, self.lon_deg = msg.lat / 1e7, msg.lon / 1e7
+        self.alt_amsl_m, self.alt_rel_m = msg.alt / 1000.0, msg.relative_alt / 1000.0
+        self.climb_m_s = -msg.vz / 100.0
+        self.ground_speed_m_s = math.hypot(msg.vx, msg.vy) / 100.0
+        if msg.hdg != 65535:
+            self.heading_deg = msg.hdg / 100.0
+        if self.home is None and -89.0 <= self.lat_deg <= 89.0 and -180.0 <= self.lon_deg <= 180.0:
+            self.home = Home(self.lat_deg, self.lon_deg, self.alt_amsl_m - self.alt_rel_m)
+        if self.home is not None:
+            n, e, _ = self.home.to_local(self.lat_deg, self.lon_deg, self.alt_amsl_m)
+            self.trail.append((n, e))
+            if self.first_ne is None:
+                self.first_ne = (n, e)
+
+    def _on_home_position(self, msg, now_s: float) -> None:
+        try:
+            home = Home(msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1000.0)
+        except ValueError:
+            return
+        if home != self.home:
+            self.home = home
+            self.trail.clear()  # the local frame moved: the old trail is in the wrong place
+            self.first_ne = None
+
+    def _on_attitude(self, msg, now_s: float) -> None:
+        if math.isfinite(msg.yaw):
+            self.heading_deg = math.degrees(msg.yaw) % 360.0
+
+    def _on_vfr_hud(self, msg, now_s: float) -> None:
+        self.ground_speed_m_s, self.climb_m_s = msg.groundspeed, msg.climb
+
+    def _on_servo_output_raw(self, msg, now_s: float) -> None:
+        def fraction(pwm: int) -> float:
+            return min(1.0, max(0.0, (pwm - 1000) / 1000.0)) if pwm else math.nan
+
+        self.brakes = (fraction(msg.servo1_raw), fraction(msg.servo2_raw))
+        self.throttle = fraction(msg.servo3_raw)
+
+    def _on_named_value_float(self, msg, now_s: float) -> None:
+        name = msg.name if isinstance(msg.name, str) else msg.name.decode(errors="replace")
+        name = name.rstrip("\x00")
+        value = float(msg.value)
+        self.internals[name] = value
+        if name in self.history and math.isfinite(value):  # a sparkline of NaN is not a sparkline
+            self.history[name].append(value)
+
+    def _on_mission_current(self, msg, now_s: float) -> None:
+        self.mission_current = msg.seq
+        total = getattr(msg, "total", 0)
+        if total and total != 65535:
+            self.mission_count = total
+
+    def _on_mission_item_reached(self, msg, now_s: float) -> None:
+        self.reached.add(msg.seq)
+
+    def _on_mission_count(self, msg, now_s: float) -> None:
+        self.mission_count = msg.count
+
+    @property
+    def params_bytewise(self) -> bool:
+        """Integer parameters packed bytewise: PX4, or what AUTOPILOT_VERSION says."""
+        if self.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST:
+            return False
+        return bool(
+            self.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+            or self.autopilot == mavlink.MAV_AUTOPILOT_PX4
+        )
+
+    def _on_autopilot_version(self, msg, now_s: float) -> None:
+        self.capabilities = msg.capabilities
+
+    def _on_param_value(self, msg, now_s: float) -> None:
+        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
+        value = param_from_wire(msg.param_value, msg.param_type, self.params_bytewise, _value_bytes(msg))
+        self.params[name.rstrip("\x00")] = Param(value, msg.param_index, msg.param_type)
+        self.param_count = msg.param_count
+
+    def _on_statustext(self, msg, now_s: float) -> None:
+        """MAVLink 2 chunks (same ``id``, ``chunk_seq`` 0, 1, ...) are joined as bytes and decoded
+        as UTF-8; a chunk shorter than 50 bytes is the last (the spec's NUL terminator)."""
+        data = _statustext_bytes(msg)
+        text_id, chunk = getattr(msg, "id", 0), getattr(msg, "chunk_seq", 0)
+        if text_id == 0:
+            self.add_message(Message(now_s, msg.severity, data.decode("utf-8", "replace"), "vehicle"))
+            return
+        severity, parts = self._chunks.get(text_id, (msg.severity, []))
+        if chunk != len(parts):  # a chunk was lost: show what came, marked, and start again
+            if parts:
+                text = b"".join(parts).decode("utf-8", "replace") + " [...]"
+                self.add_message(Message(now_s, severity, text, "vehicle"))
+            severity, parts = msg.severity, []
+            if chunk != 0:
+                data = b"[...] " + data
+        parts.append(data)
+        if len(data) < 50:
+            self._chunks.pop(text_id, None)
+            self.add_message(Message(now_s, severity, b"".join(parts).decode("utf-8", "replace"), "vehicle"))
+        else:
+            self._chunks[text_id] = (severity, parts)
+
+    def _on_command_ack(self, msg, now_s: float) -> None:
+        if msg.result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
+            entry = mavlink.enums["MAV_CMD"].get(msg.command)
+            name = entry.name.removeprefix("MAV_CMD_") if entry else str(msg.command)
+            result = mavlink.enums["MAV_RESULT"].get(msg.result)
+            self.event(
+                now_s,
+                f"{name} refused: {result.name if result else msg.result}",
+                mavlink.MAV_SEVERITY_WARNING,
+            )
+
+    # ---- views ------------------------------------------------------------------------------
+
+    def heartbeat_age_s(self, now_s: float) -> float:
+        return math.inf if self.last_heartbeat_s is None else max(0.0, now_s - self.last_heartbeat_s)
+
+    def connected(self, now_s: float) -> bool:
+        return self.heartbeat_age_s(now_s) < 3.0  # three missed 1 Hz heartbeats
+
+    def position_age_s(self, now_s: float) -> float:
+        return math.inf if self.position_time_s is None else max(0.0, now_s - self.position_time_s)
+
+    @property
+    def wind_ne_m_s(self) -> tuple[float, float] | None:
+        if "wind_n" in self.internals and "wind_e" in self.internals:
+            return self.internals["wind_n"], self.internals["wind_e"]
+        return None
+
+    @property
+    def position_ne_m(self) -> tuple[float, float] | None:
+        return self.trail[-1] if self.trail else None
+
+
+def _header(msg) -> tuple[tuple[int, int], int] | None:
+    """((sysid, compid), seq) of a decoded message, read from its frame when pymavlink could not
+    name the message (its header fields are then unset)."""
+    if not msg.get_type().startswith("UNKNOWN"):
+        return (msg.get_srcSystem(), msg.get_srcComponent()), msg.get_seq()
+    buf = bytes(msg.get_msgbuf() or b"")
+    if len(buf) >= 10 and buf[0] == 0xFD:  # MAVLink 2: STX len incompat compat seq sys comp id×3
+        return (buf[5], buf[6]), buf[4]
+    if len(buf) >= 6 and buf[0] == 0xFE:  # MAVLink 1: STX len seq sys comp id
+        return (buf[3], buf[4]), buf[2]
+    return None
+
+
+def _statustext_bytes(msg) -> bytes:
+    """The text field's bytes as sent (pymavlink decodes it as ASCII, losing UTF-8), read from
+    the frame: the payload's bytes 1..50, after the severity byte, up to the first NUL."""
+    buf = bytes(msg.get_msgbuf() or b"")
+    if len(buf) >= 11 and buf[0] == 0xFD:  # MAVLink 2: 10-byte header, then the payload
+        return buf[10 : 10 + buf[1]][1:51].split(b"\0", 1)[0]
+    if len(buf) >= 7 and buf[0] == 0xFE:  # MAVLink 1: 6-byte header
+        return buf[6 : 6 + buf[1]][1:51].split(b"\0", 1)[0]
+    text = msg.text if isinstance(msg.text, str) else msg.text.decode("utf-8", "replace")
+    return text.rstrip("\x00").encode("utf-8")

@@ -1,0 +1,619 @@
+"""A ground-station session: the vehicle model plus what the operator does, without any screen.
+
+Owns the GCS's side of the conversation with one vehicle: its 1 Hz heartbeat, the mission
+(opened from a file, or downloaded; uploaded, cleared, set current), mode commands (start =
+DO_SET_MODE auto, pause = hold, as MAVSDK sends them), and parameters (fetch, range-checked
+set, with the answer checked). Every action returns the MAVLink messages to send; :meth:`handle`
+takes every received message and :meth:`poll` drives retries and timeouts, both with the time
+passed in. The Textual app (``gcs.app``) and its link worker call these; tests call them
+directly.
+
+An upload that fails (refused, or the vehicle goes silent) is reported with its reason and
+leaves the vehicle's mission as it was: the mission protocol replaces a mission only on its
+final ACK.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import struct
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
+
+from ppf.autopilot.core import set_mode_params
+from ppf.autopilot.flight import Mode
+from ppf.autopilot.params import BY_NAME as PPF_PARAMS
+from ppf.missions.formats import load_mission, save_mission
+from ppf.missions.geo import Home
+from ppf.missions.geometry import Path as FlightPath
+from ppf.missions.model import (
+    AMSL_FRAMES,
+    DEFAULT_LOITER_RADIUS_M,
+    MIN_LOITER_RADIUS_M,
+    RELATIVE_FRAMES,
+    MissionError,
+    MissionItem,
+    mission_path,
+)
+
+from .model import Param, VehicleModel, param_to_wire
+from .paramfile import FLOAT32_MAX, INTEGER_TYPES, ParamFileError, read_params, write_params
+from .transfer import MissionDownload, MissionUpload, result_name
+
+GCS_IDS = (255, 190)
+COMMAND_TIMEOUT_S = 1.5
+COMMAND_RETRIES = 3
+PARAM_TIMEOUT_S = 1.0
+PARAM_GAP_S = 1.0  # a fetch is stalled after this long without a PARAM_VALUE: ask for the gaps
+PARAMS_IN_FLIGHT = 5  # PARAM_SETs of a loaded file awaiting their answer at once
+
+
+@dataclass
+class PendingCommand:
+    command: int
+    params: tuple[float, ...]
+    label: str
+    sent_s: float
+    retries: int = 0  # also the COMMAND_LONG confirmation field: 0 first, +1 each retry
+
+
+@dataclass
+class PendingParam:
+    name: str
+    value: float
+    sent_s: float
+    retries: int = 0
+
+
+class GcsSession:
+    """The operator's actions on one vehicle, and their outcome in :attr:`model` messages."""
+
+    def __init__(self, model: VehicleModel | None = None) -> None:
+        self.model = model or VehicleModel(GCS_IDS)
+        self.items: list[MissionItem] = []  # the mission on screen (from a file or the vehicle)
+        self.items_source = ""
+        self.file_home: Home | None = None
+        self.upload: MissionUpload | None = None
+        self.download: MissionDownload | None = None
+        self.commands: dict[int, PendingCommand] = {}
+        self.param_sets: dict[str, PendingParam] = {}
+        self.param_queue: deque[tuple[str, float]] = deque()  # a file's values, not yet sent
+        self.next_heartbeat_s = 0.0
+        self.requested_streams = False
+        self.was_connected = False
+        self.clearing_since: float | None = None
+        self.fetch: dict | None = None  # a parameter fetch: {"last_s", "rounds"}
+        self.status = ""  # one line about the last mission action, for the mission panel
+        self._unreported = {"upload": False, "download": False}  # a finished transfer to report
+
+    # ---- helpers ----------------------------------------------------------------------------
+
+    @property
+    def target(self) -> tuple[int, int]:
+        return self.model.target or (1, 1)
+
+    def _event(self, now_s: float, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
+        self.model.event(now_s, text, severity)
+
+    def _fail(self, now_s: float, text: str) -> list:
+        self.status = text
+        self._event(now_s, text, mavlink.MAV_SEVERITY_ERROR)
+        return []
+
+    # ---- link -------------------------------------------------------------------------------
+
+    def handle(self, msg, now_s: float) -> list:
+        """Take one received message; returns replies (the mission transfers')."""
+        self.model.handle(msg, now_s)
+        kind = msg.get_type()
+        out: list = []
+        if self.upload is not None and not self.upload.done:
+            out += self.upload.handle(msg, now_s)
+            self._transfer_outcome(now_s)
+        if self.download is not None and not self.download.done:
+            out += self.download.handle(msg, now_s)
+            self._transfer_outcome(now_s)
+        from_target = (msg.get_srcSystem(), msg.get_srcComponent()) == self.model.target
+        if not from_target:
+            return out
+        if kind == "COMMAND_ACK":
+            self._command_ack(msg, now_s)
+        elif kind == "MISSION_ACK" and self.clearing_since is not None:
+            self.clearing_since = None
+            if msg.type == mavlink.MAV_MISSION_ACCEPTED:
+                self.status = "the vehicle's mission is cleared"
+                self._event(now_s, self.status)
+            else:
+                self._fail(now_s, f"clear refused: {result_name(msg.type)}")
+        elif kind == "PARAM_VALUE":
+            self._param_value(msg, now_s)
+            out += self._send_queued_params(now_s)  # an answer frees a place for the next
+        return out
+
+    def _command_ack(self, msg, now_s: float) -> None:
+        pending = self.commands.get(msg.command)
+        target = (getattr(msg, "target_system", 0), getattr(msg, "target_component", 0))
+        if pending is None or target not in ((0, 0), GCS_IDS):
+            return  # not for us, or not something we are waiting for
+        if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
+            pending.sent_s = now_s  # still working on it: a final answer follows
+            return
+        del self.commands[msg.command]
+        if msg.result == mavlink.MAV_RESULT_ACCEPTED:
+            self.status = f"{pending.label}: accepted"
+        else:  # the model has logged the refusal; the panel says it too
+            entry = mavlink.enums["MAV_RESULT"].get(msg.result)
+            self.status = f"{pending.label}: refused ({entry.name if entry else msg.result})"
+
+    def _param_value(self, msg, now_s: float) -> None:
+        if self.fetch is not None:
+            self.fetch["last_s"] = now_s
+            if self.model.param_count and len(self.model.params) >= self.model.param_count:
+                self.fetch = None
+        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
+        name = name.rstrip("\x00")
+        pending = self.param_sets.get(name)
+        if pending is None:
+            return
+        value = self.model.params[name].value if name in self.model.params else math.nan
+        if math.isclose(value, pending.value, rel_tol=1e-6, abs_tol=1e-6):
+            del self.param_sets[name]
+            self._event(now_s, f"{name} = {value:g}")
+        elif self.fetch is None:  # during a fetch, a PARAM_VALUE may be the list's, not our answer
+            del self.param_sets[name]
+            self._event(
+                now_s,
+                f"{name}: the vehicle kept {value:g} (asked {pending.value:g})",
+                mavlink.MAV_SEVERITY_WARNING,
+            )
+
+    def poll(self, now_s: float) -> list:
+        """Heartbeat, transfer retries, command and parameter timeouts."""
+        out: list = []
+        if now_s >= self.next_heartbeat_s:
+            self.next_heartbeat_s = now_s + 1.0
+            out.append(
+                mavlink.MAVLink_heartbeat_message(
+                    mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
+                )
+            )
+        self._watch_connection(now_s)
+        if self.model.target is not None and not self.requested_streams:
+            self.requested_streams = True
+            out += self._stream_requests()
+        for transfer in (self.upload, self.download):
+            if transfer is not None and not transfer.done:
+                out += transfer.poll(now_s)
+                self._transfer_outcome(now_s)
+        if (
+            self.clearing_since is not None
+            and now_s - self.clearing_since > COMMAND_TIMEOUT_S * COMMAND_RETRIES
+        ):
+            self.clearing_since = None
+            self._fail(now_s, "clear: no answer from the vehicle")
+        for command, pending in list(self.commands.items()):
+            if now_s - pending.sent_s < COMMAND_TIMEOUT_S:
+                continue
+            if pending.retries >= COMMAND_RETRIES:
+                del self.commands[command]
+                self._fail(now_s, f"{pending.label}: no answer from the vehicle")
+                continue
+            pending.retries += 1
+            pending.sent_s = now_s
+            out.append(self._command_message(pending))
+        out += self._param_gaps(now_s)
+        out += self._send_queued_params(now_s)
+        for name, pending in list(self.param_sets.items()):
+            if now_s - pending.sent_s < PARAM_TIMEOUT_S:
+                continue
+            if pending.retries >= COMMAND_RETRIES:
+                del self.param_sets[name]
+                self._event(now_s, f"{name}: no answer from the vehicle", mavlink.MAV_SEVERITY_ERROR)
+                continue
+            pending.retries += 1
+            pending.sent_s = now_s
+            out.append(self._param_set_message(name, pending.value))
+        return out
+
+    # ---- mission ----------------------------------------------------------------------------
+
+    def open_mission(self, path: str | Path, now_s: float) -> bool:
+        """Load a .plan or WPL 110 file onto the screen (not yet the vehicle)."""
+        try:
+            self.items, self.file_home = load_mission(path)
+        except (ValueError, OSError) as exc:
+            self._fail(now_s, str(exc))
+            return False
+        self.items_source = str(path)
+        self.status = f"opened {Path(path).name}: {len(self.items)} items"
+        self._event(now_s, self.status)
+        return True
+
+    def save_mission(self, path: str | Path, now_s: float) -> bool:
+        """Write the mission on screen to a file (.plan, or WPL 110 for .waypoints/.txt)."""
+        if not self.items:
+            self._fail(now_s, "save: no mission on screen")
+            return False
+        try:
+            save_mission(path, self.items, self.model.home or self.file_home)
+        except (ValueError, OSError) as exc:
+            self._fail(now_s, f"save: {exc}")
+            return False
+        self.status = f"saved {len(self.items)} items to {Path(path).name}"
+        self._event(now_s, self.status)
+        return True
+
+    def set_item_altitude(self, seq: int, alt_m: float) -> bool:
+        """The item's altitude in its own frame (AMSL, or above home); never below home."""
+        if 0 <= seq < len(self.items) and math.isfinite(alt_m):
+            item, home = self.items[seq], self.model.home or self.file_home
+            floor = home.alt_m if item.frame in AMSL_FRAMES and home is not None else 0.0
+            known = item.frame in RELATIVE_FRAMES or (item.frame in AMSL_FRAMES and home is not None)
+            if known and alt_m < floor:
+                where = f"{floor:g} m AMSL, the home's" if item.frame in AMSL_FRAMES else "0 m, home"
+                self.status = f"item {seq}: {alt_m:g} m is below {where}"
+                return False
+        return self._edit(seq, z=alt_m)
+
+    def set_item_radius(self, seq: int, radius_m: float) -> bool:
+        """A loiter's radius (param3: positive clockwise, negative counter-clockwise; a positive
+        one keeps the item's direction). Other items have none."""
+        if not 0 <= seq < len(self.items):
+            self.status = f"no item {seq}"
+            return False
+        item = self.items[seq]
+        if item.command not in (17, 18, 19):
+            self.status = f"item {seq} is not a loiter: it has no radius"
+            return False
+        low = MIN_LOITER_RADIUS_M  # what a ppf vehicle refuses; 0 is MAVLink's "the default radius"
+        if self.model.ppf and math.isfinite(radius_m) and 0 < abs(radius_m) < low:
+            self.status = f"item {seq}: a radius under {low:g} m (HOLD_RADIUS's least) is too tight"
+            return False
+        if radius_m < 0:  # a negative radius is how a user writes counter-clockwise
+            return self._edit(seq, param3=radius_m)
+        return self._edit(seq, param3=math.copysign(radius_m, item.param3 or 1.0))
+
+    def _edit(self, seq: int, **changes: float) -> bool:
+        if not 0 <= seq < len(self.items):
+            self.status = f"no item {seq}"
+            return False
+        if not all(math.isfinite(v) and abs(v) <= FLOAT32_MAX for v in changes.values()):
+            self.status = (
+                f"item {seq}: {', '.join(f'{v:g}' for v in changes.values())} cannot be sent (float32)"
+            )
+            return False
+        edited = replace(self.items[seq], **changes)
+        try:
+            edited.validate(seq)
+        except MissionError as exc:
+            self.status = str(exc)
+            return False
+        self.items[seq] = edited
+        self.status = f"item {seq} edited (not yet uploaded)"
+        return True
+
+    def start_upload(self, now_s: float) -> list:
+        if not self.items:
+            return self._fail(now_s, "upload: no mission open")
+        if self.transfer_progress is not None:
+            return self._fail(now_s, "upload: wait for the transfer in progress")
+        self.upload = MissionUpload(self.items, self.target)
+        self._unreported["upload"] = True
+        self.status = f"uploading {len(self.items)} items…"
+        return self.upload.start(now_s)
+
+    def start_download(self, now_s: float) -> list:
+        if self.transfer_progress is not None:
+            return self._fail(now_s, "download: wait for the transfer in progress")
+        self.download = MissionDownload(self.target)
+        self._unreported["download"] = True
+        self.status = "downloading…"
+        return self.download.start(now_s)
+
+    def clear_mission(self, now_s: float) -> list:
+        if self.transfer_progress is not None:
+            return self._fail(now_s, "clear: wait for the transfer in progress")
+        self.clearing_since = now_s
+        self.status = "clearing the vehicle's mission…"
+        return [mavlink.MAVLink_mission_clear_all_message(*self.target, mavlink.MAV_MISSION_TYPE_MISSION)]
+
+    def set_current(self, seq: int, now_s: float) -> list:
+        if not 0 <= seq < len(self.items):
+            return self._fail(now_s, f"set current: no item {seq} on screen (download the mission first)")
+        label = f"set current item {seq}"
+        return self._command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, label, now_s, float(seq))
+
+    def _transfer_outcome(self, now_s: float) -> None:
+        up = self.upload
+        if up is not None and up.done and self._unreported["upload"]:
+            self._unreported["upload"] = False
+            if up.error:
+                self._fail(now_s, f"upload failed: {up.error}; the vehicle keeps its previous mission")
+            else:
+                self.status = f"uploaded {len(up.items)} items"
+                self._event(now_s, self.status)
+        down = self.download
+        if down is not None and down.done and self._unreported["download"]:
+            self._unreported["download"] = False
+            if down.error:
+                self._fail(now_s, f"download failed: {down.error}")
+            else:
+                self.items, self.items_source, self.file_home = list(down.items), "vehicle", None
+                self.status = f"downloaded {len(down.items)} items"
+                self._event(now_s, self.status)
+
+    @property
+    def transfer_progress(self) -> float | None:
+        """0..1 while an upload or download runs, else None."""
+        if self.upload is not None and not self.upload.done:
+            return self.upload.progress
+        d = self.download
+        if d is not None and not d.done:
+            return 0.0 if not d.count else len(d.items) / d.count
+        return None
+
+    def to_current_item(self) -> tuple[int, float, float] | None:
+        """(seq, distance m, time to go s) from the vehicle to the item it flies: to a waypoint or
+        an arc's end, or to the edge of a loiter's circle; the time at the present ground speed
+        (NaN when nearly still). None without a current item, a position or a home."""
+        m, home = self.model, self.model.home or self.file_home
+        here = m.position_ne_m
+        if here is None or home is None or not 0 <= m.mission_current < len(self.items):
+            return None
+        item = self.items[m.mission_current]
+        if item.command not in (16, 17, 18, 19, 36) or (item.x, item.y) == (0.0, 0.0):
+            return None  # a DO_ command, or a place the item does not give (RTL, land)
+        n, e, _ = home.to_local(item.x, item.y, home.alt_m)
+        distance = math.hypot(n - here[0], e - here[1])
+        if item.command in (17, 18, 19):  # a loiter: to its circle
+            distance = abs(distance - (abs(item.param3) or DEFAULT_LOITER_RADIUS_M))
+        speed = m.ground_speed_m_s
+        eta = distance / speed if math.isfinite(speed) and speed > 0.5 else math.nan
+        return m.mission_current, distance, eta
+
+    def path(self) -> tuple[FlightPath, tuple[int, ...]] | None:
+        """The on-screen mission as the path it describes, from where the vehicle was first
+        seen (home if it has not been), with the mission item each segment belongs to; None
+        without a mission or a home."""
+        home = self.model.home or self.file_home
+        if not self.items or home is None:
+            return None
+        start = self.model.first_ne or (0.0, 0.0)
+        try:
+            return mission_path(self.items, home, start_ne=start)
+        except (MissionError, ValueError):
+            return None
+
+    # ---- modes ------------------------------------------------------------------------------
+
+    def start_mission(self, now_s: float) -> list:
+        return self._set_mode(Mode.AUTO, "start", now_s)
+
+    def pause(self, now_s: float) -> list:
+        return self._set_mode(Mode.HOLD, "pause (hold)", now_s)
+
+    def return_to_launch(self, now_s: float) -> list:
+        """MAV_CMD_NAV_RETURN_TO_LAUNCH: every autopilot's own number for it (ppf, PX4, ArduPilot)."""
+        return self._command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, "return to launch", now_s)
+
+    def _set_mode(self, mode: Mode, label: str, now_s: float) -> list:
+        """DO_SET_MODE in the vehicle's own numbering: ppf and PX4 share PX4's custom mode (main
+        mode, sub mode); ArduPilot numbers its modes per vehicle type (pymavlink's tables)."""
+        m = self.model
+        if m.ppf or m.autopilot == mavlink.MAV_AUTOPILOT_PX4:
+            params = set_mode_params(mode)
+        elif m.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            names = mavutil.mode_mapping_byname(m.mav_type) or {}
+            wanted = ("AUTO",) if mode is Mode.AUTO else ("LOITER", "HOLD")
+            number = next((names[n] for n in wanted if n in names), None)
+            if number is None:
+                return self._fail(now_s, f"{label}: no {'/'.join(wanted)} mode on this vehicle type")
+            params = (float(mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(number))
+        else:
+            return self._fail(
+                now_s, f"{label}: this autopilot's mode numbers are unknown (not ppf, PX4 or ArduPilot)"
+            )
+        return self._command(mavlink.MAV_CMD_DO_SET_MODE, label, now_s, *params)
+
+    def _command(self, command: int, label: str, now_s: float, *params: float) -> list:
+        pending = PendingCommand(command, (*params, *([0.0] * (7 - len(params)))), label, now_s)
+        self.commands[command] = pending
+        self.status = f"{label}…"
+        return [self._command_message(pending)]
+
+    def _command_message(self, pending: PendingCommand):
+        return mavlink.MAVLink_command_long_message(
+            *self.target, pending.command, min(pending.retries, 255), *pending.params
+        )
+
+    def _watch_connection(self, now_s: float) -> None:
+        """One line when the vehicle's heartbeat stops (3 s) and when it is back."""
+        m = self.model
+        if m.target is None:
+            return
+        connected = m.connected(now_s)
+        if connected == self.was_connected:
+            return
+        self.was_connected = connected
+        if connected:
+            m.link.last_seq.clear()  # a rebooted vehicle starts its sequence again: not a loss
+            self._event(
+                now_s, f"vehicle {m.target[0]}:{m.target[1]} connected ({m.vehicle_type}, mode {m.mode})"
+            )
+        else:
+            self._event(now_s, "vehicle lost: no heartbeat for 3 s", mavlink.MAV_SEVERITY_CRITICAL)
+
+    def _stream_requests(self) -> list:
+        """Once the vehicle is known: ask for its home and its capabilities (AUTOPILOT_VERSION:
+        how it packs integer parameters), and an ArduPilot for its streams."""
+        out = [
+            mavlink.MAVLink_command_long_message(
+                *self.target, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, float(msg_id), 0, 0, 0, 0, 0, 0,
+            )
+            for msg_id in (mavlink.MAVLINK_MSG_ID_HOME_POSITION, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        ]  # fmt: skip
+        if self.model.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            out.append(
+                mavlink.MAVLink_request_data_stream_message(*self.target, mavlink.MAV_DATA_STREAM_ALL, 4, 1)
+            )
+        return out
+
+    # ---- parameters -------------------------------------------------------------------------
+
+    def fetch_params(self, now_s: float) -> list:
+        self.fetch = {"last_s": now_s, "rounds": 0}
+        return [mavlink.MAVLink_param_request_list_message(*self.target)]
+
+    def _param_gaps(self, now_s: float) -> list:
+        """A stalled fetch: ask for the missing indexes one by one (3 rounds, then say so)."""
+        f, m = self.fetch, self.model
+        if f is None or now_s - f["last_s"] < PARAM_GAP_S:
+            return []
+        have = {p.index for p in m.params.values()}
+        missing = [i for i in range(m.param_count) if i not in have]
+        if m.param_count and not missing:
+            self.fetch = None
+            return []
+        if f["rounds"] >= 3:
+            self.fetch = None
+            total = m.param_count or "?"
+            self._event(
+                now_s, f"parameters: {len(missing)} of {total} never arrived", mavlink.MAV_SEVERITY_WARNING
+            )
+            return []
+        f["rounds"] += 1
+        f["last_s"] = now_s
+        if not m.param_count:  # nothing at all came back: ask for the list again
+            return [mavlink.MAVLink_param_request_list_message(*self.target)]
+        return [mavlink.MAVLink_param_request_read_message(*self.target, b"", i) for i in missing[:50]]
+
+    def param_range(self, name: str) -> tuple[float, float] | None:
+        spec = PPF_PARAMS.get(name) if self.model.ppf else None
+        return None if spec is None else (spec.low, spec.high)
+
+    def set_param(self, name: str, value: float, now_s: float) -> tuple[list, str | None]:
+        """(messages, None), or ([], the reason it was not sent)."""
+        error = self._param_error(name, value)
+        if error is not None:
+            return [], error
+        self.param_sets[name] = PendingParam(name, value, now_s)
+        return [self._param_set_message(name, value)], None
+
+    def _param_error(self, name: str, value: float) -> str | None:
+        """Why ``value`` cannot be sent for ``name``, or None."""
+        if name not in self.model.params:
+            return f"{name}: no such parameter on the vehicle (refresh the list)"
+        if not math.isfinite(value) or abs(value) > FLOAT32_MAX:
+            return f"{name}: {value} is not a number MAVLink can carry (float32)"
+        limits = self.param_range(name)
+        if limits is not None and not limits[0] <= value <= limits[1]:
+            return f"{name}: {value:g} is outside {limits[0]:g}..{limits[1]:g}"
+        spec = PPF_PARAMS.get(name) if self.model.ppf else None
+        if spec is not None and spec.integer and not value.is_integer():  # ppf sends them as REAL32
+            return f"{name}: {value:g} is not a whole number (an integer parameter)"
+        try:
+            param_to_wire(value, self.model.params[name].type, self.model.params_bytewise)
+        except ValueError as exc:
+            return f"{name}: {exc}"
+        return None
+
+    def save_params(self, path: str | Path, now_s: float) -> bool:
+        """Write the vehicle's parameters, as fetched, to a QGC parameter file."""
+        m = self.model
+        if not m.params:
+            self._fail(now_s, "save: no parameters yet (fetch them first)")
+            return False
+        if m.param_count and len(m.params) < m.param_count:
+            self._fail(now_s, f"save: only {len(m.params)} of {m.param_count} parameters fetched")
+            return False
+        try:
+            write_params(path, {n: (p.value, p.type) for n, p in m.params.items()}, self.target)
+        except OSError as exc:
+            self._fail(now_s, f"save: {path}: {exc.strerror or exc}")
+            return False
+        self.status = f"saved {len(m.params)} parameters to {Path(path).name}"
+        self._event(now_s, self.status)
+        return True
+
+    def load_params(self, path: str | Path, now_s: float) -> list:
+        """Set every parameter a file gives a new value, as QGC's "load from file" does. All or
+        nothing: one value out of range (or not a number) and none is sent. Names the vehicle
+        does not have are skipped and named."""
+        m = self.model
+        if not m.params or (m.param_count and len(m.params) < m.param_count):
+            return self._fail(now_s, "load: fetch all of the vehicle's parameters first")
+        try:
+            wanted = read_params(path)
+        except ParamFileError as exc:
+            return self._fail(now_s, f"load: {exc}")
+        unknown = sorted(n for n in wanted if n not in self.model.params)
+        changes = {
+            n: v
+            for n, v in wanted.items()
+            if n in self.model.params and not _same_value(v, self.model.params[n])
+        }
+        for name, value in changes.items():
+            error = self._param_error(name, value)
+            if error is not None:
+                return self._fail(now_s, f"load: {error}; nothing was set")
+        self.param_queue.extend(changes.items())
+        out = self._send_queued_params(now_s)
+        unchanged = len(wanted) - len(changes) - len(unknown)
+        self.status = f"{Path(path).name}: setting {len(changes)}, {unchanged} unchanged"
+        severity = mavlink.MAV_SEVERITY_INFO
+        if unknown:
+            shown = ", ".join(unknown[:5]) + (", …" if len(unknown) > 5 else "")
+            self.status += f"; not on this vehicle: {shown}"
+            severity = mavlink.MAV_SEVERITY_WARNING
+        self._event(now_s, self.status, severity)
+        return out
+
+    def _send_queued_params(self, now_s: float) -> list:
+        """A file's values a few at a time, as QGC does: a slow radio is not flooded, and each
+        is confirmed (or retried) before the queue moves on."""
+        out = []
+        while self.param_queue and len(self.param_sets) < PARAMS_IN_FLIGHT:
+            name, value = self.param_queue.popleft()
+            msgs, error = self.set_param(name, value, now_s)
+            if error is not None:  # checked before queueing; the list may have changed since
+                self._event(now_s, error, mavlink.MAV_SEVERITY_WARNING)
+            out += msgs
+        return out
+
+    def _param_set_message(self, name: str, value: float):
+        kind = self.model.params[name].type if name in self.model.params else mavlink.MAV_PARAM_TYPE_REAL32
+        wire = param_to_wire(value, kind, self.model.params_bytewise)
+        return mavlink.MAVLink_param_set_message(*self.target, name.encode(), wire, kind)
+
+
+def _same_value(value: float, param: Param) -> bool:
+    """Whether ``value`` is what the vehicle has: an integer parameter as an integer (float32
+    would merge neighbours above 2^24), a float once both are float32, as the vehicle stores it."""
+    if param.type in INTEGER_TYPES:
+        return value == param.value
+    return struct.pack("<f", value) == struct.pack("<f", param.value)
+
+
+def items_summary(items: Sequence[MissionItem]) -> list[tuple[str, ...]]:
+    """Rows for a mission table: seq, command, lat, lon, alt, radius/angle."""
+    names = {16: "waypoint", 17: "loiter", 18: "loiter turns", 19: "loiter time", 36: "arc"}
+    rows = []
+    for seq, item in enumerate(items):
+        extra = ""
+        if item.command in (17, 18, 19):
+            extra = f"r {abs(item.param3):.0f} m {'cw' if item.param3 >= 0 else 'ccw'}"
+        elif item.command == 36:
+            extra = f"{item.param1:+.0f}°"
+        rows.append(
+            (str(seq), names.get(item.command, str(item.command)), f"{item.x:.6f}", f"{item.y:.6f}",
+             f"{item.z:.1f}", extra)
+        )  # fmt: skip
+    return rows

@@ -1,0 +1,355 @@
+"""``ppf sitl``: the simulator process — a flight controller on a MAVLink link.
+
+Owns the process loop around :class:`~sitl.vehicle.SitlVehicle`: the link, the two timing
+modes, the truth log, and shutting down cleanly.
+
+- Lockstep (default): per control tick, send the bundle (one datagram), wait for the
+  autopilot's answer — HIL_ACTUATOR_CONTROLS echoing the tick's time, or a full set of any
+  other backend's commands (:attr:`~sitl.vehicle.SitlVehicle.outputs_complete`) — and
+  integrate to the next tick.
+  The bundle is re-sent after 1 s of silence, and the simulation waits at its first tick
+  until someone answers, so a flight does not depend on how fast the processes start.
+  ``--speedup N`` paces sim time to N × wall time; 0 runs as fast as the two processes can.
+- Real time (``--realtime``): integrate on the wall clock and apply the latest command.
+
+The truth log (MCAP, sim-time stamps) holds every frame in and out, the truth state of both
+bodies with wind and actuators per tick (``/sitl/truth``), joint loads, line tension and
+canopy air data (``/sitl/loads``) and the track as foxglove.LocationFix, both at 1/5 of the
+tick rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import selectors
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ppf.missions.geo import DEFAULT_HOME, Home
+from ppf.sitl.model import PAPER_INITIAL_STATE, default_params, load_params
+from ppf.sitl.wind import Gust1Cos, parse_wind
+from ppf.telemetry import TelemetryLog
+from ppf.telemetry.link import Link, LinkError
+
+from .nmea import sentences
+from .sensors import SensorConfig
+from .vehicle import SitlVehicle, VehicleConfig
+
+RESEND_S = 1.0
+
+
+@dataclass
+class SitlOptions:
+    link: str = "udpout:127.0.0.1:14560"
+    baud: int = 115200
+    speedup: float = 1.0
+    realtime: bool = False
+    duration_s: float = math.inf
+    log: Path | None = None
+    nmea: NmeaOut | None = None
+
+
+class NmeaOut:
+    """GGA + RMC on a serial port at ``rate_hz`` of sim time, optionally corrupted (seeded)."""
+
+    def __init__(self, port: str, baud: int, rate_hz: float, corrupt: float, seed: int) -> None:
+        import serial  # pyserial
+
+        try:
+            self.port = serial.Serial(port, baud, timeout=0, write_timeout=0)
+        except (OSError, ValueError, serial.SerialException) as exc:
+            raise ValueError(f"--nmea {port}: {exc}") from None
+        self.period, self.corrupt = 1.0 / rate_hz, corrupt
+        self.rng = np.random.default_rng(seed + 7919)  # its own stream: NMEA never shifts the model's
+        self.next_t = 0.0
+        self.lost = 0
+        self.last_text = ""  # the latest burst, as written (a held lockstep tick repeats it)
+
+    def due(self, t_s: float) -> bool:
+        if t_s < self.next_t - 1e-9:
+            return False
+        self.next_t += self.period
+        return True
+
+    def write(self, lines: list[str]) -> None:
+        self.last_text = "".join(self._maybe_corrupt(line) for line in lines)
+        self.repeat()
+
+    def repeat(self) -> None:
+        """Write the latest burst again, byte for byte (a GPS repeats its fix; the RNG is untouched)."""
+        text = self.last_text
+        try:
+            self.port.write(text.encode("ascii"))
+        except Exception:
+            self.lost += 1
+
+    def _maybe_corrupt(self, line: str) -> str:
+        if self.corrupt <= 0 or self.rng.random() >= self.corrupt:
+            return line
+        k = int(self.rng.integers(1, len(line) - 5))
+        return line[:k] + ("X" if line[k] != "X" else "Y") + line[k + 1 :]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sitl",
+        help="the simulator process: the 8-DOF model as a flight controller over MAVLink",
+        description="Run the parafoil model as a MAVLink flight controller (sysid 1) on a link; "
+        "the autopilot drives it with HIL_ACTUATOR_CONTROLS in lockstep.",
+    )
+    p.add_argument("--link", default="udpout:127.0.0.1:14560", help="vehicle link URL (default %(default)s)")
+    p.add_argument("--baud", type=int, default=115200, help="serial baud rate")
+    p.add_argument(
+        "--speedup", type=float, default=1.0, help="lockstep pace: sim time / wall time; 0 = flat out"
+    )
+    p.add_argument(
+        "--realtime", action="store_true", help="free-running on the wall clock instead of lockstep"
+    )
+    p.add_argument("--rate", type=float, default=50.0, help="control ticks per second (default 50)")
+    p.add_argument(
+        "--gps-rate", type=float, default=5.0, help="GPS_RAW_INT rate in Hz, up to --rate (default 5)"
+    )
+    p.add_argument("--wind", action="append", default=[], metavar="N,E,D[@T]", help="wind schedule, m/s NED")
+    p.add_argument("--turbulence", choices=("light", "moderate", "severe"), help="Dryden turbulence")
+    p.add_argument(
+        "--gust",
+        action="append",
+        default=[],
+        metavar="N,E,D@T:S",
+        help="1-cos gust of peak N,E,D m/s at T for S s",
+    )
+    p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="1-σ GPS position noise (m)")
+    p.add_argument(
+        "--gps-outage", action="append", default=[], metavar="T:S", help="no GPS fix from T for S seconds"
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--home", metavar="LAT,LON,ALT", help="home (default 49.1,8.7,110)")
+    p.add_argument("--params", metavar="TOML", help="model parameters")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after this much sim time")
+    p.add_argument("--nmea", metavar="PORT", help="also send GPS as NMEA GGA + RMC on this serial port")
+    p.add_argument("--nmea-rate", type=float, default=1.0, metavar="HZ", help="NMEA rate (default 1 Hz)")
+    p.add_argument("--nmea-baud", type=int, default=115200, help="NMEA port baud rate (default 115200)")
+    p.add_argument(
+        "--nmea-corrupt", type=float, default=0.0, metavar="P", help="corrupt a sentence with probability P"
+    )
+    p.add_argument("--log", metavar="MCAP", help="truth log (default: none)")
+    p.set_defaults(handler=run)
+
+
+def _home(text: str | None) -> Home:
+    if text is None:
+        return DEFAULT_HOME
+    try:
+        lat, lon, alt = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"--home: expected LAT,LON,ALT, got {text!r}") from None
+    return Home(lat, lon, alt)
+
+
+def _gust(spec: str) -> Gust1Cos:
+    try:
+        vector, _, timing = spec.partition("@")
+        start, _, duration = timing.partition(":")
+        n, e, d = (float(v) for v in vector.split(","))
+        return Gust1Cos(float(start), float(duration), (n, e, d))
+    except ValueError as exc:
+        raise ValueError(f"--gust {spec!r}: expected N,E,D@T:S, e.g. 0,3,0@120:8 ({exc})") from None
+
+
+def build(args: argparse.Namespace) -> tuple[SitlVehicle, SitlOptions]:
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise ValueError(f"--rate: must be > 0 Hz, got {args.rate!r}")
+    if not (math.isfinite(args.gps_rate) and 0 < args.gps_rate <= args.rate):
+        raise ValueError(
+            f"--gps-rate: must be > 0 and at most --rate ({args.rate:g} Hz), got {args.gps_rate!r}"
+        )
+    if not (math.isfinite(args.speedup) and args.speedup >= 0):
+        raise ValueError(f"--speedup: must be >= 0, got {args.speedup!r}")
+    params = load_params(args.params) if args.params else default_params()
+    wind = parse_wind(args.wind, args.turbulence, args.seed) if (args.wind or args.turbulence) else None
+    for spec in args.gust:
+        gust = _gust(spec)
+        wind = gust if wind is None else wind + gust
+    sensors = SensorConfig(rate_hz=args.rate, gps_noise_m=args.gps_noise, seed=args.seed)
+    vehicle = SitlVehicle(
+        params, PAPER_INITIAL_STATE, _home(args.home), wind, sensors, VehicleConfig(tick_hz=args.rate)
+    )
+    vehicle.intervals_us[24] = round(1e6 / args.gps_rate)  # GPS_RAW_INT
+    for spec in args.gps_outage:
+        try:
+            start, duration = (float(v) for v in spec.split(":"))
+        except ValueError:
+            raise ValueError(f"--gps-outage {spec!r}: expected T:S in seconds, e.g. 150:10") from None
+        if not (math.isfinite(start) and math.isfinite(duration) and duration > 0):
+            raise ValueError(f"--gps-outage {spec!r}: T and S must be finite, S > 0")
+        vehicle.gps_outages.append((start, start + duration))
+    duration = math.inf if args.duration is None else args.duration
+    if not duration > 0:
+        raise ValueError(f"--duration: must be > 0 s, got {args.duration!r}")
+    options = SitlOptions(
+        args.link, args.baud, args.speedup, args.realtime, duration, Path(args.log) if args.log else None
+    )
+    if args.nmea:
+        if not (math.isfinite(args.nmea_rate) and 0 < args.nmea_rate <= args.rate):
+            raise ValueError(
+                f"--nmea-rate: must be > 0 and at most --rate ({args.rate:g} Hz), got {args.nmea_rate!r}"
+            )
+        if not (math.isfinite(args.nmea_corrupt) and 0 <= args.nmea_corrupt <= 1):
+            raise ValueError(f"--nmea-corrupt: a probability in 0..1, got {args.nmea_corrupt!r}")
+        options.nmea = NmeaOut(args.nmea, args.nmea_baud, args.nmea_rate, args.nmea_corrupt, args.seed)
+    return vehicle, options
+
+
+def run(args: argparse.Namespace) -> int:
+    vehicle, options = build(args)
+    try:
+        link = Link(options.link, 1, 1, options.baud)
+    except LinkError as exc:
+        raise ValueError(str(exc)) from None
+    log = TelemetryLog(options.log, source="ppf sitl") if options.log else None
+    loop = Loop(vehicle, link, log, options)
+    signal.signal(signal.SIGTERM, loop.request_stop)  # leave the loop between ticks, never mid-write
+    print(f"ppf sitl: {'real time' if options.realtime else 'lockstep'} on {options.link}", file=sys.stderr)
+    try:
+        loop.run()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if log is not None:
+            log.close()
+        link.close()
+    return 0
+
+
+class Loop:
+    def __init__(
+        self, vehicle: SitlVehicle, link: Link, log: TelemetryLog | None, options: SitlOptions
+    ) -> None:
+        self.vehicle, self.link, self.log, self.options = vehicle, link, log, options
+        self.selector = selectors.DefaultSelector()
+        self.selector.register(link.fileno(), selectors.EVENT_READ)
+        self.answered = False
+        self.stopping = False
+
+    def request_stop(self, signum=None, frame=None) -> None:
+        self.stopping = True
+
+    def t_ns(self) -> int:
+        return round(self.vehicle.t_s * 1e9)
+
+    def send(self, msgs: list) -> None:
+        frames = self.link.send(msgs)
+        if self.log is not None:
+            t = self.t_ns()
+            for raw, msg in zip(frames, msgs, strict=True):
+                self.log.frame("vehicle", "out", t, raw, msg)
+
+    def receive(self) -> None:
+        for msg in self.link.receive():
+            if self.log is not None:
+                self.log.frame("vehicle", "in", self.t_ns(), msg.get_msgbuf(), msg)
+            if msg.get_type() == "HIL_ACTUATOR_CONTROLS":
+                if self.options.realtime or msg.time_usec == self.vehicle.time_us:
+                    self.vehicle.apply_hil_controls(msg)
+                    self.answered = True
+                continue
+            try:
+                replies = self.vehicle.handle(msg)
+            except Exception as exc:
+                self.vehicle.warnings.append(f"error handling {msg.get_type()}: {type(exc).__name__}: {exc}")
+                replies = []
+            if replies:
+                self.send(replies)
+            if not self.options.realtime and self.vehicle.outputs_complete:
+                self.answered = True  # a hardware backend's command set (ppf autopilot --lockstep)
+        self.report()
+
+    def report(self) -> None:
+        for text in self.vehicle.warnings:
+            print(f"ppf sitl: {text}", file=sys.stderr)
+            if self.log is not None:
+                self.log.json("/sitl/events", self.t_ns(), {"text": text})
+        self.vehicle.warnings.clear()
+
+    def send_nmea(self) -> None:
+        nmea, v = self.options.nmea, self.vehicle
+        if nmea is None or not nmea.due(v.t_s):
+            return
+        fix = v.cfg.gps_fix and not any(start <= v.t_s < end for start, end in v.gps_outages)
+        nmea.write(sentences(v.sensors.sample(v.t_s, v.sim.x), v.home, fix, v.cfg.satellites))
+
+    def log_truth(self) -> None:
+        if self.log is None:
+            return
+        t = self.t_ns()
+        truth = self.vehicle.truth()
+        self.log.json("/sitl/truth", t, truth)
+        if self.vehicle.tick % 5 == 0:  # 10 Hz at the default tick rate
+            self.log.json("/sitl/loads", t, self.vehicle.loads())
+            lat, lon, alt = self.vehicle.home.to_global(truth["x_N_m"], truth["y_E_m"], truth["z_D_m"])
+            self.log.location("/sitl/track", t, lat, lon, alt)
+
+    def wait(self, timeout_s: float, until_answered: bool = False) -> None:
+        """Handle what arrives until ``timeout_s`` has passed (or the tick's answer came)."""
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        while not self.stopping:
+            left = deadline - time.monotonic()
+            if self.selector.select(max(0.0, left)):
+                self.receive()
+            if left <= 0 or (until_answered and self.answered):
+                return
+
+    def done(self) -> bool:
+        v = self.vehicle
+        return self.stopping or v.ground_contact or v.t_s >= self.options.duration_s - 1e-9
+
+    def run(self) -> None:
+        if self.options.realtime:
+            self.run_realtime()
+        else:
+            self.run_lockstep()
+        self.report()
+
+    def run_lockstep(self) -> None:
+        v, speedup = self.vehicle, self.options.speedup
+        wall0 = sim0 = None
+        while not self.done():
+            bundle = v.bundle()
+            self.send_nmea()
+            self.log_truth()
+            self.answered = False
+            self.send(bundle)
+            resend_at = time.monotonic() + RESEND_S
+            while not self.answered and not self.stopping:
+                self.wait(resend_at - time.monotonic(), until_answered=True)
+                if not self.answered and time.monotonic() >= resend_at:
+                    if self.options.nmea is not None and self.options.nmea.last_text:
+                        self.options.nmea.repeat()  # a reader that opened late gets this tick's fix
+                    self.send(bundle)
+                    resend_at = time.monotonic() + RESEND_S
+            if self.stopping:
+                break
+            if wall0 is None:  # pacing starts at the first answer
+                wall0, sim0 = time.monotonic(), v.t_s
+            v.advance()
+            if speedup > 0:
+                lag = wall0 + (v.t_s - sim0) / speedup - time.monotonic()
+                if lag > 0:
+                    self.wait(lag)
+
+    def run_realtime(self) -> None:
+        v = self.vehicle
+        period = v.steps_per_tick * v.cfg.dt_s
+        wall0, sim0 = time.monotonic(), v.t_s
+        while not self.done():
+            self.send(v.bundle())
+            self.send_nmea()
+            self.log_truth()
+            self.wait(wall0 + (v.t_s + period - sim0) - time.monotonic())
+            v.advance()

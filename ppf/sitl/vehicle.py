@@ -1,0 +1,389 @@
+"""The simulated flight controller, without I/O: what ``ppf sitl`` is, minus its sockets.
+
+Owns the model run on control ticks (:class:`~sitl.model.Simulator`, wind, sensors), the
+MAVLink messages a Pixhawk would send about it, and what it does with what it receives:
+
+- Telemetry per tick, as a *bundle* (mavlink.md, lockstep): ATTITUDE, GLOBAL_POSITION_INT and
+  GPS_RAW_INT when due, SERVO_OUTPUT_RAW, HEARTBEAT, HOME_POSITION, and SYSTEM_TIME last,
+  whose ``time_boot_ms`` is the tick's sim time. Rates follow SET_MESSAGE_INTERVAL.
+- HIL_ACTUATOR_CONTROLS (the ``sitl`` backend): controls[0..2] = left brake, right brake,
+  throttle in 0..1. Out of range → clamped with a warning; NaN → ignored (the last good
+  command is kept) with a warning.
+- The other actuator paths a real flight controller honours, so every autopilot backend can
+  be exercised here: MAV_CMD_DO_SET_SERVO (ArduPilot; servos 1/2/3 = left brake, right brake,
+  throttle, PWM 1000–2000 µs), MAV_CMD_DO_SET_ACTUATOR (PX4; p1..p3 in −1..1), and
+  RC_CHANNELS_OVERRIDE (channels 1..3 as PWM; 0 and 65535 leave a channel alone). In lockstep
+  a tick is answered by HIL_ACTUATOR_CONTROLS echoing its time, or by any of the others once
+  all three outputs have been set since the tick's bundle (:attr:`outputs_complete`) — three
+  DO_SET_SERVO, or one DO_SET_ACTUATOR or RC_CHANNELS_OVERRIDE.
+- COMMAND_LONG: SET_MESSAGE_INTERVAL, REQUEST_MESSAGE; anything else UNSUPPORTED.
+- PARAM_*: SIM_WIND_SPD / SIM_WIND_DIR / SIM_WIND_Z (a steady wind added to the scripted one,
+  as ArduPilot's SIM_WIND_*: speed m/s, direction the wind blows FROM in degrees, vertical
+  m/s positive down), so the wind can change at run time.
+
+The process layer (``sitl.app``) decides when to call :meth:`advance` (lockstep or real time)
+and moves the bytes. Everything here runs on sim time.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from ppf.missions.geo import Home
+from ppf.sitl.model import Params, Simulator
+from ppf.telemetry.link import param_name
+
+from .sensors import (
+    SensorConfig,
+    Sensors,
+    attitude_fields,
+    global_position_fields,
+    gps_raw_fields,
+    time_boot_ms,
+)
+
+WindFn = Callable[[float, np.ndarray], np.ndarray]
+
+# Default intervals in sim microseconds; 0 = every tick.
+DEFAULT_INTERVALS_US = {
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: 0,
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 200_000,
+    mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: 100_000,
+    mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1_000_000,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: 2_000_000,
+}
+MAX_INTERVAL_US = 60_000_000
+SERVO_OUTPUTS = {1: 0, 2: 1, 3: 2}  # servo number → (left brake, right brake, throttle) index
+PWM_MIN_US, PWM_MAX_US = 1000, 2000
+
+SIM_PARAMS = {  # name: (default, min, max)
+    "SIM_WIND_SPD": (0.0, 0.0, 30.0),
+    "SIM_WIND_DIR": (0.0, 0.0, 360.0),
+    "SIM_WIND_Z": (0.0, -10.0, 10.0),
+}
+
+
+def command_from_hil_controls(controls, thrust_max_N: float) -> tuple[tuple[float, float, float], list[str]]:
+    """(δa, δs, T_N) from HIL_ACTUATOR_CONTROLS controls, and the warnings about them.
+
+    Raises ValueError for a non-finite control (the caller keeps its last good command)."""
+    left, right, throttle = (float(c) for c in controls[:3])
+    if not all(math.isfinite(v) for v in (left, right, throttle)):
+        raise ValueError(f"HIL_ACTUATOR_CONTROLS: non-finite control ({left}, {right}, {throttle}) ignored")
+    warnings = []
+    clamped = tuple(min(1.0, max(0.0, v)) for v in (left, right, throttle))
+    if clamped != (left, right, throttle):
+        warnings.append(
+            f"HIL_ACTUATOR_CONTROLS: ({left:.3g}, {right:.3g}, {throttle:.3g}) outside 0..1, clamped"
+        )
+    left, right, throttle = clamped
+    return (right - left, min(left, right), throttle * thrust_max_N), warnings
+
+
+@dataclass
+class VehicleConfig:
+    tick_hz: float = 50.0  # control ticks (one lockstep bundle per tick)
+    dt_s: float = 0.01  # RK4 step; the tick is a whole number of steps
+    gps_fix: bool = True
+    satellites: int = 12
+
+
+class SitlVehicle:
+    """Model + wind + sensors + the flight controller's messages, stepped one tick at a time."""
+
+    def __init__(
+        self,
+        params: Params,
+        x0,
+        home: Home,
+        wind: WindFn | None = None,
+        sensors: SensorConfig | None = None,
+        config: VehicleConfig | None = None,
+        mav: mavlink.MAVLink | None = None,
+    ) -> None:
+        self.cfg = config or VehicleConfig()
+        steps = round(1.0 / (self.cfg.tick_hz * self.cfg.dt_s))
+        if steps < 1 or abs(steps * self.cfg.dt_s * self.cfg.tick_hz - 1.0) > 1e-9:
+            raise ValueError(
+                f"tick rate {self.cfg.tick_hz} Hz must divide the model rate {1 / self.cfg.dt_s:g} Hz"
+            )
+        self.steps_per_tick = steps
+        self.params, self.home = params, home
+        self.scripted_wind = wind
+        self.sim_params = {name: spec[0] for name, spec in SIM_PARAMS.items()}
+        self.sim = Simulator(params, np.asarray(x0, dtype=float), wind=self._wind, dt_s=self.cfg.dt_s)
+        self.sensors = Sensors(sensors or SensorConfig(rate_hz=self.cfg.tick_hz))
+        self.mav = mav or mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.intervals_us = dict(DEFAULT_INTERVALS_US)
+        self.next_due_us: dict[int, int] = {}
+        self.requested: set[int] = set()
+        self.command = (0.0, 0.0, 0.0)  # (δa, δs, T_N) applied over the next tick
+        self.controls = (0.0, 0.0, 0.0)  # (left, right, throttle) as last received
+        self.outputs_set: set[int] = set()  # outputs commanded since the last bundle
+        self.tick = 0
+        self.warnings: list[str] = []
+        self.ground_contact = False
+        self.gps_outages: list[tuple[float, float]] = []  # [start, end) in sim s: no fix, no position
+
+    # ---- time --------------------------------------------------------------------------------
+
+    @property
+    def t_s(self) -> float:
+        return self.sim.t_s
+
+    @property
+    def time_us(self) -> int:
+        return round(self.sim.t_s * 1e6)
+
+    def _wind(self, t_s: float, pos: np.ndarray) -> np.ndarray:
+        w = (
+            np.zeros(3)
+            if self.scripted_wind is None
+            else np.asarray(self.scripted_wind(t_s, pos), dtype=float)
+        )
+        speed = self.sim_params["SIM_WIND_SPD"]
+        if speed or self.sim_params["SIM_WIND_Z"]:
+            to = math.radians(self.sim_params["SIM_WIND_DIR"]) + math.pi  # blows FROM the direction
+            w = w + np.array([speed * math.cos(to), speed * math.sin(to), self.sim_params["SIM_WIND_Z"]])
+        return w
+
+    # ---- outgoing ------------------------------------------------------------------------------
+
+    def _due(self, msg_id: int) -> bool:
+        if msg_id in self.requested:
+            self.requested.discard(msg_id)
+            return True
+        interval = self.intervals_us.get(msg_id, -1)
+        if interval < 0:
+            return False
+        now = self.time_us
+        if now >= self.next_due_us.get(msg_id, 0):
+            self.next_due_us[msg_id] = now + interval
+            return True
+        return False
+
+    def bundle(self) -> list:
+        """The messages of the current tick, SYSTEM_TIME last (the lockstep end marker)."""
+        self.outputs_set.clear()
+        t_s, t_ms, t_us = self.t_s, time_boot_ms(self.t_s), self.time_us
+        sample = self.sensors.sample(t_s, self.sim.x)
+        out = []
+        if self._due(mavlink.MAVLINK_MSG_ID_HEARTBEAT):
+            out.append(self.heartbeat())
+        if self._due(mavlink.MAVLINK_MSG_ID_HOME_POSITION):
+            out.append(self.home_position())
+        if self._due(mavlink.MAVLINK_MSG_ID_ATTITUDE):
+            out.append(mavlink.MAVLink_attitude_message(**attitude_fields(t_ms, sample)))
+        fix = self.cfg.gps_fix and not any(start <= t_s < end for start, end in self.gps_outages)
+        if self._due(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT) and fix:
+            out.append(
+                mavlink.MAVLink_global_position_int_message(**global_position_fields(t_ms, sample, self.home))
+            )
+        if self._due(mavlink.MAVLINK_MSG_ID_GPS_RAW_INT):
+            f = gps_raw_fields(t_us, sample, self.home, fix, self.cfg.satellites)
+            out.append(mavlink.MAVLink_gps_raw_int_message(**f))
+        if self._due(mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW):
+            out.append(self.servo_output_raw())
+        out.append(mavlink.MAVLink_system_time_message(0, t_ms))
+        return out
+
+    def heartbeat(self):
+        return mavlink.MAVLink_heartbeat_message(
+            mavlink.MAV_TYPE_PARAFOIL,
+            mavlink.MAV_AUTOPILOT_GENERIC,
+            mavlink.MAV_MODE_FLAG_HIL_ENABLED | mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+            0,
+            mavlink.MAV_STATE_ACTIVE,
+            3,
+        )
+
+    def home_position(self):
+        h = self.home
+        return mavlink.MAVLink_home_position_message(
+            round(h.lat_deg * 1e7), round(h.lon_deg * 1e7), round(h.alt_m * 1000), 0.0, 0.0, 0.0,
+            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.time_us,
+        )  # fmt: skip
+
+    def servo_output_raw(self):
+        """The applied outputs as PWM 1000–2000 µs: 1 left brake, 2 right brake, 3 throttle."""
+        left, right, thrust = self.sim.actuators
+        throttle = thrust / self.params.thrust_max
+        pwm = [round(1000 + 1000 * min(1.0, max(0.0, v))) for v in (left, right, throttle)]
+        return mavlink.MAVLink_servo_output_raw_message(self.time_us & 0xFFFFFFFF, 0, *pwm, 0, 0, 0, 0, 0)
+
+    # ---- incoming ------------------------------------------------------------------------------
+
+    @property
+    def outputs_complete(self) -> bool:
+        """Every output has been commanded since the last bundle: a lockstep tick's answer."""
+        return len(self.outputs_set) == len(SERVO_OUTPUTS)
+
+    def apply_hil_controls(self, msg) -> None:
+        self._apply_controls(msg.controls[:3], "HIL_ACTUATOR_CONTROLS")
+
+    def _apply_controls(self, controls, source: str, outputs: tuple[int, ...] = (0, 1, 2)) -> bool:
+        """Apply (left, right, throttle) in 0..1; NaN → ignored, out of range → clamped.
+        ``outputs`` are the indices this message commanded."""
+        try:
+            self.command, warnings = command_from_hil_controls(controls, self.params.thrust_max)
+        except ValueError as exc:
+            self.warnings.append(str(exc).replace("HIL_ACTUATOR_CONTROLS", source))
+            return False
+        self.controls = tuple(min(1.0, max(0.0, float(c))) for c in controls[:3])
+        self.warnings += [w.replace("HIL_ACTUATOR_CONTROLS", source) for w in warnings]
+        self.outputs_set.update(outputs)
+        return True
+
+    def _set_output(self, index: int, value: float, source: str) -> bool:
+        controls = list(self.controls)
+        controls[index] = value
+        return self._apply_controls(controls, source, (index,))
+
+    def handle(self, msg) -> list:
+        """Replies to a message from the autopilot (actuator messages are applied, no reply)."""
+        kind = msg.get_type()
+        if kind == "HIL_ACTUATOR_CONTROLS":
+            self.apply_hil_controls(msg)
+        elif kind == "COMMAND_LONG":
+            return [self._command(msg)]
+        elif kind == "RC_CHANNELS_OVERRIDE":
+            for index, raw in enumerate((msg.chan1_raw, msg.chan2_raw, msg.chan3_raw)):
+                if raw not in (0, 65535):  # 0 releases, UINT16_MAX ignores: both leave it as it is
+                    self._set_output(
+                        index, (raw - PWM_MIN_US) / (PWM_MAX_US - PWM_MIN_US), "RC_CHANNELS_OVERRIDE"
+                    )
+        elif kind == "PARAM_REQUEST_LIST":
+            return [self._param_value(name) for name in SIM_PARAMS]
+        elif kind == "PARAM_REQUEST_READ":
+            name = param_name(msg.param_id)
+            if name in SIM_PARAMS:
+                return [self._param_value(name)]
+            if 0 <= msg.param_index < len(SIM_PARAMS):
+                return [self._param_value(list(SIM_PARAMS)[msg.param_index])]
+        elif kind == "PARAM_SET":
+            return self._param_set(msg)
+        return []
+
+    def _command(self, msg):
+        result = mavlink.MAV_RESULT_UNSUPPORTED
+        if msg.command == mavlink.MAV_CMD_DO_SET_SERVO:
+            servo, pwm = msg.param1, msg.param2
+            if not (math.isfinite(servo) and math.isfinite(pwm)) or int(servo) not in SERVO_OUTPUTS:
+                result = mavlink.MAV_RESULT_DENIED
+            else:
+                fraction = (pwm - PWM_MIN_US) / (PWM_MAX_US - PWM_MIN_US)
+                ok = self._set_output(SERVO_OUTPUTS[int(servo)], fraction, f"DO_SET_SERVO {int(servo)}")
+                result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
+        elif msg.command == mavlink.MAV_CMD_DO_SET_ACTUATOR:
+            values = (msg.param1, msg.param2, msg.param3)
+            if msg.param7 != 0:  # only actuator set 1 is wired
+                result = mavlink.MAV_RESULT_DENIED
+            else:
+                controls = [
+                    (v + 1.0) / 2.0 if math.isfinite(v) else c
+                    for v, c in zip(values, self.controls, strict=True)
+                ]
+                ok = self._apply_controls(controls, "DO_SET_ACTUATOR")
+                result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
+        elif msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            msg_id = int(msg.param1) if math.isfinite(msg.param1) else -1
+            interval = msg.param2
+            if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME and math.isfinite(interval):
+                result = mavlink.MAV_RESULT_ACCEPTED  # sent every tick regardless: the bundle's end marker
+            elif not math.isfinite(interval) or msg_id not in DEFAULT_INTERVALS_US:
+                result = mavlink.MAV_RESULT_DENIED
+            else:
+                if interval == -1:
+                    self.intervals_us[msg_id] = -1
+                elif interval == 0:
+                    self.intervals_us[msg_id] = DEFAULT_INTERVALS_US[msg_id]
+                else:
+                    self.intervals_us[msg_id] = int(min(max(interval, 0), MAX_INTERVAL_US))
+                self.next_due_us.pop(msg_id, None)
+                result = mavlink.MAV_RESULT_ACCEPTED
+        elif msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            msg_id = int(msg.param1) if math.isfinite(msg.param1) else -1
+            if msg_id in DEFAULT_INTERVALS_US:
+                self.requested.add(msg_id)
+                result = mavlink.MAV_RESULT_ACCEPTED
+            else:
+                result = mavlink.MAV_RESULT_DENIED
+        return mavlink.MAVLink_command_ack_message(
+            msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+        )
+
+    def _param_value(self, name: str):
+        index = list(SIM_PARAMS).index(name)
+        return mavlink.MAVLink_param_value_message(
+            name.encode(), self.sim_params[name], mavlink.MAV_PARAM_TYPE_REAL32, len(SIM_PARAMS), index
+        )
+
+    def _param_set(self, msg) -> list:
+        name = param_name(msg.param_id)
+        if name not in SIM_PARAMS:
+            return []
+        _, low, high = SIM_PARAMS[name]
+        value = float(msg.param_value)
+        if not (math.isfinite(value) and low <= value <= high):
+            self.warnings.append(f"PARAM_SET {name} = {value!r} rejected: outside {low:g}..{high:g}")
+        else:
+            self.sim_params[name] = value
+        return [self._param_value(name)]  # the current value, as the protocol asks on rejection too
+
+    # ---- the model -----------------------------------------------------------------------------
+
+    def advance(self) -> None:
+        """Integrate one tick with the held command."""
+        if self.ground_contact:
+            return
+        self.sim.hold(self.command, self.steps_per_tick)
+        self.tick += 1
+        if self.sim.x[2] >= 0.0:  # down ≥ 0: the payload reached the home altitude
+            self.ground_contact = True
+            self.warnings.append(f"ground contact at t = {self.t_s:.2f} s: the simulation stops")
+
+    def loads(self) -> dict:
+        """Joint loads and canopy air data for the log (model.md: F_c on the canopy, c-axes)."""
+        from ppf.sitl.model.dynamics import canopy_outputs
+
+        left, right, thrust = self.sim.actuators
+        x = self.sim.x
+        out = canopy_outputs(
+            x, (right - left, min(left, right), thrust), self._wind(self.t_s, x[0:3]), self.params
+        )
+        fx, fy, fz = (float(v) for v in out["joint_force_c_N"])
+        return {
+            "joint_force_x_N": fx, "joint_force_y_N": fy, "joint_force_z_N": fz,
+            "joint_moment_x_N_m": float(out["m_x_N_m"]), "joint_moment_z_N_m": float(out["m_z_N_m"]),
+            "line_tension_N": float(out["line_tension_N"]), "airspeed_m_s": float(out["airspeed_m_s"]),
+            "alpha_rad": float(out["alpha_rad"]), "beta_rad": float(out["beta_rad"]),
+        }  # fmt: skip
+
+    def truth(self) -> dict:
+        """Truth record for the log: both bodies' state, wind, actuators."""
+        from ppf.sitl.model.dynamics import STATE_NAMES
+
+        x = self.sim.x
+        rec = {name: float(v) for name, v in zip(STATE_NAMES, x, strict=True)}
+        w = self._wind(self.t_s, x[0:3])
+        rec.update(
+            t_s=self.t_s,
+            wind_n_m_s=float(w[0]),
+            wind_e_m_s=float(w[1]),
+            wind_d_m_s=float(w[2]),
+            brake_left=float(self.sim.actuators[0]),
+            brake_right=float(self.sim.actuators[1]),
+            thrust_N=float(self.sim.actuators[2]),
+            command_delta_a=self.command[0],
+            command_thrust_N=self.command[2],
+        )
+        return rec
