@@ -21,25 +21,19 @@ replay renders the same screens every time.
 from __future__ import annotations
 
 import math
-import os
-import struct
 from collections import deque
 from dataclasses import dataclass, field
 
-os.environ.setdefault("MAVLINK20", "1")
-
 from pymavlink import mavutil
-from pymavlink.dialects.v20 import common as mavlink
 
-from ppf.autopilot.core import MODE_ENCODING
 from ppf.missions.geo import Home
+from ppf.protocol import inbound, statustext
+from ppf.protocol.dialect import enum_name, mavlink
+from ppf.protocol.ids import GCS
+from ppf.protocol.modes import mode_of
+from ppf.protocol.parameters import param_from_wire, param_name, value_bytes
+from ppf.protocol.severity import severity_name
 
-PPF_MODES = {code: mode.value for mode, code in MODE_ENCODING.items()}
-SEVERITY_NAMES = {
-    code: entry.name.removeprefix("MAV_SEVERITY_").lower()
-    for code, entry in mavlink.enums["MAV_SEVERITY"].items()
-    if entry.name.startswith("MAV_SEVERITY_") and entry.name != "MAV_SEVERITY_ENUM_END"
-}
 STATE_NAMES = {
     code: entry.name.removeprefix("MAV_STATE_").lower()
     for code, entry in mavlink.enums["MAV_STATE"].items()
@@ -48,59 +42,6 @@ STATE_NAMES = {
 HISTORY = 120  # samples kept per sparkline (at 5 Hz: the last 24 s)
 TRAIL = 3000  # track points kept (at 10 Hz: the last 5 minutes)
 INTERNAL_SERIES = ("lat_e1", "lat_sigma", "lat_z3", "alt_e1", "alt_sigma", "alt_z3", "xtrack_m")
-# MAV_PARAM_TYPE → (struct format, size) of the integer types, as packed bytewise.
-PARAM_INTS = {
-    mavlink.MAV_PARAM_TYPE_UINT8: "<B",
-    mavlink.MAV_PARAM_TYPE_INT8: "<b",
-    mavlink.MAV_PARAM_TYPE_UINT16: "<H",
-    mavlink.MAV_PARAM_TYPE_INT16: "<h",
-    mavlink.MAV_PARAM_TYPE_UINT32: "<I",
-    mavlink.MAV_PARAM_TYPE_INT32: "<i",
-}
-
-
-def param_from_wire(value: float, kind: int, bytewise: bool, raw: bytes | None = None) -> float:
-    """A PARAM_VALUE's float as the value it stands for: with bytewise encoding an integer type
-    is the integer in the float's first bytes (little-endian); otherwise the float is the value.
-    ``raw``: the field's 4 bytes as received (a float32 that is a signalling NaN does not survive
-    the trip through a Python float: its quiet bit gets set)."""
-    fmt = PARAM_INTS.get(kind)
-    if not bytewise or fmt is None:
-        return float(value)
-    raw = raw if raw is not None and len(raw) == 4 else struct.pack("<f", value)
-    return float(struct.unpack(fmt, raw[: struct.calcsize(fmt)])[0])
-
-
-def _value_bytes(msg) -> bytes | None:
-    """PARAM_VALUE's param_value field as received: the frame's first 4 payload bytes (after a
-    10-byte MAVLink 2 or 6-byte MAVLink 1 header), or None for a message not from the wire."""
-    frame = msg.get_msgbuf() if hasattr(msg, "get_msgbuf") else None
-    if not frame or frame[0] not in (0xFD, 0xFE):
-        return None
-    start, length = (10 if frame[0] == 0xFD else 6), frame[1]
-    return bytes(frame[start : start + min(4, length)]).ljust(4, b"\x00")  # v2 trims trailing zeros
-
-
-def param_to_wire(value: float, kind: int, bytewise: bool) -> float:
-    """The inverse, for PARAM_SET; raises ValueError for an integer type given a value that is
-    not a whole number within the type's range."""
-    fmt = PARAM_INTS.get(kind)
-    if fmt is None:
-        return float(value)
-    if value != int(value):
-        raise ValueError(f"{value:g} is not a whole number (an integer parameter)")
-    try:
-        raw = struct.pack(fmt, int(value)).ljust(4, b"\x00")
-    except struct.error:
-        raise ValueError(
-            f"{value:g} does not fit the parameter's {struct.calcsize(fmt) * 8}-bit type"
-        ) from None
-    if not bytewise:
-        return float(value)
-    wire = struct.unpack("<f", raw)[0]
-    if struct.pack("<f", wire) != raw:  # the bits are a signalling NaN, which a float cannot carry
-        raise ValueError(f"{value:g} cannot be sent bytewise through pymavlink (its bits are a NaN)")
-    return wire
 
 
 @dataclass
@@ -112,7 +53,7 @@ class Message:
 
     @property
     def severity_name(self) -> str:
-        return SEVERITY_NAMES.get(self.severity, str(self.severity))
+        return severity_name(self.severity)
 
 
 @dataclass
@@ -147,7 +88,7 @@ class LinkStats:
 class VehicleModel:
     """The vehicle as the GCS sees it; :meth:`handle` every received message."""
 
-    def __init__(self, gcs_ids: tuple[int, int] = (255, 190)) -> None:
+    def __init__(self, gcs_ids: tuple[int, int] = GCS) -> None:
         self.gcs_ids = gcs_ids
         self.target: tuple[int, int] | None = None  # (sysid, compid) of the vehicle, from its heartbeat
         self.link = LinkStats()
@@ -186,7 +127,7 @@ class VehicleModel:
         self.param_count = 0
         self.messages: deque[Message] = deque(maxlen=500)
         self.messages_total = 0  # ever added (the deque keeps the last 500)
-        self._chunks: dict[int, tuple[int, list[bytes]]] = {}
+        self._statustext = statustext.Joiner()
 
     # ---- input ------------------------------------------------------------------------------
 
@@ -203,7 +144,7 @@ class VehicleModel:
             return
         self.link.count(sender, seq)  # a message we cannot name still has its place in the sequence
         handler = getattr(self, f"_on_{kind.lower()}", None)
-        if handler is None or kind.startswith("UNKNOWN"):
+        if handler is None or inbound.check(msg) is not None:  # unknown, or telemetry that cannot be true
             return
         if self.target is None or sender == self.target or kind == "HEARTBEAT":
             handler(msg, now_s)
@@ -227,10 +168,10 @@ class VehicleModel:
         self.last_heartbeat_s = now_s
         self.autopilot, self.mav_type = msg.autopilot, msg.type
         self.ppf = msg.type == mavlink.MAV_TYPE_PARAFOIL
-        entry = mavlink.enums["MAV_TYPE"].get(msg.type)
-        self.vehicle_type = entry.name.removeprefix("MAV_TYPE_").lower() if entry else str(msg.type)
+        self.vehicle_type = enum_name("MAV_TYPE", msg.type).lower()
         if self.ppf:
-            self.mode = PPF_MODES.get(msg.custom_mode, f"custom 0x{msg.custom_mode:08x}")
+            mode = mode_of(msg.custom_mode)
+            self.mode = mode.value if mode is not None else f"custom 0x{msg.custom_mode:08x}"
         else:
             self.mode = mavutil.mode_string_v10(msg)
         self.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -315,44 +256,20 @@ class VehicleModel:
         self.capabilities = msg.capabilities
 
     def _on_param_value(self, msg, now_s: float) -> None:
-        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
-        value = param_from_wire(msg.param_value, msg.param_type, self.params_bytewise, _value_bytes(msg))
-        self.params[name.rstrip("\x00")] = Param(value, msg.param_index, msg.param_type)
+        value = param_from_wire(msg.param_value, msg.param_type, self.params_bytewise, value_bytes(msg))
+        self.params[param_name(msg.param_id)] = Param(value, msg.param_index, msg.param_type)
         self.param_count = msg.param_count
 
     def _on_statustext(self, msg, now_s: float) -> None:
-        """MAVLink 2 chunks (same ``id``, ``chunk_seq`` 0, 1, ...) are joined as bytes and decoded
-        as UTF-8; a chunk shorter than 50 bytes is the last (the spec's NUL terminator)."""
-        data = _statustext_bytes(msg)
-        text_id, chunk = getattr(msg, "id", 0), getattr(msg, "chunk_seq", 0)
-        if text_id == 0:
-            self.add_message(Message(now_s, msg.severity, data.decode("utf-8", "replace"), "vehicle"))
-            return
-        severity, parts = self._chunks.get(text_id, (msg.severity, []))
-        if chunk != len(parts):  # a chunk was lost: show what came, marked, and start again
-            if parts:
-                text = b"".join(parts).decode("utf-8", "replace") + " [...]"
-                self.add_message(Message(now_s, severity, text, "vehicle"))
-            severity, parts = msg.severity, []
-            if chunk != 0:
-                data = b"[...] " + data
-        parts.append(data)
-        if len(data) < 50:
-            self._chunks.pop(text_id, None)
-            self.add_message(Message(now_s, severity, b"".join(parts).decode("utf-8", "replace"), "vehicle"))
-        else:
-            self._chunks[text_id] = (severity, parts)
+        """MAVLink 2 chunks are joined (:class:`ppf.protocol.statustext.Joiner`)."""
+        for severity, text in self._statustext.feed(msg):
+            self.add_message(Message(now_s, severity, text, "vehicle"))
 
     def _on_command_ack(self, msg, now_s: float) -> None:
         if msg.result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
-            entry = mavlink.enums["MAV_CMD"].get(msg.command)
-            name = entry.name.removeprefix("MAV_CMD_") if entry else str(msg.command)
-            result = mavlink.enums["MAV_RESULT"].get(msg.result)
-            self.event(
-                now_s,
-                f"{name} refused: {result.name if result else msg.result}",
-                mavlink.MAV_SEVERITY_WARNING,
-            )
+            name = enum_name("MAV_CMD", msg.command)
+            result = enum_name("MAV_RESULT", msg.result, prefix="")
+            self.event(now_s, f"{name} refused: {result}", mavlink.MAV_SEVERITY_WARNING)
 
     # ---- views ------------------------------------------------------------------------------
 
@@ -387,15 +304,3 @@ def _header(msg) -> tuple[tuple[int, int], int] | None:
     if len(buf) >= 6 and buf[0] == 0xFE:  # MAVLink 1: STX len seq sys comp id
         return (buf[3], buf[4]), buf[2]
     return None
-
-
-def _statustext_bytes(msg) -> bytes:
-    """The text field's bytes as sent (pymavlink decodes it as ASCII, losing UTF-8), read from
-    the frame: the payload's bytes 1..50, after the severity byte, up to the first NUL."""
-    buf = bytes(msg.get_msgbuf() or b"")
-    if len(buf) >= 11 and buf[0] == 0xFD:  # MAVLink 2: 10-byte header, then the payload
-        return buf[10 : 10 + buf[1]][1:51].split(b"\0", 1)[0]
-    if len(buf) >= 7 and buf[0] == 0xFE:  # MAVLink 1: 6-byte header
-        return buf[6 : 6 + buf[1]][1:51].split(b"\0", 1)[0]
-    text = msg.text if isinstance(msg.text, str) else msg.text.decode("utf-8", "replace")
-    return text.rstrip("\x00").encode("utf-8")

@@ -21,8 +21,8 @@ import re
 from collections.abc import Mapping
 from pathlib import Path
 
-FLOAT32_MAX = 3.4028234663852886e38  # MAVLink carries parameters and item fields as float32
-INTEGER_TYPES = frozenset(range(1, 9))  # MAV_PARAM_TYPE UINT8 .. INT64 (9, 10: REAL32, REAL64)
+from ppf.protocol.parameters import FLOAT32_MAX, INTEGER_TYPES
+
 _NAME = re.compile(r"^[A-Za-z0-9_]{1,16}$")
 
 

@@ -5,45 +5,22 @@ the item → MISSION_ACK) and download (MISSION_REQUEST_LIST → MISSION_COUNT �
 item, with retries → send MISSION_ACK). Messages in, messages out, the wall clock passed in:
 ``ppf fly`` and the ground station drive the same objects, and tests drive them directly.
 
-Timeouts follow mavlink.md: 1.5 s for the first answer, 250 ms per item, 5 retries.
+Timeouts are the MAVLink mission protocol's (docs/mavlink.md §7.1): 1.5 s for the first answer,
+250 ms per item, 5 retries.
 """
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import common as mavlink
-
 from ppf.missions.model import MissionItem
+from ppf.protocol.dialect import mavlink
+from ppf.protocol.ids import VEHICLE
+from ppf.protocol.missions import MISSION, item_from_message, item_message, result_name
 
 FIRST_TIMEOUT_S = 1.5
 ITEM_TIMEOUT_S = 0.25
 RETRIES = 5
-MISSION = mavlink.MAV_MISSION_TYPE_MISSION
-RESULT_NAMES = {code: entry.name for code, entry in mavlink.enums["MAV_MISSION_RESULT"].items()}
-
-
-def result_name(code: int) -> str:
-    return RESULT_NAMES.get(code, f"MAV_MISSION_RESULT {code}")
-
-
-def item_int_message(target: tuple[int, int], seq: int, item: MissionItem, current: int = 0):
-    return mavlink.MAVLink_mission_item_int_message(
-        *target, seq, item.frame, item.command, current, item.autocontinue,
-        item.param1, item.param2, item.param3, item.param4,
-        round(item.x * 1e7), round(item.y * 1e7), item.z, MISSION,
-    )  # fmt: skip
-
-
-def item_from_message(msg) -> MissionItem:
-    scale = 1e7 if msg.get_type() == "MISSION_ITEM_INT" else 1.0
-    return MissionItem(
-        int(msg.command), msg.x / scale, msg.y / scale, float(msg.z), int(msg.frame),
-        float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4), int(msg.autocontinue),
-    )  # fmt: skip
 
 
 class _Transfer:
@@ -76,7 +53,7 @@ class _Transfer:
 class MissionUpload(_Transfer):
     """Upload ``items`` to ``target`` = (sysid, compid). Check :attr:`done` and :attr:`error`."""
 
-    def __init__(self, items: Sequence[MissionItem], target: tuple[int, int] = (1, 1)) -> None:
+    def __init__(self, items: Sequence[MissionItem], target: tuple[int, int] = VEHICLE) -> None:
         super().__init__(target)
         self.items = list(items)
         self.sent: set[int] = set()
@@ -100,14 +77,7 @@ class MissionUpload(_Transfer):
             if not 0 <= msg.seq < len(self.items):
                 return self._fail(f"the vehicle asked for item {msg.seq} of {len(self.items)}")
             self.sent.add(msg.seq)
-            if kind == "MISSION_REQUEST_INT":
-                reply = item_int_message(self.target, msg.seq, self.items[msg.seq])
-            else:
-                i = self.items[msg.seq]
-                reply = mavlink.MAVLink_mission_item_message(
-                    *self.target, msg.seq, i.frame, i.command, 0, i.autocontinue,
-                    i.param1, i.param2, i.param3, i.param4, i.x, i.y, i.z, MISSION,
-                )  # fmt: skip
+            reply = item_message(self.target, msg.seq, self.items[msg.seq], 0, kind == "MISSION_REQUEST_INT")
             self.last, self.retries = [reply], 0
             self.deadline_s = now_s + FIRST_TIMEOUT_S  # the vehicle times the items; we wait
             return [reply]
@@ -121,7 +91,7 @@ class MissionUpload(_Transfer):
 class MissionDownload(_Transfer):
     """Download the mission from ``target``; :attr:`items` when :attr:`done` without error."""
 
-    def __init__(self, target: tuple[int, int] = (1, 1)) -> None:
+    def __init__(self, target: tuple[int, int] = VEHICLE) -> None:
         super().__init__(target)
         self.count: int | None = None
         self.items: list[MissionItem] = []

@@ -32,12 +32,14 @@ from pathlib import Path
 import numpy as np
 
 from ppf.missions.geo import DEFAULT_HOME, Home
+from ppf.protocol import inbound, topics
+from ppf.protocol.ids import VEHICLE
+from ppf.protocol.nmea import sentences
 from ppf.sitl.model import PAPER_INITIAL_STATE, default_params, load_params
 from ppf.sitl.wind import Gust1Cos, parse_wind
 from ppf.telemetry import TelemetryLog
-from ppf.telemetry.link import Link, LinkError
+from ppf.transport import Link, LinkError
 
-from .nmea import sentences
 from .sensors import SensorConfig
 from .vehicle import SitlVehicle, VehicleConfig
 
@@ -209,7 +211,7 @@ def build(args: argparse.Namespace) -> tuple[SitlVehicle, SitlOptions]:
 def run(args: argparse.Namespace) -> int:
     vehicle, options = build(args)
     try:
-        link = Link(options.link, 1, 1, options.baud)
+        link = Link(options.link, *VEHICLE, options.baud)
     except LinkError as exc:
         raise ValueError(str(exc)) from None
     log = TelemetryLog(options.log, source="ppf sitl") if options.log else None
@@ -236,6 +238,7 @@ class Loop:
         self.selector.register(link.fileno(), selectors.EVENT_READ)
         self.answered = False
         self.stopping = False
+        self.dropped = 0  # frames refused by the inbound check (not a common.xml message, or out of range)
 
     def request_stop(self, signum=None, frame=None) -> None:
         self.stopping = True
@@ -248,33 +251,41 @@ class Loop:
         if self.log is not None:
             t = self.t_ns()
             for raw, msg in zip(frames, msgs, strict=True):
-                self.log.frame("vehicle", "out", t, raw, msg)
+                self.log.frame(topics.VEHICLE_LINK, "out", t, raw, msg)
 
     def receive(self) -> None:
         for msg in self.link.receive():
-            if self.log is not None:
-                self.log.frame("vehicle", "in", self.t_ns(), msg.get_msgbuf(), msg)
-            if msg.get_type() == "HIL_ACTUATOR_CONTROLS":
-                if self.options.realtime or msg.time_usec == self.vehicle.time_us:
-                    self.vehicle.apply_hil_controls(msg)
-                    self.answered = True
-                continue
-            try:
-                replies = self.vehicle.handle(msg)
+            try:  # everything one frame touches, under one guard: no frame ends the simulation
+                self._handle(msg)
             except Exception as exc:
                 self.vehicle.warnings.append(f"error handling {msg.get_type()}: {type(exc).__name__}: {exc}")
-                replies = []
-            if replies:
-                self.send(replies)
-            if not self.options.realtime and self.vehicle.outputs_complete:
-                self.answered = True  # a hardware backend's command set (ppf autopilot --lockstep)
         self.report()
+
+    def _handle(self, msg) -> None:
+        if self.log is not None:
+            self.log.frame(topics.VEHICLE_LINK, "in", self.t_ns(), msg.get_msgbuf(), msg)
+        reason = inbound.check(msg)
+        if reason is not None:
+            self.dropped += 1
+            if self.dropped == 1 or self.dropped % 1000 == 0:
+                self.vehicle.warnings.append(f"dropped {reason} ({self.dropped} so far)")
+            return
+        if msg.get_type() == "HIL_ACTUATOR_CONTROLS":
+            if self.options.realtime or msg.time_usec == self.vehicle.time_us:
+                self.vehicle.apply_hil_controls(msg)
+                self.answered = True
+            return
+        replies = self.vehicle.handle(msg)
+        if replies:
+            self.send(replies)
+        if not self.options.realtime and self.vehicle.outputs_complete:
+            self.answered = True  # a hardware backend's command set (ppf autopilot --lockstep)
 
     def report(self) -> None:
         for text in self.vehicle.warnings:
             print(f"ppf sitl: {text}", file=sys.stderr)
             if self.log is not None:
-                self.log.json("/sitl/events", self.t_ns(), {"text": text})
+                self.log.json(topics.SITL_EVENTS, self.t_ns(), {"text": text})
         self.vehicle.warnings.clear()
 
     def send_nmea(self) -> None:
@@ -282,18 +293,23 @@ class Loop:
         if nmea is None or not nmea.due(v.t_s):
             return
         fix = v.cfg.gps_fix and not any(start <= v.t_s < end for start, end in v.gps_outages)
-        nmea.write(sentences(v.sensors.sample(v.t_s, v.sim.x), v.home, fix, v.cfg.satellites))
+        sample = v.sensors.sample(v.t_s, v.sim.x)
+        nmea.write(
+            sentences(
+                sample.t_s, sample.position_ned_m, sample.velocity_ned_m_s, v.home, fix, v.cfg.satellites
+            )
+        )
 
     def log_truth(self) -> None:
         if self.log is None:
             return
         t = self.t_ns()
         truth = self.vehicle.truth()
-        self.log.json("/sitl/truth", t, truth)
+        self.log.json(topics.SITL_TRUTH, t, truth)
         if self.vehicle.tick % 5 == 0:  # 10 Hz at the default tick rate
-            self.log.json("/sitl/loads", t, self.vehicle.loads())
+            self.log.json(topics.SITL_LOADS, t, self.vehicle.loads())
             lat, lon, alt = self.vehicle.home.to_global(truth["x_N_m"], truth["y_E_m"], truth["z_D_m"])
-            self.log.location("/sitl/track", t, lat, lon, alt)
+            self.log.location(topics.SITL_TRACK, t, lat, lon, alt)
 
     def wait(self, timeout_s: float, until_answered: bool = False) -> None:
         """Handle what arrives until ``timeout_s`` has passed (or the tick's answer came)."""

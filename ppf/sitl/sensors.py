@@ -1,32 +1,19 @@
-"""What the vehicle's sensors report, and how a flight controller puts it on the wire.
+"""What the vehicle's sensors report: the truth state sampled at a fixed rate and held.
 
-Owns two things, both pure (no sockets, no clock; the RNG is seeded here and passed nothing
-global):
-
-- :class:`Sensors`: samples the truth state at a fixed rate and holds the sample between
-  ticks — position, NED velocity and payload attitude, with optional seeded GPS noise. The
-  in-process experiments and the SITL process use this one class, so both see the same
-  numbers.
-- The MAVLink field encoding a Pixhawk applies (``*_fields`` functions): lat/lon in 1e-7°,
-  altitudes in mm, velocities in cm/s, angles as float32, time in ms. The autopilot's link
-  layer (``autopilot.link.decode``) inverts it. Keeping the quantisation in plain functions
-  lets an in-process run apply exactly what MAVLink does without a socket.
+Owns :class:`Sensors`, pure (no sockets, no clock; its RNG is seeded from its configuration):
+position, NED velocity, payload attitude and body rates, with optional seeded GPS noise. The
+in-process experiments and the SITL process use this one class, so both see the same numbers;
+how a flight controller puts a sample on the wire is :mod:`ppf.protocol.sensors`.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass
 
 import numpy as np
 
-from ppf.missions.geo import Home
-from ppf.missions.geometry import wrap_pi
 from ppf.sitl.model.dynamics import velocity_ned_of
-
-GPS_FIX_3D = 3
-GPS_NO_FIX = 1
 
 
 @dataclass(frozen=True)
@@ -84,75 +71,3 @@ class Sensors:
             )
             self.next_t = (self.next_t if math.isfinite(self.next_t) else t_s) + self.period
         return self.last
-
-
-# ---- MAVLink encoding (what a flight controller sends) -------------------------------------------
-
-
-def f32(value: float) -> float:
-    """``value`` rounded to float32, as a MAVLink float field carries it."""
-    return struct.unpack("<f", struct.pack("<f", value))[0]
-
-
-def time_boot_ms(t_s: float) -> int:
-    return round(t_s * 1000.0)
-
-
-def attitude_fields(t_ms: int, s: SensorSample) -> dict:
-    """ATTITUDE (30): float32 angles, yaw wrapped to (−π, π]."""
-    roll, pitch, yaw = s.attitude_rad
-    p, q, r = s.rates_rad_s
-    return {
-        "time_boot_ms": t_ms,
-        "roll": f32(roll),
-        "pitch": f32(pitch),
-        "yaw": f32(wrap_pi(yaw)),
-        "rollspeed": f32(p),
-        "pitchspeed": f32(q),
-        "yawspeed": f32(r),
-    }
-
-
-def _cm_s(v: float) -> int:
-    return max(-32767, min(32767, round(v * 100.0)))
-
-
-def global_position_fields(t_ms: int, s: SensorSample, home: Home) -> dict:
-    """GLOBAL_POSITION_INT (33): lat/lon 1e-7°, alt AMSL and relative in mm, velocity cm/s,
-    heading (of the velocity over ground here, as no compass is modelled) in centidegrees."""
-    n, e, d = s.position_ned_m
-    lat, lon, alt = home.to_global(n, e, d)
-    vn, ve, vd = s.velocity_ned_m_s
-    hdg = math.degrees(math.atan2(ve, vn)) % 360.0
-    return {
-        "time_boot_ms": t_ms,
-        "lat": round(lat * 1e7),
-        "lon": round(lon * 1e7),
-        "alt": round(alt * 1000.0),
-        "relative_alt": round(-d * 1000.0),
-        "vx": _cm_s(vn),
-        "vy": _cm_s(ve),
-        "vz": _cm_s(vd),
-        "hdg": round(hdg * 100.0) % 36000,
-    }
-
-
-def gps_raw_fields(t_us: int, s: SensorSample, home: Home, fix: bool = True, satellites: int = 12) -> dict:
-    """GPS_RAW_INT (24): fix type, position, ground speed and course over ground."""
-    n, e, d = s.position_ned_m
-    lat, lon, alt = home.to_global(n, e, d)
-    vn, ve, _ = s.velocity_ned_m_s
-    speed = math.hypot(vn, ve)
-    cog = math.degrees(math.atan2(ve, vn)) % 360.0
-    return {
-        "time_usec": t_us,
-        "fix_type": GPS_FIX_3D if fix else GPS_NO_FIX,
-        "lat": round(lat * 1e7) if fix else 0,
-        "lon": round(lon * 1e7) if fix else 0,
-        "alt": round(alt * 1000.0) if fix else 0,
-        "eph": 80,  # HDOP 0.8 (×100)
-        "epv": 120,
-        "vel": min(65534, round(speed * 100.0)),
-        "cog": round(cog * 100.0) % 36000,
-        "satellites_visible": satellites if fix else 0,
-    }

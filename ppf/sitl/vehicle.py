@@ -3,7 +3,7 @@
 Owns the model run on control ticks (:class:`~sitl.model.Simulator`, wind, sensors), the
 MAVLink messages a Pixhawk would send about it, and what it does with what it receives:
 
-- Telemetry per tick, as a *bundle* (mavlink.md, lockstep): ATTITUDE, GLOBAL_POSITION_INT and
+- Telemetry per tick, as a *bundle* (lockstep: docs/mavlink.md §3.5): ATTITUDE, GLOBAL_POSITION_INT and
   GPS_RAW_INT when due, SERVO_OUTPUT_RAW, HEARTBEAT, HOME_POSITION, and SYSTEM_TIME last,
   whose ``time_boot_ms`` is the tick's sim time. Rates follow SET_MESSAGE_INTERVAL.
 - HIL_ACTUATOR_CONTROLS (the ``sitl`` backend): controls[0..2] = left brake, right brake,
@@ -28,27 +28,26 @@ and moves the bytes. Everything here runs on sim time.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 
-os.environ.setdefault("MAVLINK20", "1")
-
 import numpy as np
-from pymavlink.dialects.v20 import common as mavlink
 
 from ppf.missions.geo import Home
-from ppf.sitl.model import Params, Simulator
-from ppf.telemetry.link import param_name
-
-from .sensors import (
-    SensorConfig,
-    Sensors,
+from ppf.protocol import actuators
+from ppf.protocol.dialect import mavlink
+from ppf.protocol.ids import VEHICLE
+from ppf.protocol.parameters import param_name
+from ppf.protocol.sensors import (
     attitude_fields,
     global_position_fields,
     gps_raw_fields,
+    home_position_message,
     time_boot_ms,
 )
+from ppf.sitl.model import Params, Simulator
+
+from .sensors import SensorConfig, Sensors
 
 WindFn = Callable[[float, np.ndarray], np.ndarray]
 
@@ -62,8 +61,8 @@ DEFAULT_INTERVALS_US = {
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 2_000_000,
 }
 MAX_INTERVAL_US = 60_000_000
-SERVO_OUTPUTS = {1: 0, 2: 1, 3: 2}  # servo number → (left brake, right brake, throttle) index
-PWM_MIN_US, PWM_MAX_US = 1000, 2000
+# Servos 1, 2, 3 are the left brake, the right brake and the throttle, at PWM 1000–2000 µs.
+OUTPUTS = actuators.OutputMap()
 
 SIM_PARAMS = {  # name: (default, min, max)
     "SIM_WIND_SPD": (0.0, 0.0, 30.0),
@@ -72,19 +71,19 @@ SIM_PARAMS = {  # name: (default, min, max)
 }
 
 
-def command_from_hil_controls(controls, thrust_max_N: float) -> tuple[tuple[float, float, float], list[str]]:
-    """(δa, δs, T_N) from HIL_ACTUATOR_CONTROLS controls, and the warnings about them.
-
-    Raises ValueError for a non-finite control (the caller keeps its last good command)."""
+def command_from_controls(
+    controls, thrust_max_N: float, source: str = "HIL_ACTUATOR_CONTROLS"
+) -> tuple[tuple[float, float, float], list[str]]:
+    """The model's input (δa, δs, T_N) from the three outputs (left brake, right brake, throttle
+    in 0..1), and the warnings about them: out of range is clamped. Raises ValueError for a
+    non-finite output (the caller keeps its last good command)."""
     left, right, throttle = (float(c) for c in controls[:3])
     if not all(math.isfinite(v) for v in (left, right, throttle)):
-        raise ValueError(f"HIL_ACTUATOR_CONTROLS: non-finite control ({left}, {right}, {throttle}) ignored")
+        raise ValueError(f"{source}: non-finite control ({left}, {right}, {throttle}) ignored")
     warnings = []
     clamped = tuple(min(1.0, max(0.0, v)) for v in (left, right, throttle))
     if clamped != (left, right, throttle):
-        warnings.append(
-            f"HIL_ACTUATOR_CONTROLS: ({left:.3g}, {right:.3g}, {throttle:.3g}) outside 0..1, clamped"
-        )
+        warnings.append(f"{source}: ({left:.3g}, {right:.3g}, {throttle:.3g}) outside 0..1, clamped")
     left, right, throttle = clamped
     return (right - left, min(left, right), throttle * thrust_max_N), warnings
 
@@ -122,7 +121,7 @@ class SitlVehicle:
         self.sim_params = {name: spec[0] for name, spec in SIM_PARAMS.items()}
         self.sim = Simulator(params, np.asarray(x0, dtype=float), wind=self._wind, dt_s=self.cfg.dt_s)
         self.sensors = Sensors(sensors or SensorConfig(rate_hz=self.cfg.tick_hz))
-        self.mav = mav or mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        self.mav = mav or mavlink.MAVLink(None, *VEHICLE)
         self.intervals_us = dict(DEFAULT_INTERVALS_US)
         self.next_due_us: dict[int, int] = {}
         self.requested: set[int] = set()
@@ -176,20 +175,21 @@ class SitlVehicle:
         self.outputs_set.clear()
         t_s, t_ms, t_us = self.t_s, time_boot_ms(self.t_s), self.time_us
         sample = self.sensors.sample(t_s, self.sim.x)
+        pos, vel = sample.position_ned_m, sample.velocity_ned_m_s
         out = []
         if self._due(mavlink.MAVLINK_MSG_ID_HEARTBEAT):
             out.append(self.heartbeat())
         if self._due(mavlink.MAVLINK_MSG_ID_HOME_POSITION):
             out.append(self.home_position())
         if self._due(mavlink.MAVLINK_MSG_ID_ATTITUDE):
-            out.append(mavlink.MAVLink_attitude_message(**attitude_fields(t_ms, sample)))
+            fields = attitude_fields(t_ms, sample.attitude_rad, sample.rates_rad_s)
+            out.append(mavlink.MAVLink_attitude_message(**fields))
         fix = self.cfg.gps_fix and not any(start <= t_s < end for start, end in self.gps_outages)
         if self._due(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT) and fix:
-            out.append(
-                mavlink.MAVLink_global_position_int_message(**global_position_fields(t_ms, sample, self.home))
-            )
+            fields = global_position_fields(t_ms, pos, vel, self.home)
+            out.append(mavlink.MAVLink_global_position_int_message(**fields))
         if self._due(mavlink.MAVLINK_MSG_ID_GPS_RAW_INT):
-            f = gps_raw_fields(t_us, sample, self.home, fix, self.cfg.satellites)
+            f = gps_raw_fields(t_us, pos, vel, self.home, fix, self.cfg.satellites)
             out.append(mavlink.MAVLink_gps_raw_int_message(**f))
         if self._due(mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW):
             out.append(self.servo_output_raw())
@@ -207,11 +207,7 @@ class SitlVehicle:
         )
 
     def home_position(self):
-        h = self.home
-        return mavlink.MAVLink_home_position_message(
-            round(h.lat_deg * 1e7), round(h.lon_deg * 1e7), round(h.alt_m * 1000), 0.0, 0.0, 0.0,
-            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, self.time_us,
-        )  # fmt: skip
+        return home_position_message(self.home, self.time_us)
 
     def servo_output_raw(self):
         """The applied outputs as PWM 1000–2000 µs: 1 left brake, 2 right brake, 3 throttle."""
@@ -225,45 +221,44 @@ class SitlVehicle:
     @property
     def outputs_complete(self) -> bool:
         """Every output has been commanded since the last bundle: a lockstep tick's answer."""
-        return len(self.outputs_set) == len(SERVO_OUTPUTS)
+        return len(self.outputs_set) == 3
 
     def apply_hil_controls(self, msg) -> None:
-        self._apply_controls(msg.controls[:3], "HIL_ACTUATOR_CONTROLS")
+        self.apply(actuators.decode(msg, OUTPUTS))
 
-    def _apply_controls(self, controls, source: str, outputs: tuple[int, ...] = (0, 1, 2)) -> bool:
-        """Apply (left, right, throttle) in 0..1; NaN → ignored, out of range → clamped.
-        ``outputs`` are the indices this message commanded."""
-        try:
-            self.command, warnings = command_from_hil_controls(controls, self.params.thrust_max)
-        except ValueError as exc:
-            self.warnings.append(str(exc).replace("HIL_ACTUATOR_CONTROLS", source))
-            return False
-        self.controls = tuple(min(1.0, max(0.0, float(c))) for c in controls[:3])
-        self.warnings += [w.replace("HIL_ACTUATOR_CONTROLS", source) for w in warnings]
-        self.outputs_set.update(outputs)
-        return True
-
-    def _set_output(self, index: int, value: float, source: str) -> bool:
+    def apply(self, setting: actuators.ActuatorSetting) -> bool:
+        """Set the outputs a message commands; NaN → the message is ignored, out of range →
+        clamped, each with a warning."""
         controls = list(self.controls)
-        controls[index] = value
-        return self._apply_controls(controls, source, (index,))
+        for index, value in setting.values.items():
+            controls[index] = value
+        try:
+            self.command, warnings = command_from_controls(controls, self.params.thrust_max, setting.source)
+        except ValueError as exc:
+            self.warnings.append(str(exc))
+            return False
+        self.controls = tuple(min(1.0, max(0.0, float(c))) for c in controls)
+        self.warnings += warnings
+        self.outputs_set.update(setting.commanded)
+        return True
 
     def handle(self, msg) -> list:
         """Replies to a message from the autopilot (actuator messages are applied, no reply)."""
         kind = msg.get_type()
-        if kind == "HIL_ACTUATOR_CONTROLS":
-            self.apply_hil_controls(msg)
-        elif kind == "COMMAND_LONG":
-            return [self._command(msg)]
-        elif kind == "RC_CHANNELS_OVERRIDE":
-            for index, raw in enumerate((msg.chan1_raw, msg.chan2_raw, msg.chan3_raw)):
-                if raw not in (0, 65535):  # 0 releases, UINT16_MAX ignores: both leave it as it is
-                    self._set_output(
-                        index, (raw - PWM_MIN_US) / (PWM_MAX_US - PWM_MIN_US), "RC_CHANNELS_OVERRIDE"
-                    )
-        elif kind == "PARAM_REQUEST_LIST":
+        try:
+            setting = actuators.decode(msg, OUTPUTS)
+        except actuators.ActuatorError:
+            return [self._ack(msg, mavlink.MAV_RESULT_DENIED)]
+        if setting is not None:
+            ok = self.apply(setting)
+            if kind != "COMMAND_LONG":
+                return []
+            return [self._ack(msg, mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED)]
+        if kind == "COMMAND_LONG":
+            return [self._ack(msg, self._command(msg))]
+        if kind == "PARAM_REQUEST_LIST":
             return [self._param_value(name) for name in SIM_PARAMS]
-        elif kind == "PARAM_REQUEST_READ":
+        if kind == "PARAM_REQUEST_READ":
             name = param_name(msg.param_id)
             if name in SIM_PARAMS:
                 return [self._param_value(name)]
@@ -273,53 +268,35 @@ class SitlVehicle:
             return self._param_set(msg)
         return []
 
-    def _command(self, msg):
-        result = mavlink.MAV_RESULT_UNSUPPORTED
-        if msg.command == mavlink.MAV_CMD_DO_SET_SERVO:
-            servo, pwm = msg.param1, msg.param2
-            if not (math.isfinite(servo) and math.isfinite(pwm)) or int(servo) not in SERVO_OUTPUTS:
-                result = mavlink.MAV_RESULT_DENIED
-            else:
-                fraction = (pwm - PWM_MIN_US) / (PWM_MAX_US - PWM_MIN_US)
-                ok = self._set_output(SERVO_OUTPUTS[int(servo)], fraction, f"DO_SET_SERVO {int(servo)}")
-                result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
-        elif msg.command == mavlink.MAV_CMD_DO_SET_ACTUATOR:
-            values = (msg.param1, msg.param2, msg.param3)
-            if msg.param7 != 0:  # only actuator set 1 is wired
-                result = mavlink.MAV_RESULT_DENIED
-            else:
-                controls = [
-                    (v + 1.0) / 2.0 if math.isfinite(v) else c
-                    for v, c in zip(values, self.controls, strict=True)
-                ]
-                ok = self._apply_controls(controls, "DO_SET_ACTUATOR")
-                result = mavlink.MAV_RESULT_ACCEPTED if ok else mavlink.MAV_RESULT_DENIED
-        elif msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            msg_id = int(msg.param1) if math.isfinite(msg.param1) else -1
-            interval = msg.param2
-            if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME and math.isfinite(interval):
-                result = mavlink.MAV_RESULT_ACCEPTED  # sent every tick regardless: the bundle's end marker
-            elif not math.isfinite(interval) or msg_id not in DEFAULT_INTERVALS_US:
-                result = mavlink.MAV_RESULT_DENIED
-            else:
-                if interval == -1:
-                    self.intervals_us[msg_id] = -1
-                elif interval == 0:
-                    self.intervals_us[msg_id] = DEFAULT_INTERVALS_US[msg_id]
-                else:
-                    self.intervals_us[msg_id] = int(min(max(interval, 0), MAX_INTERVAL_US))
-                self.next_due_us.pop(msg_id, None)
-                result = mavlink.MAV_RESULT_ACCEPTED
-        elif msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            msg_id = int(msg.param1) if math.isfinite(msg.param1) else -1
-            if msg_id in DEFAULT_INTERVALS_US:
-                self.requested.add(msg_id)
-                result = mavlink.MAV_RESULT_ACCEPTED
-            else:
-                result = mavlink.MAV_RESULT_DENIED
+    def _ack(self, msg, result: int):
         return mavlink.MAVLink_command_ack_message(
             msg.command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
         )
+
+    def _command(self, msg) -> int:
+        """The MAV_RESULT of a COMMAND_LONG that is not an actuator command."""
+        if msg.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            msg_id = int(msg.param1) if math.isfinite(msg.param1) else -1
+            interval = msg.param2
+            if msg_id == mavlink.MAVLINK_MSG_ID_SYSTEM_TIME and math.isfinite(interval):
+                return mavlink.MAV_RESULT_ACCEPTED  # sent every tick regardless: the bundle's end marker
+            if not math.isfinite(interval) or msg_id not in DEFAULT_INTERVALS_US:
+                return mavlink.MAV_RESULT_DENIED
+            if interval == -1:
+                self.intervals_us[msg_id] = -1
+            elif interval == 0:
+                self.intervals_us[msg_id] = DEFAULT_INTERVALS_US[msg_id]
+            else:
+                self.intervals_us[msg_id] = int(min(max(interval, 0), MAX_INTERVAL_US))
+            self.next_due_us.pop(msg_id, None)
+            return mavlink.MAV_RESULT_ACCEPTED
+        if msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            msg_id = int(msg.param1) if math.isfinite(msg.param1) else -1
+            if msg_id in DEFAULT_INTERVALS_US:
+                self.requested.add(msg_id)
+                return mavlink.MAV_RESULT_ACCEPTED
+            return mavlink.MAV_RESULT_DENIED
+        return mavlink.MAV_RESULT_UNSUPPORTED
 
     def _param_value(self, name: str):
         index = list(SIM_PARAMS).index(name)
@@ -352,7 +329,7 @@ class SitlVehicle:
             self.warnings.append(f"ground contact at t = {self.t_s:.2f} s: the simulation stops")
 
     def loads(self) -> dict:
-        """Joint loads and canopy air data for the log (model.md: F_c on the canopy, c-axes)."""
+        """Joint loads and canopy air data for the log (docs/model.md: F_c on the canopy, c-axes)."""
         from ppf.sitl.model.dynamics import canopy_outputs
 
         left, right, thrust = self.sim.actuators

@@ -60,6 +60,8 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
+from ppf.protocol.topics import mavlink_topic
+
 if not hasattr(Writer, "flush"):
     raise ImportError("telemetry needs mcap >= 1.6 (Writer.flush) to bound what a killed writer loses")
 
@@ -209,13 +211,14 @@ class TelemetryLog:
         """
         self._check_open()
         stamp = _check_stamp(t_ns)
-        topic = _mavlink_topic(link, direction)
+        topic = mavlink_topic(link, direction)
         frame_bytes = _check_frame(raw)
         records = [(topic, MAVLINK2_ENCODING, "", frame_bytes)]
         if msg is not None:
             if not (hasattr(msg, "to_dict") and hasattr(msg, "get_type")):
                 raise ValueError(f"msg must be a decoded pymavlink message, got {type(msg).__name__}")
-            records.append((f"{topic}/{msg.get_type()}", JSON_ENCODING, "", _encode_json(msg.to_dict())))
+            decoded = _encode_json(msg.to_dict())
+            records.append((mavlink_topic(link, direction, msg.get_type()), JSON_ENCODING, "", decoded))
         # Resolve every channel before writing, so a refused one leaves no half-logged frame.
         channel_ids = [self._channel(topic_, encoding, schema) for topic_, encoding, schema, _ in records]
         for channel_id, (_, _, _, data) in zip(channel_ids, records, strict=True):
@@ -395,6 +398,23 @@ def read_log(path: str | os.PathLike[str]) -> LogContents:
         return _read_truncated(f)
 
 
+def load_log(path: str | os.PathLike[str]) -> LogContents:
+    """:func:`read_log` for a file a user named: every failure is one ValueError naming it."""
+    try:
+        return read_log(path)
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ValueError(f"{path}: is a directory, not an MCAP log") from None
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read it: {exc.strerror or exc}") from None
+    except (McapError, struct.error, zstandard.ZstdError, EOFError) as exc:
+        raise ValueError(f"{path}: not a readable MCAP log ({type(exc).__name__}: {exc})") from None
+    except ValueError as exc:
+        text = str(exc)
+        raise ValueError(text if str(path) in text else f"{path}: {text}") from None
+
+
 def mavlink_frames(
     path: str | os.PathLike[str], link: str | None = None, direction: str | None = None
 ) -> Iterator[tuple[int, bytes]]:
@@ -405,7 +425,7 @@ def mavlink_frames(
     if direction not in (None, "in", "out"):
         raise ValueError(f"direction must be None, 'in' or 'out', got {direction!r}")
     if link is not None:
-        _mavlink_topic(link, "in")
+        mavlink_topic(link, "in")
     for record in read_log(path).records:
         if record.message_encoding != MAVLINK2_ENCODING:
             continue
@@ -497,14 +517,6 @@ def _check_stamp(t_ns: object) -> int:
 def _check_topic(topic: object) -> None:
     if not isinstance(topic, str) or not topic:
         raise ValueError(f"topic must be a non-empty string, got {topic!r}")
-
-
-def _mavlink_topic(link: object, direction: object) -> str:
-    if not isinstance(link, str) or not link or "/" in link:
-        raise ValueError(f"link must be a non-empty name without '/', got {link!r}")
-    if direction not in ("in", "out"):
-        raise ValueError(f"direction must be 'in' or 'out', got {direction!r}")
-    return f"/mavlink/{link}/{direction}"
 
 
 def _check_frame(raw: object) -> bytes:

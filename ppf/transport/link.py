@@ -11,15 +11,14 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import os
 import re
 import socket
 import time
 from collections.abc import Iterable
 
-os.environ.setdefault("MAVLINK20", "1")
-
 from pymavlink import mavutil
+
+from ppf.protocol.dialect import mavlink
 
 _MIN_FRAME = 8  # pymavlink's initial expected length: a MAVLink 1 header + CRC
 _URL = re.compile(r"^(udpin|udpout|udp|udpbcast|tcp|tcpin):([^:]*):(\d+)$")
@@ -83,6 +82,11 @@ class Link:
             )
         except (OSError, socket.error) as exc:  # noqa: UP024 - pymavlink raises either
             raise LinkError(f"link {url}: {exc}") from None
+        # MAVLink 2 whatever the environment says: mavutil picks its dialect from MAVLINK20,
+        # and would otherwise switch on the first MAVLink 2 byte it reads (setting MAVLINK20).
+        self.conn.mav = mavlink.MAVLink(self.conn, srcSystem=source_system, srcComponent=source_component)
+        self.conn.mav.robust_parsing = True
+        self.conn.WIRE_PROTOCOL_VERSION = "2.0"
         self.url = url
         self.mav = self.conn.mav
         port = getattr(self.conn, "port", None)
@@ -169,19 +173,6 @@ class Link:
     def close(self) -> None:
         with contextlib.suppress(OSError):
             self.conn.close()
-
-
-def param_name(raw) -> str:
-    """A PARAM_* message's param_id as text (pymavlink gives str or NUL-padded bytes)."""
-    if isinstance(raw, bytes):
-        raw = raw.decode("ascii", "replace")
-    return raw.rstrip("\x00")
-
-
-def republish(msg):
-    """A copy of a received message, to send under this process's own sysid/compid."""
-    fields = {k: v for k, v in msg.to_dict().items() if k != "mavpackettype"}
-    return type(msg)(**fields)
 
 
 def free_udp_port() -> int:

@@ -1,0 +1,157 @@
+"""The autopilot's parameters as MAVLink carries them: the schema, and the wire's value rules.
+
+Owns:
+
+- :data:`SCHEMA`: every ppf parameter's name (≤ 16 characters), range, whether it is a whole
+  number, unit and description, in the order of their PARAM_VALUE indexes. The autopilot maps
+  them onto its flight configuration (``ppf.autopilot.params``); a ground station checks a
+  value against the same table before sending it. Every ppf value is a float on the wire
+  (MAV_PARAM_TYPE_REAL32), switches too.
+- The wire helpers any autopilot needs: ``param_id`` as text, and PX4's *bytewise* encoding of
+  integer parameters (the integer's bytes in the float's place) next to ArduPilot's and ppf's
+  C cast, both ways (:func:`param_to_wire` / :func:`param_from_wire`).
+
+Parameter names, units and what each one does are listed in ``docs/mavlink.md`` §6.2.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+
+from ppf.missions.model import MIN_LOITER_RADIUS_M
+
+from .dialect import mavlink
+
+FLOAT32_MAX = 3.4028234663852886e38  # MAVLink carries parameters and item fields as float32
+INTEGER_TYPES = frozenset(range(1, 9))  # MAV_PARAM_TYPE UINT8 .. INT64 (9, 10: REAL32, REAL64)
+# MAV_PARAM_TYPE → struct format of the integer types that fit the 4-byte field bytewise.
+PARAM_INTS = {
+    mavlink.MAV_PARAM_TYPE_UINT8: "<B",
+    mavlink.MAV_PARAM_TYPE_INT8: "<b",
+    mavlink.MAV_PARAM_TYPE_UINT16: "<H",
+    mavlink.MAV_PARAM_TYPE_INT16: "<h",
+    mavlink.MAV_PARAM_TYPE_UINT32: "<I",
+    mavlink.MAV_PARAM_TYPE_INT32: "<i",
+}
+
+
+@dataclass(frozen=True)
+class ParamSchema:
+    name: str
+    low: float
+    high: float
+    unit: str = ""
+    description: str = ""
+    integer: bool = False  # a whole number (a choice or a switch), still REAL32 on the wire
+
+    def check(self, value: float) -> str | None:
+        """Why ``value`` is not acceptable, or None."""
+        if not math.isfinite(value):
+            return f"{self.name}: {value!r} is not a number"
+        if not self.low <= value <= self.high:
+            return f"{self.name}: {value:g} outside {self.low:g}..{self.high:g}"
+        if self.integer and value != int(value):
+            return f"{self.name}: must be a whole number, got {value:g}"
+        return None
+
+
+def _channel(prefix: str, what: str, e1_unit: str) -> list[ParamSchema]:
+    return [
+        ParamSchema(f"{prefix}_WO", 0.01, 100.0, "rad/s", f"{what} LESO bandwidth ω_o"),
+        ParamSchema(f"{prefix}_B0", 1e-3, 100.0, "", f"{what} nominal input gain b0"),
+        ParamSchema(f"{prefix}_LAG", 0.0, 10.0, "s", f"{what} input lag modelled in the LESO"),
+        ParamSchema(f"{prefix}_C0", 0.0, 100.0, "", f"{what} SMC manifold gain c0"),
+        ParamSchema(f"{prefix}_K1", 0.0, 100.0, "", f"{what} SMC reaching gain k1"),
+        ParamSchema(f"{prefix}_K2", 0.0, 100.0, "", f"{what} SMC switching gain k2"),
+        ParamSchema(f"{prefix}_KS", 0.0, 100.0, "", f"{what} SMC integral gain k_s"),
+        ParamSchema(f"{prefix}_PHI_S", 0.0, 100.0, "", f"{what} SMC boundary layer on σ"),
+        ParamSchema(f"{prefix}_PHI_E", 0.0, 1000.0, e1_unit, f"{what} SMC boundary layer on e1"),
+        ParamSchema(f"{prefix}_WC", 0.01, 100.0, "rad/s", f"{what} LADRC bandwidth ω_c"),
+    ]
+
+
+SCHEMA: tuple[ParamSchema, ...] = (
+    ParamSchema("CTRL_TYPE", 0, 1, "", "control law: 0 = LESO + sliding mode (the paper), 1 = LADRC", True),
+    ParamSchema("GUID_KE", 1.0, 500.0, "m", "guidance length k_e"),
+    ParamSchema("HOLD_RADIUS", MIN_LOITER_RADIUS_M, 1000.0, "m", "hold and RTL loiter radius"),
+    ParamSchema("RTL_ALT", 0.0, 5000.0, "m", "RTL height above home (0 = the height when RTL began)"),
+    ParamSchema("START_DELAY", 0.0, 600.0, "s", "zero inputs for this long after the first measurement"),
+    ParamSchema("THR_MAX", 1.0, 2000.0, "N", "thrust at full throttle"),
+    ParamSchema("THR_RATE", 1.0, 10000.0, "N/s", "thrust command rate limit"),
+    ParamSchema("BRK_RATE", 0.05, 100.0, "1/s", "brake command rate limit"),
+    ParamSchema("CRAB_COMP", 0, 1, "", "add the crab angle to the heading reference (0/1)", True),
+    ParamSchema("CRAB_SRC", 0, 1, "", "crab angle: 0 = measured (course − heading), 1 = wind triangle", True),
+    ParamSchema("PREF_OMEGA", 0.01, 2.0, "rad/s", "altitude reference prefilter ω"),
+    ParamSchema("FS_GPS_TIMEOUT", 0.5, 30.0, "s", "GPS lost after this long without a 3D fix"),
+    ParamSchema("FS_THR_LEVEL", 0.0, 2000.0, "N", "thrust while the GPS is lost"),
+    ParamSchema("FS_ALT_MIN", 0.0, 5000.0, "m", "altitude floor above home (0 = off)"),
+    ParamSchema("FS_GCS_TIMEOUT", 1.0, 600.0, "s", "GCS lost after this long silent"),
+    ParamSchema(
+        "FS_GCS_ACTION", 0, 2, "", "on GCS loss in auto: 0 = continue, 1 = hold, 2 = return to launch", True
+    ),
+    ParamSchema("PREF_VMAX", 0.1, 10.0, "m/s", "altitude reference prefilter rate limit"),
+    *_channel("LAT", "heading", "rad"),
+    *_channel("ALT", "altitude", "m"),
+)
+BY_NAME: dict[str, ParamSchema] = {s.name: s for s in SCHEMA}
+NAMES: tuple[str, ...] = tuple(BY_NAME)
+
+
+def param_name(raw: str | bytes) -> str:
+    """A PARAM_* message's ``param_id`` as text (pymavlink gives str or NUL-padded bytes)."""
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return raw.rstrip("\x00")
+
+
+def param_value_message(name: str, value: float, index: int, count: int):
+    """ppf's PARAM_VALUE: every value a REAL32."""
+    return mavlink.MAVLink_param_value_message(
+        name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32, count, index
+    )
+
+
+def value_bytes(msg) -> bytes | None:
+    """PARAM_VALUE's ``param_value`` field as received: the frame's first 4 payload bytes (after
+    a 10-byte MAVLink 2 or 6-byte MAVLink 1 header), or None for a message not from the wire.
+    A float32 that is a signalling NaN does not survive the trip through a Python float."""
+    frame = msg.get_msgbuf() if hasattr(msg, "get_msgbuf") else None
+    if not frame or frame[0] not in (0xFD, 0xFE):
+        return None
+    start, length = (10 if frame[0] == 0xFD else 6), frame[1]
+    return bytes(frame[start : start + min(4, length)]).ljust(4, b"\x00")  # v2 trims trailing zeros
+
+
+def param_from_wire(value: float, kind: int, bytewise: bool, raw: bytes | None = None) -> float:
+    """A PARAM_VALUE's float as the value it stands for: with bytewise encoding an integer type
+    is the integer in the float's first bytes (little-endian); otherwise the float is the value.
+    ``raw``: the field's 4 bytes as received (:func:`value_bytes`)."""
+    fmt = PARAM_INTS.get(kind)
+    if not bytewise or fmt is None:
+        return float(value)
+    raw = raw if raw is not None and len(raw) == 4 else struct.pack("<f", value)
+    return float(struct.unpack(fmt, raw[: struct.calcsize(fmt)])[0])
+
+
+def param_to_wire(value: float, kind: int, bytewise: bool) -> float:
+    """The inverse, for PARAM_SET; raises ValueError for an integer type given a value that is
+    not a whole number within the type's range, or one whose bytes a float cannot carry."""
+    fmt = PARAM_INTS.get(kind)
+    if fmt is None:
+        return float(value)
+    if value != int(value):
+        raise ValueError(f"{value:g} is not a whole number (an integer parameter)")
+    try:
+        raw = struct.pack(fmt, int(value)).ljust(4, b"\x00")
+    except struct.error:
+        raise ValueError(
+            f"{value:g} does not fit the parameter's {struct.calcsize(fmt) * 8}-bit type"
+        ) from None
+    if not bytewise:
+        return float(value)
+    wire = struct.unpack("<f", raw)[0]
+    if struct.pack("<f", wire) != raw:  # the bits are a signalling NaN, which a float cannot carry
+        raise ValueError(f"{value:g} cannot be sent bytewise through pymavlink (its bits are a NaN)")
+    return wire
