@@ -4,18 +4,15 @@ pymavlink messages (what a socket would deliver after decoding)."""
 from __future__ import annotations
 
 import math
-import os
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink
-
-from ppf.autopilot.core import MODE_ENCODING, Autopilot, AutopilotOptions
-from ppf.autopilot.flight import Mode
+from ppf.autopilot.core import Autopilot, AutopilotOptions
 from ppf.autopilot.mission_server import MissionServer
-from ppf.gcs.transfer import item_int_message
 from ppf.missions.examples import example_path
 from ppf.missions.formats import load_mission
 from ppf.missions.geo import DEFAULT_HOME
+from ppf.protocol.dialect import mavlink
+from ppf.protocol.missions import item_message
+from ppf.protocol.modes import Mode, custom_mode
 from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
 from ppf.sitl.vehicle import SitlVehicle
 
@@ -39,7 +36,7 @@ def _upload(ap: Autopilot, items) -> int:
     out = ap.on_gcs(_from_gcs(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0)), 0.0)
     for seq, item in enumerate(items):
         assert out[0].get_type() == "MISSION_REQUEST_INT" and out[0].seq == seq
-        out = ap.on_gcs(_from_gcs(item_int_message((1, 1), seq, item)), 0.0)
+        out = ap.on_gcs(_from_gcs(item_message((1, 1), seq, item)), 0.0)
     return out[0].type
 
 
@@ -47,7 +44,7 @@ def test_a_lost_final_ack_is_sent_again():
     server = MissionServer()
     ap = Autopilot(missions=server)
     assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
-    again = ap.on_gcs(_from_gcs(item_int_message((1, 1), len(S_PATH) - 1, S_PATH[-1])), 0.1)
+    again = ap.on_gcs(_from_gcs(item_message((1, 1), len(S_PATH) - 1, S_PATH[-1])), 0.1)
     assert [m.get_type() for m in again] == ["MISSION_ACK"] and again[0].type == mavlink.MAV_MISSION_ACCEPTED
 
 
@@ -57,7 +54,7 @@ def test_a_nan_attitude_gives_a_neutral_command_and_streams_keep_going():
     _tick(ap, v)
     bad = mavlink.MAVLink_attitude_message(20, math.nan, 0.0, math.nan, 0.0, 0.0, 0.0)
     ap.on_vehicle(_from_gcs(bad))
-    sent = ap.streams(100.0, 0)  # every stream due: none may raise on the NaN
+    sent = ap.gcs.streams(100.0, 0)  # every stream due: none may raise on the NaN
     assert any(m.get_type() == "HEARTBEAT" for m in sent)
     reply = ap.on_vehicle(_from_gcs(mavlink.MAVLink_system_time_message(0, 40)))
     controls = reply[0].controls[:3]
@@ -69,12 +66,12 @@ def test_wait_for_auto_holds_only_the_first_tick():
     v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
     assert _tick(ap, v) == []  # held: no mission started yet
     assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
-    assert ap.set_mode(Mode.AUTO) is None
-    assert len(ap.resume_lockstep()) == 1  # the held tick is answered at once
+    ap.gcs.set_mode(Mode.AUTO)
+    assert len(ap.vehicle.resume()) == 1  # the held tick is answered at once
     for _ in range(3):
         v.advance()
         assert len(_tick(ap, v)) == 1
-    assert ap.set_mode(Mode.IDLE) is None  # e.g. DO_SET_MODE MANUAL from a GCS
+    ap.gcs.set_mode(Mode.IDLE)  # e.g. DO_SET_MODE MANUAL from a GCS
     for _ in range(3):
         v.advance()
         assert len(_tick(ap, v)) == 1  # idle later on never freezes the simulation
@@ -91,10 +88,11 @@ def test_command_int_is_acknowledged_and_a_repeated_start_does_not_restart():
     ack = ap.on_gcs(_from_gcs(cmd), 0.0)
     assert ack[0].get_type() == "COMMAND_ACK" and ack[0].result == mavlink.MAV_RESULT_UNSUPPORTED
     assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
-    assert ap.set_mode(Mode.AUTO) is None
+    ap.gcs.set_mode(Mode.AUTO)
     path = ap.fc.path
-    assert ap.set_mode(Mode.AUTO) is None and ap.fc.path is path  # a GCS retry: same path, not rebuilt
-    assert ap.heartbeat().custom_mode == MODE_ENCODING[Mode.AUTO]
+    ap.gcs.set_mode(Mode.AUTO)  # a GCS retry: the same path, not rebuilt
+    assert ap.fc.path is path
+    assert ap.gcs.heartbeat().custom_mode == custom_mode(Mode.AUTO)
 
 
 def _fly_core(ap: Autopilot, v: SitlVehicle, until_s: float, log: list) -> None:
@@ -102,17 +100,17 @@ def _fly_core(ap: Autopilot, v: SitlVehicle, until_s: float, log: list) -> None:
     while v.t_s < until_s - 1e-9:
         for reply in _tick(ap, v):
             v.apply_hil_controls(mavlink.MAVLink(None, 1, 1).decode(bytearray(reply.pack(GCS))))
-        log.append((v.t_s, tuple(v.controls), ap.failsafes.gps_lost, ap.failsafes.below_floor))
-        for _, text in list(ap.status):
+        log.append((v.t_s, tuple(v.controls), ap.fc.failsafes.gps_lost, ap.fc.failsafes.below_floor))
+        for _, text in list(ap.gcs.status):
             log.append(("say", text))
-        ap.status.clear()
+        ap.gcs.status.clear()
         v.advance()
 
 
 def _started(ap: Autopilot, v: SitlVehicle, items) -> None:
     _tick(ap, v)
     assert _upload(ap, items) == mavlink.MAV_MISSION_ACCEPTED
-    assert ap.set_mode(Mode.AUTO) is None
+    ap.gcs.set_mode(Mode.AUTO)
 
 
 def test_gps_blackout_neutral_brakes_level_thrust_then_back_to_the_mission():
@@ -155,7 +153,7 @@ def test_return_to_launch_flies_home_and_loiters_about_it():
     )
     ack = [m for m in ap.on_gcs(_from_gcs(rtl), 0.0) if m.get_type() == "COMMAND_ACK"]
     assert ack[0].result == mavlink.MAV_RESULT_ACCEPTED and ap.mode is Mode.RTL
-    assert ap.heartbeat().custom_mode == MODE_ENCODING[Mode.RTL]
+    assert ap.gcs.heartbeat().custom_mode == custom_mode(Mode.RTL)
     track = []
     while v.t_s < 450.0:
         _fly_core(ap, v, v.t_s + 1.0, log)
@@ -197,18 +195,18 @@ def test_gcs_and_vehicle_link_loss_are_reported_and_gcs_loss_can_hold():
     _started(ap, v, circle)
     ap.on_vehicle(_from_gcs(mavlink.MAVLink_heartbeat_message(1, 0, 0, 0, 0, 3)), now_s=0.0)
     ap.on_gcs(_from_gcs(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 0.0)
-    sent = ap.streams(4.0, 0)  # the vehicle's 2 s timeout has passed, the GCS's 5 s not yet
-    assert ap.mode is Mode.AUTO and not ap.failsafes.gcs_lost and ap.failsafes.vehicle_lost
-    sent += ap.streams(6.0, 0)
+    sent = ap.gcs.streams(4.0, 0)  # the vehicle's 2 s timeout has passed, the GCS's 5 s not yet
+    assert ap.mode is Mode.AUTO and not ap.watch.gcs_lost and ap.watch.vehicle_lost
+    sent += ap.gcs.streams(6.0, 0)
     texts = [m.text for m in sent if m.get_type() == "STATUSTEXT"]
-    assert ap.failsafes.gcs_lost and ap.mode is Mode.HOLD
+    assert ap.watch.gcs_lost and ap.mode is Mode.HOLD
     assert any(t.startswith("GCS link lost") for t in texts) and any(
         t.startswith("vehicle link lost") for t in texts
     )
     ap.on_gcs(_from_gcs(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 7.0)
-    assert ap.mode is Mode.AUTO and not ap.failsafes.gcs_lost  # back to the mode it left
+    assert ap.mode is Mode.AUTO and not ap.watch.gcs_lost  # back to the mode it left
     ap.on_vehicle(_from_gcs(mavlink.MAVLink_heartbeat_message(1, 0, 0, 0, 0, 3)), now_s=7.0)
-    assert not ap.failsafes.vehicle_lost
+    assert not ap.watch.vehicle_lost
 
 
 def test_a_mission_cleared_in_flight_holds_instead_of_gliding_idle():
@@ -217,7 +215,7 @@ def test_a_mission_cleared_in_flight_holds_instead_of_gliding_idle():
     _started(ap, v, S_PATH)
     ap.on_gcs(_from_gcs(mavlink.MAVLink_mission_clear_all_message(1, 1, 0)), 0.0)
     assert ap.mode is Mode.HOLD and not ap.missions.items
-    assert any("mission cleared in flight: holding" in text for _, text in ap.status)
+    assert any("mission cleared in flight: holding" in text for _, text in ap.gcs.status)
     _tick(ap, v)
     assert ap.mode is Mode.HOLD  # the loiter flies on; nothing idles the vehicle
 
@@ -233,15 +231,15 @@ def test_gcs_loss_can_return_to_launch_which_carries_on_when_the_gcs_is_back():
     ap = Autopilot(params=Parameters(replace(Parameters().config, fs_gcs_action=2)))
     _started(ap, SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME), S_PATH)
     ap.on_gcs(heartbeat, 0.0)
-    texts = [m.text for m in ap.streams(6.0, 0) if m.get_type() == "STATUSTEXT"]
+    texts = [m.text for m in ap.gcs.streams(6.0, 0) if m.get_type() == "STATUSTEXT"]
     assert ap.mode is Mode.RTL and "GCS link lost (5 s silent): returning to launch" in texts
     ap.on_gcs(heartbeat, 7.0)
-    assert ap.mode is Mode.RTL and not ap.failsafes.gcs_lost
+    assert ap.mode is Mode.RTL and not ap.watch.gcs_lost
     held = Autopilot(params=Parameters(replace(Parameters().config, fs_gcs_action=2)))
     _started(held, SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME), S_PATH)
-    assert held.set_mode(Mode.HOLD) is None
+    held.gcs.set_mode(Mode.HOLD)
     held.on_gcs(heartbeat, 0.0)
-    texts = [m.text for m in held.streams(6.0, 0) if m.get_type() == "STATUSTEXT"]
+    texts = [m.text for m in held.gcs.streams(6.0, 0) if m.get_type() == "STATUSTEXT"]
     assert held.mode is Mode.HOLD and "GCS link lost (5 s silent): staying in hold" in texts
 
 
@@ -250,14 +248,15 @@ def test_lockstep_ticks_wait_for_their_nmea_fix():
     for it; a fix that never comes costs one timeout, not the rest of the flight."""
     ap = Autopilot(options=AutopilotOptions(lockstep=True, nmea_rate_hz=1.0))
     v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
-    assert _tick(ap, v) == [] and ap.waiting_for_nmea  # t = 0: a fix is due
-    assert ap.nmea_epoch()[0].get_type() == "HIL_ACTUATOR_CONTROLS" and not ap.waiting_for_nmea
+    assert _tick(ap, v) == [] and ap.vehicle.waiting_for_nmea  # t = 0: a fix is due
+    assert ap.vehicle.nmea_epoch()[0].get_type() == "HIL_ACTUATOR_CONTROLS"
+    assert not ap.vehicle.waiting_for_nmea
     for _ in range(49):  # t = 0.02 .. 0.98 s: nothing due, answered at once
         v.advance()
         assert len(_tick(ap, v)) == 1
     v.advance()
-    assert _tick(ap, v) == [] and ap.pending_tick_ms == 1000  # t = 1 s: held for the next fix
-    assert len(ap.nmea_timeout()) == 1 and ap.nmea_late == 1  # lost: stepped without it
+    assert _tick(ap, v) == [] and ap.vehicle.pending_tick_ms == 1000  # t = 1 s: held for the next fix
+    assert len(ap.vehicle.nmea_timeout()) == 1 and ap.vehicle.nmea_late == 1  # lost: stepped without it
     v.advance()
     assert len(_tick(ap, v)) == 1  # t = 1.02 s: the schedule goes on
 
@@ -267,14 +266,14 @@ def test_an_nmea_position_before_the_home_does_not_start_a_mission():
     asks again), never crashed on, and the first tick with a home flies."""
     ap = Autopilot()
     assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
-    ap.vehicle.use_nmea((10.0, 5.0, -230.0), (8.0, 0.0), 1, 10)
+    ap.state.use_nmea((10.0, 5.0, -230.0), (8.0, 0.0), 1, 10)
     ap.on_vehicle(_from_gcs(mavlink.MAVLink_attitude_message(20, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
     start = mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
     ack = [m for m in ap.on_gcs(_from_gcs(start), 0.0) if m.get_type() == "COMMAND_ACK"]
     assert ack[0].result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
     assert ap.fc.mode is Mode.IDLE
     _tick(ap, SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME))  # brings HOME_POSITION
-    assert ap.set_mode(Mode.AUTO) is None
+    ap.gcs.set_mode(Mode.AUTO)
 
 
 def test_mission_progress_survives_a_restart(tmp_path):
@@ -283,7 +282,7 @@ def test_mission_progress_survives_a_restart(tmp_path):
     v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
     assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
     _tick(ap, v)
-    assert ap.start_mission() is None
+    ap.gcs.start_mission()
     while ap.missions.current < 2 and v.t_s < 120.0:  # the first 300 m leg and on
         v.advance()
         for command in _tick(ap, v):
@@ -299,10 +298,10 @@ def test_a_lost_vehicle_is_not_passed_off_as_live_telemetry():
     v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
     for m in v.bundle():
         ap.on_vehicle(mavlink.MAVLink(None, 255, 191).decode(bytearray(m.pack(v.mav))), 0.0)
-    live = {m.get_type() for m in ap.streams(0.5, 0)}
+    live = {m.get_type() for m in ap.gcs.streams(0.5, 0)}
     assert "GLOBAL_POSITION_INT" in live
-    ap.next_stream_s.clear()
-    later = ap.streams(5.0, 0)  # 5 s without the vehicle
+    ap.gcs.next_stream_s.clear()
+    later = ap.gcs.streams(5.0, 0)  # 5 s without the vehicle
     kinds = {m.get_type() for m in later}
     assert "GLOBAL_POSITION_INT" not in kinds and "ATTITUDE" not in kinds and "VFR_HUD" not in kinds
     heartbeat = next(m for m in later if m.get_type() == "HEARTBEAT")

@@ -11,6 +11,8 @@ import pytest
 from ppf.autopilot.flight import NEUTRAL, FlightComputer, FlightConfig, Measurement, Mode
 from ppf.experiments.runner import FlightSetup, fly
 from ppf.missions.geometry import Line, Path
+from ppf.protocol.dialect import mavlink
+from ppf.protocol.results import Refused
 from ppf.sitl.model import PAPER_INITIAL_STATE
 
 X0 = PAPER_INITIAL_STATE
@@ -41,7 +43,7 @@ def test_converges_onto_an_offset_line_and_altitude(controller, smc_flight):
     t, e, h = a["t_s"], a["cross_track_m"], -a["states"][:, 2]
     assert abs(e[0]) == pytest.approx(30.0)
     late = t > 120.0
-    assert np.max(np.abs(e[late])) < 1.0  # issue 3's convergence bound
+    assert np.max(np.abs(e[late])) < 1.0  # the convergence bound (metrics.converged)
     assert np.max(np.abs(h[late] - 160.0)) < 1.4
 
 
@@ -57,7 +59,7 @@ def _m(t=30.0, pos=(0.0, 0.0, -200.0), vel=(8.0, 0.0, 1.5)):
 def test_bad_measurement_gives_neutral_command_and_an_event():
     fc = FlightComputer(FlightConfig(startup_delay_s=0.0), OFFSET_LINE)
     assert fc.step(_m(pos=(math.nan, 0.0, -200.0))) == NEUTRAL
-    assert "not finite" in fc.events[-1][1]
+    assert "not finite" in fc.events[-1][2]
     cmd = fc.step(_m())
     assert 0.0 <= cmd.delta_left <= 1.0 and 0.0 <= cmd.delta_right <= 1.0 and cmd.thrust_N >= 0.0
 
@@ -65,8 +67,9 @@ def test_bad_measurement_gives_neutral_command_and_an_event():
 def test_modes():
     fc = FlightComputer(FlightConfig(startup_delay_s=0.0))
     assert fc.mode is Mode.IDLE and fc.step(_m()) == NEUTRAL
-    with pytest.raises(ValueError, match="no mission"):
+    with pytest.raises(Refused, match="no mission") as refused:
         fc.set_mode(Mode.AUTO)
+    assert refused.value.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
     fc.set_mode(Mode.HOLD, _m())
     fc.step(_m(t=30.02))
     g = fc.last_guidance
@@ -78,7 +81,7 @@ def test_clearing_the_mission_in_flight_goes_idle_without_an_error():
     fc.step(_m())
     fc.set_mission(None)
     assert fc.step(_m(t=30.02)) == NEUTRAL and fc.mode is Mode.IDLE
-    assert "no mission" in fc.events[-1][1]
+    assert "no mission" in fc.events[-1][2]
 
 
 def test_config_validation():
@@ -110,3 +113,25 @@ def test_crab_source_is_validated():
         FlightConfig(crab_source="guess")
     with pytest.raises(ValueError, match="wind_filter_s"):
         FlightConfig(wind_filter_s=0.0)
+
+
+def test_an_in_process_flight_flies_the_gps_failsafe(smc_flight):
+    """The failsafes are the flight computer's, so an in-process run flies them: a 10 s outage
+    at 60 s holds the position (no fix, growing age); 2 s after the last fix the command is
+    neutral brakes and FS_THR_LEVEL, and with the first fix back the controllers fly on."""
+    log = fly(FlightSetup(OFFSET_LINE, X0, 160.0, gps_outages=((60.0, 70.0),)))
+    a = log.arrays()
+    t, u = a["t_s"], a["commands"]
+    # Lost when the last fix (the tick before 60 s) is more than FS_GPS_TIMEOUT (2 s) old.
+    failsafe = (t > 62.0 + 1e-9) & (t < 70.0 - 1e-9)
+    assert np.all(u[failsafe, 0] == 0.0) and np.all(u[failsafe, 2] == 150.0)
+    assert not np.all(u[(t > 59.0) & (t < 60.0), 2] == 150.0)  # the controllers until the outage
+    after = (t > 70.0) & (t < 80.0)
+    assert len(np.unique(u[after, 0])) > 10  # they steer again from the first fix back
+    # Up to the outage the flight is the one without it, to the bit.
+    before = t < 60.0 - 1e-9
+    assert np.array_equal(a["states"][before], smc_flight["states"][before])
+    # Drifted off on neutral brakes (3.6 m after the outage), it is back on the line within the
+    # convergence bound (1 m, metrics.converged) 60 s later, as the flight without the outage is.
+    late = t > 130.0
+    assert np.max(np.abs(a["cross_track_m"][late])) < 1.0

@@ -6,7 +6,9 @@ MAVSDK, QGroundControl or ``ppf gcs``), one selector loop over both, the state d
 frame in and out on both links, decoded, plus the controller internals per control step and
 the track as foxglove.LocationFix, all stamped with vehicle (sim) time.
 
-The decisions are :class:`autopilot.core.Autopilot`'s; this module only moves bytes.
+The decisions are :class:`ppf.autopilot.core.Autopilot`'s; this module only moves bytes. Every
+received frame is handled under one guard — decoded, checked, acted on, answered and logged —
+so no frame, and no fault in handling one, ends the process.
 """
 
 from __future__ import annotations
@@ -21,21 +23,18 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import common as mavlink
-
+from ppf.protocol import ids, topics
+from ppf.protocol.actuators import BACKENDS, OutputMap, frame_bytes
+from ppf.protocol.nmea import NmeaFix, NmeaReader
+from ppf.protocol.severity import ERROR, WARNING
 from ppf.telemetry import TelemetryLog
-from ppf.telemetry.link import Link, LinkError
+from ppf.transport import Link, LinkError
 
-from .core import COMPID, SYSID, Autopilot, AutopilotOptions, home_request, stream_requests
-from .flight import CONTROLLERS
-from .link.backends import BACKENDS, OutputMap, frame_bytes
-from .link.nmea import NmeaFix, NmeaReader
+from .config import CONTROLLERS
+from .core import Autopilot
 from .mission_server import MissionServer
 from .params import Parameters
-
-VEHICLE_IDS = (255, 191)  # how the autopilot appears on the vehicle link (a GCS-like companion)
+from .vehicle_link import AutopilotOptions, home_request, stream_requests
 
 
 def default_state_dir() -> Path:
@@ -161,12 +160,12 @@ def run(args: argparse.Namespace) -> int:
         nmea_rate_hz=args.gps_nmea_rate if args.gps_nmea else None,
     )
     autopilot = Autopilot(params, missions, options)
-    for severity, text in autopilot.status:  # the stored state's troubles: the GCS hears them too
-        if severity <= mavlink.MAV_SEVERITY_WARNING:
+    for severity, text in autopilot.gcs.status:  # the stored state's troubles: the GCS hears them too
+        if severity <= WARNING:
             print(f"ppf autopilot: {text}", file=sys.stderr)
     try:
-        vehicle = Link(args.vehicle, *VEHICLE_IDS, baud=args.baud)
-        gcs = Link(args.gcs, SYSID, COMPID)
+        vehicle = Link(args.vehicle, *ids.COMPANION, baud=args.baud)
+        gcs = Link(args.gcs, *ids.VEHICLE)
     except LinkError as exc:
         raise ValueError(str(exc)) from None
     log = None
@@ -201,7 +200,7 @@ class Loop:
         if links.nmea is not None:
             self.selector.register(links.nmea.fileno(), selectors.EVENT_READ, "nmea")
             self.nmea = NmeaReader(None, NmeaFix())
-            autopilot.vehicle.position_from_mavlink = False
+            autopilot.state.position_from_mavlink = False
         self.last_logged_step = -1
         self.latency_ms = float("nan")  # vehicle datagram read → actuator command sent, last step
         self.stopping = False
@@ -213,21 +212,21 @@ class Loop:
     def request_stop(self, signum=None, frame=None) -> None:
         self.stopping = True
 
-    def _guarded(self, handler, msg, *args) -> list:
-        """One message's handling; a failure is one line on stderr and a STATUSTEXT, and the loop
-        goes on with the next message (a bad frame or a bug must not take the vehicle down)."""
+    def _guarded(self, handler, msg, *args) -> None:
+        """Everything one received frame touches; a failure is one line on stderr and a
+        STATUSTEXT, and the loop goes on with the next frame (a bad frame or a bug must not take
+        the vehicle down)."""
         try:
-            return handler(msg, *args)
+            handler(msg, *args)
         except Exception as exc:
             self.errors += 1
             text = f"error handling {msg.get_type()}: {type(exc).__name__}: {exc}"
             if self.errors <= 20 or self.errors % 1000 == 0:
                 print(f"ppf autopilot: {text}", file=sys.stderr)
-            self.ap.say(mavlink.MAV_SEVERITY_ERROR, text)
-            return []
+            self.ap.gcs.say(ERROR, text)
 
     def t_ns(self) -> int:
-        return max(0, self.ap.vehicle.time_ms) * 1_000_000
+        return max(0, self.ap.state.time_ms) * 1_000_000
 
     def send(self, link_name: str, msgs: list) -> None:
         if not msgs:
@@ -238,25 +237,33 @@ class Loop:
             for raw, msg in zip(frames, msgs, strict=True):
                 self.log.frame(link_name, "out", t, raw, msg)
 
-    def _logged(self, link_name: str, msgs: list) -> list:
+    def _log_in(self, link_name: str, msg) -> None:
         if self.log is not None:
-            t = self.t_ns()
-            for msg in msgs:
-                self.log.frame(link_name, "in", t, msg.get_msgbuf(), msg)
-        return msgs
+            self.log.frame(link_name, "in", self.t_ns(), msg.get_msgbuf(), msg)
+
+    def _vehicle_frame(self, msg, now: float, t_rx: float) -> None:
+        reply = self.ap.on_vehicle(msg, now)
+        if reply:  # answer first, log after: the log is not in the control path
+            self.send(topics.VEHICLE_LINK, reply)
+            self.latency_ms = 1000.0 * (time.perf_counter() - t_rx)
+        self._log_in(topics.VEHICLE_LINK, msg)
+
+    def _gcs_frame(self, msg, now: float) -> None:
+        self._log_in(topics.GCS_LINK, msg)
+        self.send(topics.GCS_LINK, self.ap.on_gcs(msg, now))
 
     def run(self) -> None:
         ap = self.ap
         while not self.stopping:
             now = time.monotonic()
-            self.send("gcs", ap.streams(now, time.time_ns() // 1000))
+            self.send("gcs", ap.gcs.streams(now, time.time_ns() // 1000))
             self.send("gcs", ap.missions.poll(now))
-            if ap.vehicle.counts.get("HEARTBEAT") and now >= self.next_stream_request_s:
+            if ap.state.counts.get("HEARTBEAT") and now >= self.next_stream_request_s:
                 # Until ATTITUDE comes at the control rate, ask for it (a Pixhawk starts slow).
                 self.next_stream_request_s = now + 10.0
                 if not self._attitude_at_rate():
                     self.send("vehicle", stream_requests(ap.fc.config.dt_s))
-            if ap.vehicle.home is None and now >= self.next_home_request_s:
+            if ap.state.home is None and now >= self.next_home_request_s:
                 # A flight controller sends HOME_POSITION on request (ArduPilot only then).
                 self.next_home_request_s = now + 2.0
                 self.send("vehicle", [home_request()])
@@ -267,29 +274,25 @@ class Loop:
                     self._log_step()
                 elif key.data == "vehicle":
                     t_rx, now = time.perf_counter(), time.monotonic()
-                    received = self.links.vehicle.receive()
-                    for msg in received:  # answer first, log after: the log is not in the control path
-                        reply = self._guarded(ap.on_vehicle, msg, now)
-                        if reply:
-                            self.send("vehicle", reply)
-                            self.latency_ms = 1000.0 * (time.perf_counter() - t_rx)
-                    self._logged("vehicle", received)
+                    for msg in self.links.vehicle.receive():
+                        self._guarded(self._vehicle_frame, msg, now, t_rx)
                     self._log_step()
                 else:
                     now = time.monotonic()
-                    for msg in self._logged("gcs", self.links.gcs.receive()):
-                        self.send("gcs", self._guarded(ap.on_gcs, msg, now))
-                    self.send("vehicle", ap.resume_lockstep())
+                    for msg in self.links.gcs.receive():
+                        self._guarded(self._gcs_frame, msg, now)
+                    self.send("vehicle", ap.vehicle.resume())
                     self._log_step()
 
     def _nmea_watch(self, now: float) -> None:
         """A lockstep tick held for an NMEA fix that does not come is stepped without it."""
-        if not self.ap.waiting_for_nmea:
+        link = self.ap.vehicle
+        if not link.waiting_for_nmea:
             self.nmea_held = None
-        elif self.nmea_held is None or self.nmea_held[0] != self.ap.pending_tick_ms:
-            self.nmea_held = (self.ap.pending_tick_ms, now)
+        elif self.nmea_held is None or self.nmea_held[0] != link.pending_tick_ms:
+            self.nmea_held = (link.pending_tick_ms, now)
         elif now - self.nmea_held[1] > NMEA_WAIT_S:
-            self.send("vehicle", self.ap.nmea_timeout())
+            self.send("vehicle", link.nmea_timeout())
             self._log_step()
 
     def _read_nmea(self) -> None:
@@ -297,26 +300,24 @@ class Loop:
         try:
             data = self.links.nmea.read(4096)
         except Exception as exc:
-            ap.say(mavlink.MAV_SEVERITY_WARNING, f"NMEA port: {exc}")
+            ap.gcs.say(WARNING, f"NMEA port: {exc}")
             return
-        reader.set_home(ap.vehicle.home)  # local metres are about the vehicle's home, once it is known
+        reader.set_home(ap.state.home)  # local metres are about the vehicle's home, once it is known
         updates, epochs = reader.updates, reader.epochs
         reader.feed(data.decode("ascii", "replace"))
         if reader.updates > updates and reader.fix.position_ned_m is not None:
             f = reader.fix
-            ap.vehicle.use_nmea(f.position_ned_m, f.velocity_ne_m_s, f.quality, f.satellites)
+            ap.state.use_nmea(f.position_ned_m, f.velocity_ne_m_s, f.quality, f.satellites)
         if reader.epochs > epochs:
-            self.send("vehicle", ap.nmea_epoch())
+            self.send("vehicle", ap.vehicle.nmea_epoch())
         bad = reader.checksum_errors + reader.parse_errors
         if bad > self.reported_nmea_errors and (self.reported_nmea_errors == 0 or bad % 10 == 0):
-            ap.say(
-                mavlink.MAV_SEVERITY_WARNING, f"NMEA: {bad} bad sentences skipped of {reader.sentences + bad}"
-            )
+            ap.gcs.say(WARNING, f"NMEA: {bad} bad sentences skipped of {reader.sentences + bad}")
         self.reported_nmea_errors = max(self.reported_nmea_errors, bad)
 
     def _attitude_at_rate(self) -> bool:
         """ATTITUDE arriving at ≥ 80 % of the control rate over the last stretch of vehicle time."""
-        v, ap = self.ap.vehicle, self.ap
+        v, ap = self.ap.state, self.ap
         n, t = v.counts.get("ATTITUDE", 0), v.time_ms
         last = self._rate_probe
         self._rate_probe = (n, t)
@@ -326,18 +327,19 @@ class Loop:
 
     def _log_step(self) -> None:
         ap = self.ap
-        if self.log is None or ap.last_step_ms == self.last_logged_step:
+        step_ms = ap.vehicle.last_step_ms
+        if self.log is None or step_ms == self.last_logged_step:
             return
-        self.last_logged_step = ap.last_step_ms
-        t = ap.last_step_ms * 1_000_000
+        self.last_logged_step = step_ms
+        t = step_ms * 1_000_000
         internals = ap.fc.internals()
         internals["mode"] = ap.fc.mode.value
         internals["latency_ms"] = self.latency_ms
         if self.nmea is not None:
             internals["nmea_sentences"] = self.nmea.sentences
             internals["nmea_checksum_errors"] = self.nmea.checksum_errors
-        self.log.json("/autopilot/internals", t, internals)
-        v = ap.vehicle
-        if v.home is not None and v.position_ned_m is not None and ap.last_step_ms % 100 == 0:
+        self.log.json(topics.AUTOPILOT_INTERNALS, t, internals)
+        v = ap.state
+        if v.home is not None and v.position_ned_m is not None and step_ms % 100 == 0:
             lat, lon, alt = v.home.to_global(*v.position_ned_m)
-            self.log.location("/autopilot/track", t, lat, lon, alt)
+            self.log.location(topics.AUTOPILOT_TRACK, t, lat, lon, alt)

@@ -11,7 +11,7 @@ zero (it would need acceleration; the LESO absorbs the remainder as disturbance)
 k_e (the paper leaves it open) sets the approach: the intercept angle is atan(e_p/k_e) and
 near the path the cross-track error decays with time constant k_e / V. It must be long
 enough that the demanded course rate V/k_e stays well inside the heading loop's bandwidth
-and the brake's turn authority (17°/s at full brake, model.md §7.4).
+and the brake's turn authority (17°/s at full brake, docs/model.md §7.4).
 """
 
 from __future__ import annotations

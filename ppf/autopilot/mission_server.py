@@ -4,7 +4,7 @@ Owns the stored mission (items, current item) and the transfers: upload (MISSION
 MISSION_REQUEST_INT per item → MISSION_ACK), download (MISSION_REQUEST_LIST → MISSION_COUNT →
 items on request), clear, set-current, and the persistence file. Messages in, messages out;
 the wall clock is passed in (``now_s``) for the upload's per-item timeout: 250 ms, 5 retries
-(mavlink.md), then the transfer is cancelled.
+(the MAVLink mission protocol's; docs/mavlink.md §7.1), then the transfer is cancelled.
 
 Atomicity: a new mission replaces the stored one only when every item arrived and the whole
 mission converts to a path; any error is ACKed with its MAV_MISSION_RESULT and the old
@@ -20,17 +20,14 @@ import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import common as mavlink
-
 from ppf.missions.geo import DEFAULT_HOME, Home
 from ppf.missions.model import MissionError, MissionItem, mission_path
+from ppf.protocol.dialect import mavlink
+from ppf.protocol.missions import MISSION, item_from_message, item_message
 
 ITEM_TIMEOUT_S = 0.25
 ITEM_RETRIES = 5
 MAX_ITEMS = 1000
-MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 
 
 @dataclass
@@ -167,12 +164,12 @@ class MissionServer:
         return [self._request(self.upload, now_s)]
 
     def _on_mission_item_int(self, msg, now_s: float) -> list:
-        return self._item(msg, msg.x / 1e7, msg.y / 1e7, now_s)
+        return self._item(msg, now_s)
 
     def _on_mission_item(self, msg, now_s: float) -> list:
-        return self._item(msg, float(msg.x), float(msg.y), now_s)
+        return self._item(msg, now_s)
 
-    def _item(self, msg, lat: float, lon: float, now_s: float) -> list:
+    def _item(self, msg, now_s: float) -> list:
         up = self.upload
         if getattr(msg, "mission_type", MISSION) != MISSION:
             return []
@@ -187,10 +184,7 @@ class MissionServer:
             return []  # another GCS's item: not part of this transfer
         if msg.seq != len(up.items):  # duplicate or out of order: ask again for the one we need
             return [self._request(up, now_s)]
-        item = MissionItem(
-            int(msg.command), lat, lon, float(msg.z), int(msg.frame),
-            float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4), int(msg.autocontinue),
-        )  # fmt: skip
+        item = item_from_message(msg)
         try:
             item.validate(msg.seq)
         except MissionError as exc:
@@ -238,18 +232,7 @@ class MissionServer:
             return [
                 self._ack(*src, mavlink.MAV_MISSION_INVALID_SEQUENCE, getattr(msg, "mission_type", MISSION))
             ]
-        i = self.items[msg.seq]
-        current = int(msg.seq == self.current)
-        if integer:
-            x, y = round(i.x * 1e7), round(i.y * 1e7)
-            cls = mavlink.MAVLink_mission_item_int_message
-        else:
-            x, y = i.x, i.y
-            cls = mavlink.MAVLink_mission_item_message
-        return [
-            cls(*src, msg.seq, i.frame, i.command, current, i.autocontinue,
-                i.param1, i.param2, i.param3, i.param4, x, y, i.z, MISSION)
-        ]  # fmt: skip
+        return [item_message(src, msg.seq, self.items[msg.seq], int(msg.seq == self.current), integer)]
 
     def _on_mission_ack(self, msg, now_s: float) -> list:
         return []  # the end of a download: nothing to do

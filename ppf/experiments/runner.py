@@ -1,12 +1,13 @@
-"""Closed-loop, in-process flights: the model (``sitl``) and the flight computer (``autopilot``)
-joined by a sensor model, on sim time.
+"""Closed-loop, in-process flights: the model (``ppf.sitl``) and the flight computer
+(``ppf.autopilot``) joined by a sensor model, on sim time.
 
-Owns the loop. The sensors are the SITL's own (:class:`sitl.sensors.Sensors`: truth sampled at
-the sensor rate and held, optional seeded GPS noise); with ``mavlink_home`` set, measurements
-and commands also take MAVLink's quantisation, through the same encode/decode functions the
-SITL and the autopilot use. At each control tick k the flight computer sees the latest
-sensor sample, and its command is held over the model steps to the next tick (zero-order
-hold, RK4 at 100 Hz inside).
+Owns the loop. The sensors are the SITL's own (:class:`ppf.sitl.sensors.Sensors`: truth sampled
+at the sensor rate and held, optional seeded GPS noise); with ``mavlink_home`` set, measurements
+and commands also take MAVLink's quantisation, through the same codecs the SITL and the
+autopilot use (:mod:`ppf.protocol`). At each control tick k the flight computer sees the latest
+sensor sample, and its command is held over the model steps to the next tick (zero-order hold,
+RK4 at 100 Hz inside). A GPS outage holds the last position, with no fix and a growing age, as
+the autopilot sees it over MAVLink: the flight computer's GPS failsafe flies it.
 """
 
 from __future__ import annotations
@@ -17,23 +18,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ppf.autopilot.flight import Command, FlightComputer, FlightConfig, Measurement
-from ppf.autopilot.link.backends import hil_controls
-from ppf.autopilot.link.decode import attitude_from, position_from_global_int
-from ppf.autopilot.link.nmea import NmeaFix, NmeaReader
 from ppf.missions.geo import Home
 from ppf.missions.geometry import Path
-from ppf.sitl.model import Params, Simulator, default_params
-from ppf.sitl.nmea import sentences
-from ppf.sitl.sensors import (
-    SensorConfig,
-    Sensors,
-    SensorSample,
+from ppf.protocol import actuators
+from ppf.protocol.nmea import NmeaFix, NmeaReader, sentences
+from ppf.protocol.sensors import (
+    GPS_NO_FIX,
     attitude_fields,
-    f32,
+    attitude_from,
     global_position_fields,
+    position_from_global_int,
     time_boot_ms,
 )
-from ppf.sitl.vehicle import command_from_hil_controls
+from ppf.sitl.model import Params, Simulator, default_params
+from ppf.sitl.sensors import SensorConfig, Sensors, SensorSample
+from ppf.sitl.vehicle import command_from_controls
 from ppf.sitl.wind import WindField
 
 
@@ -78,6 +77,8 @@ class FlightSetup:
     # With mavlink_home: position and velocity come as NMEA GGA + RMC instead (the semi-physical
     # rig: 1e-6 minutes, mm, 0.001 kn, 0.01°, no vertical velocity), the heading from ATTITUDE.
     nmea: bool = False
+    # [start, end) sim seconds without a GPS fix: the position is held, as ``ppf sitl --gps-outage``.
+    gps_outages: tuple[tuple[float, float], ...] = ()
 
 
 def fly(setup: FlightSetup) -> FlightLog:
@@ -93,15 +94,28 @@ def fly(setup: FlightSetup) -> FlightLog:
     log = FlightLog()
     n_ticks = round(setup.duration_s / cfg.dt_s)
     thrust_max = setup.params.thrust_max
+    last_fix: Measurement | None = None  # the last measurement with a GPS fix
+    outages = setup.gps_outages
     for _ in range(n_ticks):
         t = sim.t_s
         sample = sensors.sample(t, sim.x)
         if home is None:
             m = Measurement(t, sample.position_ned_m, sample.velocity_ned_m_s, sample.attitude_rad)
+        else:
+            m = nmea_measurement(sample, home) if setup.nmea else mavlink_measurement(sample, home)
+        if not (outages and any(start <= t < end for start, end in outages)):
+            last_fix = m
+        elif last_fix is not None:  # no fix: the position and velocity stop where they were
+            m = m._replace(
+                position_ned_m=last_fix.position_ned_m,
+                velocity_ned_m_s=last_fix.velocity_ned_m_s,
+                gps_fix=GPS_NO_FIX,
+                position_age_s=m.t_s - last_fix.t_s,
+            )
+        if home is None:
             cmd: Command = fc.step(m)
             delta_a, thrust = cmd.delta_a, min(thrust_max, cmd.thrust_N)
         else:
-            m = nmea_measurement(sample, home) if setup.nmea else mavlink_measurement(sample, home)
             delta_a, thrust = _mavlink_step(fc, m, setup.params.thrust_max)
         log.t_s.append(t)
         log.states.append(sim.x)
@@ -119,24 +133,27 @@ def fly(setup: FlightSetup) -> FlightLog:
 def mavlink_measurement(sample: SensorSample, home: Home) -> Measurement:
     """What the autopilot measures from the SITL's ATTITUDE and GLOBAL_POSITION_INT."""
     t_ms = time_boot_ms(sample.t_s)
-    position, velocity = position_from_global_int(global_position_fields(t_ms, sample, home), home)
-    return Measurement(t_ms / 1000.0, position, velocity, attitude_from(attitude_fields(t_ms, sample)))
+    fields = global_position_fields(t_ms, sample.position_ned_m, sample.velocity_ned_m_s, home)
+    position, velocity = position_from_global_int(fields, home)
+    attitude = attitude_from(attitude_fields(t_ms, sample.attitude_rad, sample.rates_rad_s))
+    return Measurement(t_ms / 1000.0, position, velocity, attitude)
 
 
 def nmea_measurement(sample: SensorSample, home: Home) -> Measurement:
     """What the autopilot measures from NMEA GGA + RMC (``--gps-nmea``) and the SITL's ATTITUDE."""
     t_ms = time_boot_ms(sample.t_s)
     reader = NmeaReader(home, NmeaFix())
-    reader.feed("".join(sentences(sample, home)))
+    reader.feed("".join(sentences(sample.t_s, sample.position_ned_m, sample.velocity_ned_m_s, home)))
     vn, ve = reader.fix.velocity_ne_m_s
-    attitude = attitude_from(attitude_fields(t_ms, sample))
+    attitude = attitude_from(attitude_fields(t_ms, sample.attitude_rad, sample.rates_rad_s))
     return Measurement(t_ms / 1000.0, reader.fix.position_ned_m, (vn, ve, 0.0), attitude)
 
 
 def _mavlink_step(fc: FlightComputer, m: Measurement, thrust_max_N: float):
+    """The command as the SITL applies it after HIL_ACTUATOR_CONTROLS carried it (float32)."""
     cmd = fc.step(m)
-    controls = [f32(c) for c in hil_controls(cmd, fc.config.thrust_max_N)]
-    (delta_a, _, thrust), _ = command_from_hil_controls(controls, thrust_max_N)
+    controls = actuators.sanitize(cmd.delta_left, cmd.delta_right, cmd.thrust_N / fc.config.thrust_max_N)
+    (delta_a, _, thrust), _ = command_from_controls(actuators.hil_wire(controls), thrust_max_N)
     return delta_a, thrust
 
 

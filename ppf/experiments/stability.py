@@ -20,7 +20,8 @@ from dataclasses import replace
 import numpy as np
 import scipy.linalg
 
-from ppf.autopilot.flight import FlightConfig, _Channel
+from ppf.autopilot.channel import Channel
+from ppf.autopilot.config import FlightConfig
 from ppf.sitl.model import Params, default_params
 from ppf.sitl.model.linear import linearize
 from ppf.sitl.model.trim import level_trim
@@ -70,7 +71,7 @@ def spectral_radius(
     unit = 1.0 if channel == "lateral" else flight.thrust_unit_N
     Phi, Gam, speed, A_lin = _plant(channel, params, T, unit)
     npl = Phi.shape[0]
-    ch = _Channel(cfg, flight.controller, T, -math.inf, math.inf, math.inf)
+    ch = Channel(cfg, flight.controller, T, -math.inf, math.inf, math.inf)
     ch.started = True
 
     def tick(s: np.ndarray) -> np.ndarray:

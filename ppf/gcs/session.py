@@ -16,21 +16,14 @@ final ACK.
 from __future__ import annotations
 
 import math
-import os
 import struct
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-os.environ.setdefault("MAVLINK20", "1")
-
 from pymavlink import mavutil
-from pymavlink.dialects.v20 import common as mavlink
 
-from ppf.autopilot.core import set_mode_params
-from ppf.autopilot.flight import Mode
-from ppf.autopilot.params import BY_NAME as PPF_PARAMS
 from ppf.missions.formats import load_mission, save_mission
 from ppf.missions.geo import Home
 from ppf.missions.geometry import Path as FlightPath
@@ -43,12 +36,17 @@ from ppf.missions.model import (
     MissionItem,
     mission_path,
 )
+from ppf.protocol.dialect import enum_name, mavlink
+from ppf.protocol.ids import GCS
+from ppf.protocol.missions import result_name
+from ppf.protocol.modes import Mode, set_mode_params
+from ppf.protocol.parameters import BY_NAME as PPF_PARAMS
+from ppf.protocol.parameters import FLOAT32_MAX, INTEGER_TYPES, param_name, param_to_wire
 
-from .model import Param, VehicleModel, param_to_wire
-from .paramfile import FLOAT32_MAX, INTEGER_TYPES, ParamFileError, read_params, write_params
-from .transfer import MissionDownload, MissionUpload, result_name
+from .model import Param, VehicleModel
+from .paramfile import ParamFileError, read_params, write_params
+from .transfer import MissionDownload, MissionUpload
 
-GCS_IDS = (255, 190)
 COMMAND_TIMEOUT_S = 1.5
 COMMAND_RETRIES = 3
 PARAM_TIMEOUT_S = 1.0
@@ -77,13 +75,14 @@ class GcsSession:
     """The operator's actions on one vehicle, and their outcome in :attr:`model` messages."""
 
     def __init__(self, model: VehicleModel | None = None) -> None:
-        self.model = model or VehicleModel(GCS_IDS)
+        self.model = model or VehicleModel(GCS)
         self.items: list[MissionItem] = []  # the mission on screen (from a file or the vehicle)
         self.items_source = ""
         self.file_home: Home | None = None
         self.upload: MissionUpload | None = None
         self.download: MissionDownload | None = None
         self.commands: dict[int, PendingCommand] = {}
+        self.results: dict[int, int | None] = {}  # command → its last MAV_RESULT (None: no answer)
         self.param_sets: dict[str, PendingParam] = {}
         self.param_queue: deque[tuple[str, float]] = deque()  # a file's values, not yet sent
         self.next_heartbeat_s = 0.0
@@ -141,25 +140,24 @@ class GcsSession:
     def _command_ack(self, msg, now_s: float) -> None:
         pending = self.commands.get(msg.command)
         target = (getattr(msg, "target_system", 0), getattr(msg, "target_component", 0))
-        if pending is None or target not in ((0, 0), GCS_IDS):
+        if pending is None or target not in ((0, 0), GCS):
             return  # not for us, or not something we are waiting for
         if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
             pending.sent_s = now_s  # still working on it: a final answer follows
             return
         del self.commands[msg.command]
+        self.results[msg.command] = msg.result
         if msg.result == mavlink.MAV_RESULT_ACCEPTED:
             self.status = f"{pending.label}: accepted"
         else:  # the model has logged the refusal; the panel says it too
-            entry = mavlink.enums["MAV_RESULT"].get(msg.result)
-            self.status = f"{pending.label}: refused ({entry.name if entry else msg.result})"
+            self.status = f"{pending.label}: refused ({enum_name('MAV_RESULT', msg.result, prefix='')})"
 
     def _param_value(self, msg, now_s: float) -> None:
         if self.fetch is not None:
             self.fetch["last_s"] = now_s
             if self.model.param_count and len(self.model.params) >= self.model.param_count:
                 self.fetch = None
-        name = msg.param_id if isinstance(msg.param_id, str) else msg.param_id.decode(errors="replace")
-        name = name.rstrip("\x00")
+        name = param_name(msg.param_id)
         pending = self.param_sets.get(name)
         if pending is None:
             return
@@ -204,6 +202,7 @@ class GcsSession:
                 continue
             if pending.retries >= COMMAND_RETRIES:
                 del self.commands[command]
+                self.results[command] = None
                 self._fail(now_s, f"{pending.label}: no answer from the vehicle")
                 continue
             pending.retries += 1
@@ -329,7 +328,7 @@ class GcsSession:
         if not 0 <= seq < len(self.items):
             return self._fail(now_s, f"set current: no item {seq} on screen (download the mission first)")
         label = f"set current item {seq}"
-        return self._command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, label, now_s, float(seq))
+        return self.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, label, now_s, float(seq))
 
     def _transfer_outcome(self, now_s: float) -> None:
         up = self.upload
@@ -395,16 +394,16 @@ class GcsSession:
     # ---- modes ------------------------------------------------------------------------------
 
     def start_mission(self, now_s: float) -> list:
-        return self._set_mode(Mode.AUTO, "start", now_s)
+        return self.set_mode(Mode.AUTO, "start", now_s)
 
     def pause(self, now_s: float) -> list:
-        return self._set_mode(Mode.HOLD, "pause (hold)", now_s)
+        return self.set_mode(Mode.HOLD, "pause (hold)", now_s)
 
     def return_to_launch(self, now_s: float) -> list:
         """MAV_CMD_NAV_RETURN_TO_LAUNCH: every autopilot's own number for it (ppf, PX4, ArduPilot)."""
-        return self._command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, "return to launch", now_s)
+        return self.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, "return to launch", now_s)
 
-    def _set_mode(self, mode: Mode, label: str, now_s: float) -> list:
+    def set_mode(self, mode: Mode, label: str, now_s: float) -> list:
         """DO_SET_MODE in the vehicle's own numbering: ppf and PX4 share PX4's custom mode (main
         mode, sub mode); ArduPilot numbers its modes per vehicle type (pymavlink's tables)."""
         m = self.model
@@ -421,9 +420,11 @@ class GcsSession:
             return self._fail(
                 now_s, f"{label}: this autopilot's mode numbers are unknown (not ppf, PX4 or ArduPilot)"
             )
-        return self._command(mavlink.MAV_CMD_DO_SET_MODE, label, now_s, *params)
+        return self.command(mavlink.MAV_CMD_DO_SET_MODE, label, now_s, *params)
 
-    def _command(self, command: int, label: str, now_s: float, *params: float) -> list:
+    def command(self, command: int, label: str, now_s: float, *params: float) -> list:
+        """COMMAND_LONG ``command`` with ``params`` (the rest 0), retried until it is answered;
+        the answer goes to :attr:`results`, a refusal to the messages too."""
         pending = PendingCommand(command, (*params, *([0.0] * (7 - len(params)))), label, now_s)
         self.commands[command] = pending
         self.status = f"{label}…"

@@ -7,14 +7,13 @@ the session. Views never touch a socket.
 
 - :class:`LinkSource`: a pymavlink link on a URL. Receives, feeds the session, sends its
   replies, its heartbeat and retries; the time is the wall clock.
-- :class:`ReplaySource`: a :class:`~gcs.replay.Replay` of a ppf MCAP log; the time is the
+- :class:`ReplaySource`: a :class:`~ppf.telemetry.replay.Replay` of a ppf MCAP log; the time is the
   log's, so heartbeat ages and message stamps are those of the flight. Play, pause, speed and
   seek; a seek rebuilds the picture from the start of the log. Sends nothing.
 """
 
 from __future__ import annotations
 
-import os
 import select
 import threading
 import time
@@ -22,17 +21,16 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import replace
 
-os.environ.setdefault("MAVLINK20", "1")
-
-from pymavlink.dialects.v20 import common as mavlink
-
 from ppf.missions.model import MissionItem
+from ppf.protocol import topics
+from ppf.protocol.dialect import mavlink, parser
+from ppf.protocol.ids import GCS
+from ppf.protocol.missions import item_from_message
 from ppf.telemetry import LogContents
-from ppf.telemetry.link import Link, LinkError
+from ppf.transport import Link, LinkError
 
 from .model import VehicleModel
-from .session import GCS_IDS, GcsSession
-from .transfer import item_from_message
+from .session import GcsSession
 
 Action = Callable[[GcsSession, float], object]  # returns the messages to send (a list), or anything else
 TICK_S = 0.02  # the loop's longest sleep: 50 Hz
@@ -61,7 +59,7 @@ class LinkSource:
         """Open the link now (the app calls this before its first frame); errors are kept."""
         if self.link is None and self.error is None:
             try:
-                self.link = Link(self.url, *GCS_IDS, baud=self.baud)
+                self.link = Link(self.url, *GCS, baud=self.baud)
             except LinkError as exc:
                 self.error = str(exc)
                 self.session.model.event(self.now(), self.error, mavlink.MAV_SEVERITY_ERROR)
@@ -124,14 +122,13 @@ def uploaded_missions(log: LogContents) -> list[tuple[float, list[MissionItem]]]
     """``(log time s, items)`` each time the vehicle accepted a mission in this log: a complete
     upload (MISSION_COUNT and items in on the GCS link, the vehicle's accepting MISSION_ACK
     out), or a clear (no items)."""
-    parser = mavlink.MAVLink(None, *GCS_IDS)
-    parser.robust_parsing = True
+    frames = parser(*GCS)
     count, items, offered = 0, {}, None  # offered: the items awaiting the vehicle's ACK
     accepted: list[tuple[float, list[MissionItem]]] = []
     for r in log.records:
-        if r.topic not in ("/mavlink/gcs/in", "/mavlink/gcs/out"):
+        if r.topic not in (topics.GCS_IN, topics.GCS_OUT):
             continue
-        for msg in parser.parse_buffer(r.data) or []:
+        for msg in frames.parse_buffer(r.data) or []:
             if getattr(msg, "mission_type", 0) != 0:
                 continue
             kind, incoming = msg.get_type(), r.topic.endswith("/in")
@@ -171,7 +168,7 @@ class ReplaySource:
 
     def _new_session(self) -> GcsSession:
         self.mission_shown = None
-        return GcsSession(VehicleModel(GCS_IDS))
+        return GcsSession(VehicleModel(GCS))
 
     def _show_mission(self) -> None:
         """The mission the vehicle had at the replay's time, on the mission panel."""
@@ -224,8 +221,7 @@ class ReplaySource:
             old = self.session
             self.replay.seek(t_s)
             self.session = self._new_session()
-            self.parser = mavlink.MAVLink(None, *GCS_IDS)
-            self.parser.robust_parsing = True
+            self.parser = parser(*GCS)
             self._feed(self.replay.history())
             if old is not None:  # the operator's own lines are not the log's: they stay, in time
                 model, now = self.session.model, self.now()  # order, none later than the moment shown

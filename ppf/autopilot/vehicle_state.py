@@ -1,9 +1,11 @@
-"""Flight-controller telemetry → :class:`~autopilot.flight.Measurement` (MAVLink units → SI, once).
+"""What the autopilot knows of its vehicle: the latest telemetry, and the measurement it makes.
 
-Owns the inverse of the encoding a flight controller applies (``sitl.sensors``): lat/lon
-1e-7° → local NED metres about the home point, mm → m, cm/s → m/s, ms → s. Pure: it is fed
-decoded message fields (dicts or pymavlink messages), so the in-process experiments and the
-MAVLink autopilot run the same conversion on the same integers.
+Owns :class:`VehicleState`: fed every message from the flight controller (or the SITL) —
+already range-checked (:mod:`ppf.protocol.inbound`) and decoded to SI
+(:mod:`ppf.protocol.sensors`) — or the NMEA GPS's fixes; it keeps the home, the position with
+its time, the attitude, the GPS fix, and the latest vehicle time, and builds the flight
+computer's :class:`~ppf.autopilot.flight.Measurement` from them. Pure: fields in, values out,
+so the in-process experiments and the MAVLink autopilot run the same conversion.
 """
 
 from __future__ import annotations
@@ -12,31 +14,9 @@ import math
 from dataclasses import dataclass, field
 
 from ppf.missions.geo import Home
+from ppf.protocol.sensors import attitude_from, home_from, position_from_global_int, value_of
 
-from ..flight import Measurement
-
-
-def _get(msg, name: str):
-    return msg[name] if isinstance(msg, dict) else getattr(msg, name)
-
-
-def position_from_global_int(
-    msg, home: Home
-) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-    """(position NED m, velocity NED m/s) of a GLOBAL_POSITION_INT."""
-    n, e, _ = home.to_local(_get(msg, "lat") * 1e-7, _get(msg, "lon") * 1e-7, home.alt_m)
-    down = -_get(msg, "relative_alt") / 1000.0
-    vel = (_get(msg, "vx") / 100.0, _get(msg, "vy") / 100.0, _get(msg, "vz") / 100.0)
-    return (n, e, down), vel
-
-
-def attitude_from(msg) -> tuple[float, float, float]:
-    return (float(_get(msg, "roll")), float(_get(msg, "pitch")), float(_get(msg, "yaw")))
-
-
-def home_from(msg) -> Home:
-    """A HOME_POSITION (242): latitude/longitude 1e-7°, altitude mm AMSL."""
-    return Home(_get(msg, "latitude") * 1e-7, _get(msg, "longitude") * 1e-7, _get(msg, "altitude") / 1000.0)
+from .flight import Measurement
 
 
 @dataclass
@@ -65,24 +45,24 @@ class VehicleState:
             self.last[kind] = msg
         if kind == "ATTITUDE":
             self.attitude_rad = attitude_from(msg)
-            self.attitude_time_ms = _get(msg, "time_boot_ms")
+            self.attitude_time_ms = value_of(msg, "time_boot_ms")
             self.time_ms = max(self.time_ms, self.attitude_time_ms)
         elif kind == "GLOBAL_POSITION_INT":
             if self.home is None or not self.position_from_mavlink:
                 return True
             self.position_ned_m, self.velocity_ned_m_s = position_from_global_int(msg, self.home)
-            self.position_time_ms = _get(msg, "time_boot_ms")
+            self.position_time_ms = value_of(msg, "time_boot_ms")
             self.time_ms = max(self.time_ms, self.position_time_ms)
         elif kind == "GPS_RAW_INT":
             if not self.position_from_mavlink:
                 return True
-            self.gps_fix_type = _get(msg, "fix_type")
-            self.gps_satellites = _get(msg, "satellites_visible")
+            self.gps_fix_type = value_of(msg, "fix_type")
+            self.gps_satellites = value_of(msg, "satellites_visible")
             self.gps_time_ms = self.time_ms
         elif kind == "HOME_POSITION":
             self.home = home_from(msg)
         elif kind == "SYSTEM_TIME":
-            self.time_ms = max(self.time_ms, _get(msg, "time_boot_ms"))
+            self.time_ms = max(self.time_ms, value_of(msg, "time_boot_ms"))
         else:
             return False
         return True
@@ -99,7 +79,15 @@ class VehicleState:
             vn, ve, _ = self.velocity_ned_m_s  # NMEA alone: the heading is the course over ground
             attitude = (0.0, 0.0, math.atan2(ve, vn))
         t = self.time_ms if t_ms is None else t_ms
-        return Measurement(t / 1000.0, self.position_ned_m, self.velocity_ned_m_s, attitude)
+        age_ms = t - self.position_time_ms
+        return Measurement(
+            t / 1000.0,
+            self.position_ned_m,
+            self.velocity_ned_m_s,
+            attitude,
+            self.gps_fix_type,
+            age_ms / 1000.0,
+        )
 
     def use_nmea(self, position_ned_m, velocity_ne_m_s, quality: int, satellites: int) -> None:
         """A GGA (+ RMC) fix from an NMEA port, at the latest vehicle time."""

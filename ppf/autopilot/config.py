@@ -1,0 +1,143 @@
+"""Every tunable of the flight computer, as frozen, validated configuration.
+
+Owns :class:`FlightConfig` (rates, the controller choice, both channels' observer and law
+gains, guidance, crab compensation, actuator rate limits, prefilter, hold/RTL geometry and the
+failsafes' settings) and :class:`ChannelConfig` (one channel's LESO and laws). The MAVLink
+parameters map onto these fields (:mod:`ppf.autopilot.params`); why the defaults are what they
+are is ``docs/control.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+from .control import LadrcGains, SmcGains
+
+CONTROLLERS = ("smc", "ladrc")
+LATERAL_FEEDBACKS = ("course", "heading")
+CRAB_SOURCES = ("measured", "wind")
+
+
+@dataclass(frozen=True)
+class ChannelConfig:
+    omega_o: float  # LESO bandwidth (rad/s)
+    b0: float  # nominal input gain
+    smc: SmcGains
+    ladrc: LadrcGains
+    input_lag_s: float = 0.0  # first-order lag of the plant's response to u, modelled in the LESO
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    """Every tunable of the flight computer (the MAVLink parameters map onto these)."""
+
+    control_rate_hz: float = 50.0
+    startup_delay_s: float = 20.0  # the paper: zero inputs for the first 20 s
+    controller: str = "smc"
+    # Lateral channel: ξ1 = payload heading (attitude) or course over ground (GPS velocity).
+    # Observer settings and LADRC's ω_c in both channels: the choice of the tuning protocol
+    # (`ppf experiment tune`, experiments/tuning.py); the SMC gains are Table 2, unchanged.
+    lateral: ChannelConfig = field(
+        default_factory=lambda: ChannelConfig(
+            omega_o=2.5,
+            b0=0.8,
+            smc=SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer_e1=0.1),
+            ladrc=LadrcGains(omega_c=1.0),
+            input_lag_s=0.0,
+        )
+    )
+    lateral_feedback: str = "heading"
+    crab_compensation: bool = True
+    # "measured": the crab is course − heading as measured (filtered by crab_filter_s);
+    # "wind": the wind triangle for the commanded course, from a low-passed wind estimate.
+    crab_source: str = "measured"
+    crab_filter_s: float = 0.0  # 0: the measured crab is used unfiltered
+    airspeed_m_s: float = 7.9  # nominal horizontal airspeed (level-flight trim) for the wind triangle
+    wind_filter_s: float = 10.0  # time constant of the wind estimate
+    crab_rate_compensation: bool = False
+    crab_rate_filter_s: float = 2.0  # time constant of the crab-rate estimate
+    k_e_m: float = 20.0
+    # Longitudinal channel: ξ1 = altitude above home, u = thrust / thrust_unit_N.
+    longitudinal: ChannelConfig = field(
+        default_factory=lambda: ChannelConfig(
+            omega_o=20.0,
+            b0=0.12,
+            smc=SmcGains(c0=0.05, k1=0.45, k2=0.1, ks=0.1, boundary_layer_e1=10.0),
+            ladrc=LadrcGains(omega_c=0.3),
+            input_lag_s=1.0,
+        )
+    )
+    thrust_unit_N: float = 10.0
+    thrust_max_N: float = 272.7
+    # Actuator rate limits the commands respect (model.md §9: brake 1/s, thrust 300 N/s).
+    brake_rate_per_s: float = 1.0
+    thrust_rate_N_s: float = 300.0
+    prefilter_omega: float = 0.15
+    prefilter_rate_max_m_s: float = 1.2
+    hold_radius_m: float = 60.0
+    rtl_alt_m: float = 0.0  # height above home to return at; 0: the height when RTL began
+    # Failsafes (autopilot.failsafe): GPS loss, altitude floor, silent links.
+    fs_gps_timeout_s: float = 2.0
+    fs_level_thrust_N: float = 150.0  # level flight at the default mass (model.md §7.2: 150.5 N)
+    fs_alt_floor_m: float = 0.0  # 0: off
+    fs_alt_hysteresis_m: float = 2.0
+    fs_gcs_timeout_s: float = 5.0
+    fs_gcs_action: int = 0  # on GCS loss: 0 = keep flying the mission, 1 = hold, 2 = RTL
+    fs_vehicle_timeout_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller: must be smc or ladrc, got {self.controller!r}")
+        if self.lateral_feedback not in LATERAL_FEEDBACKS:
+            raise ValueError(f"lateral_feedback: must be course or heading, got {self.lateral_feedback!r}")
+        if self.crab_source not in CRAB_SOURCES:
+            raise ValueError(f"crab_source: must be measured or wind, got {self.crab_source!r}")
+        positive = (
+            "control_rate_hz",
+            "thrust_unit_N",
+            "thrust_max_N",
+            "k_e_m",
+            "hold_radius_m",
+            "fs_gps_timeout_s",
+            "fs_gcs_timeout_s",
+            "fs_vehicle_timeout_s",
+            "crab_rate_filter_s",
+            "airspeed_m_s",
+            "wind_filter_s",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name}: must be > 0, got {value!r}")
+        if self.fs_gcs_action not in (0, 1, 2):
+            raise ValueError(f"fs_gcs_action: 0, 1 or 2, got {self.fs_gcs_action!r}")
+        if not (math.isfinite(self.rtl_alt_m) and self.rtl_alt_m >= 0):
+            raise ValueError(f"rtl_alt_m: must be >= 0, got {self.rtl_alt_m!r}")
+        if not (math.isfinite(self.startup_delay_s) and self.startup_delay_s >= 0):
+            raise ValueError(f"startup_delay_s: must be >= 0, got {self.startup_delay_s!r}")
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.control_rate_hz
+
+    @classmethod
+    def as_printed(cls) -> FlightConfig:
+        """The paper's controller exactly as printed: eq. 12 with −β2 ε1, Table 2 (ω_o = 10 and 20),
+        sgn everywhere, the LESO fed the applied input with no lag model, heading feedback."""
+        d = cls()
+        return cls(
+            lateral=ChannelConfig(10.0, 0.8, SmcGains(1.9, 0.1, 0.05, 0.02, law="paper"), d.lateral.ladrc),
+            longitudinal=ChannelConfig(
+                20.0, 0.12, SmcGains(0.05, 0.45, 0.1, 0.1, law="paper"), d.longitudinal.ladrc
+            ),
+            crab_compensation=False,
+        )
+
+    def with_law(self, law: str) -> FlightConfig:
+        """Both channels' SMC switched to another law variant."""
+        return replace(
+            self,
+            lateral=replace(self.lateral, smc=replace(self.lateral.smc, law=law)),
+            longitudinal=replace(self.longitudinal, smc=replace(self.longitudinal.smc, law=law)),
+        )

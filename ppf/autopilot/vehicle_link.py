@@ -1,0 +1,241 @@
+"""The autopilot's side of the vehicle link: telemetry in, one control step per tick, commands out.
+
+Owns what the autopilot does with what a flight controller (or ``ppf sitl``) sends, and when it
+answers:
+
+- Telemetry goes into the :class:`~ppf.autopilot.vehicle_state.VehicleState` (after the inbound
+  range check); a refused actuator command comes back as a COMMAND_ACK and is reported.
+- A control step per vehicle tick: in lockstep at the bundle's end marker (SYSTEM_TIME),
+  otherwise when the vehicle time has advanced by a control period (on ATTITUDE). A re-sent
+  bundle is answered again, never stepped twice; a vehicle clock that goes back (a reboot)
+  restarts the controllers.
+- Holds: ``--wait-for-auto`` holds the simulation at its first tick until a mission starts;
+  with NMEA GPS in lockstep, a tick at which a fix is due waits for that fix (or its timeout).
+- The actuator command goes out through the chosen backend (:mod:`ppf.protocol.actuators`),
+  at most as often as the link carries (a slow radio), except in lockstep, where the line's
+  own speed paces the simulation.
+
+Messages in, messages out, the wall clock passed in only for link timing; the flight computer
+sees vehicle time only.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from ppf.protocol import actuators, inbound
+from ppf.protocol.dialect import mavlink
+from ppf.protocol.ids import VEHICLE
+from ppf.protocol.modes import Mode
+from ppf.protocol.severity import ERROR, INFO, WARNING
+
+from .failsafe import LinkWatch
+from .flight import NEUTRAL, Command, FlightComputer
+from .vehicle_state import VehicleState
+
+ACTUATOR_COMMANDS = (mavlink.MAV_CMD_DO_SET_SERVO, mavlink.MAV_CMD_DO_SET_ACTUATOR)
+Say = Callable[[int, str], None]
+
+
+@dataclass
+class AutopilotOptions:
+    backend: str = "sitl"  # how commands reach the vehicle (ppf.protocol.actuators)
+    lockstep: bool = True  # step on the vehicle's bundle end marker (a lockstep SITL)
+    wait_for_auto: bool = False  # lockstep: hold the simulation at its first tick until AUTO
+    outputs: actuators.OutputMap = field(default_factory=actuators.OutputMap)
+    max_command_rate_hz: float = math.inf  # what the link carries (a 57600-baud radio: ~40 sets/s);
+    # not applied in lockstep, where the simulation waits for every tick's command set
+    nmea_rate_hz: float | None = None  # position from NMEA at this rate: lockstep ticks wait for it
+
+
+class VehicleLink:
+    """One vehicle. :meth:`on_message` per received message; :meth:`resume` after anything that
+    may release a held tick; the NMEA reader calls :meth:`nmea_epoch` / :meth:`nmea_timeout`."""
+
+    def __init__(
+        self,
+        fc: FlightComputer,
+        state: VehicleState,
+        watch: LinkWatch,
+        say: Say,
+        options: AutopilotOptions | None = None,
+        after_step: Callable[[], None] = lambda: None,
+    ) -> None:
+        self.fc, self.state, self.watch, self.say = fc, state, watch, say
+        self.options = options or AutopilotOptions()
+        self.after_step = after_step  # the autopilot's bookkeeping after each control step
+        self.command: Command = NEUTRAL  # the last command sent
+        self.reply: list = []  # the last tick's answer (sent again for a re-sent bundle)
+        self.last_step_ms = -1
+        self.last_command_ms = -(10**9)
+        self.pending_tick_ms: int | None = None  # lockstep tick not yet answered
+        self.next_nmea_ms = 0.0  # lockstep with NMEA: the vehicle time the next fix is due
+        self.nmea_fresh = False  # a complete NMEA fix arrived since the last one was due
+        self.nmea_late = 0  # due fixes that never came (stepped without them)
+        self.warned_rate = False
+        self.command_failures: dict[int, int] = {}
+        self.dropped = 0  # messages refused by the inbound check
+
+    # ---- input -----------------------------------------------------------------------------------
+
+    def on_message(self, msg, now_s: float | None = None) -> list:
+        """Take one vehicle message (received at wall time ``now_s``, for the link watchdog);
+        returns messages for the vehicle (the actuator command)."""
+        reason = inbound.check(msg)
+        if reason is not None:  # garbage is not a vehicle: it neither counts as heard nor is used
+            self.dropped += 1
+            if self.dropped == 1 or self.dropped % 1000 == 0:
+                self.say(WARNING, f"vehicle link: dropped {reason} ({self.dropped} so far)")
+            return []
+        if now_s is not None:
+            self.watch.heard_vehicle(now_s)
+        kind = msg.get_type()
+        if kind == "COMMAND_ACK":
+            self._ack(msg)
+            return []
+        self.state.update(msg)
+        if kind == "SYSTEM_TIME" and self.options.lockstep:
+            return self._tick(msg.time_boot_ms)
+        period_ms = 1000.0 * self.fc.config.dt_s
+        if (
+            kind == "ATTITUDE"
+            and not self.options.lockstep
+            and msg.time_boot_ms - self.last_step_ms >= period_ms - 0.5
+        ):
+            return self._tick(msg.time_boot_ms)
+        return []
+
+    def _ack(self, msg) -> None:
+        """A refused actuator command is reported (first, then every 100th), never dropped silently."""
+        if msg.result in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
+            return
+        if msg.command not in ACTUATOR_COMMANDS:  # a stream or home request: worth a note, once
+            if msg.command not in self.command_failures:
+                self.command_failures[msg.command] = 1
+                self.say(INFO, f"vehicle declined request {msg.command} (MAV_RESULT {msg.result})")
+            return
+        n = self.command_failures.get(msg.command, 0) + 1
+        self.command_failures[msg.command] = n
+        if n == 1 or n % 100 == 0:
+            self.say(ERROR, f"vehicle refused command {msg.command} (MAV_RESULT {msg.result}), {n} times")
+
+    # ---- ticks and holds ---------------------------------------------------------------------------
+
+    def _tick(self, t_ms: int) -> list:
+        if t_ms == self.last_step_ms:  # a re-sent bundle: answer again, do not step twice
+            return self.reply
+        if t_ms < self.last_step_ms:  # the vehicle rebooted: start the controllers afresh
+            self.say(WARNING, f"vehicle time went back ({self.last_step_ms} -> {t_ms} ms)")
+            self.fc.reboot()
+            self.state.time_ms, self.last_step_ms = t_ms, -1
+        elif self.last_step_ms >= 0 and not self.warned_rate:
+            period_ms = 1000.0 * self.fc.config.dt_s
+            if abs((t_ms - self.last_step_ms) - period_ms) > 0.5:
+                self.warned_rate = True
+                gap = t_ms - self.last_step_ms
+                self.say(WARNING, f"vehicle ticks every {gap} ms, control at {period_ms:g} ms")
+        if self._held_for_auto() or self._held_for_nmea(t_ms):
+            self.pending_tick_ms = t_ms
+            return []
+        return self._step(t_ms)
+
+    def _held_for_auto(self) -> bool:
+        # --wait-for-auto holds only the first tick: later IDLE periods must not freeze the sim.
+        o = self.options
+        return o.lockstep and o.wait_for_auto and self.fc.mode is Mode.IDLE and self.last_step_ms < 0
+
+    def _nmea_due(self, t_ms: int) -> bool:
+        """Lockstep with NMEA: the SITL writes a fix at this tick (its schedule from t = 0)."""
+        return (
+            self.options.lockstep
+            and self.options.nmea_rate_hz is not None
+            and t_ms >= self.next_nmea_ms - 0.5
+        )
+
+    def _held_for_nmea(self, t_ms: int) -> bool:
+        return self._nmea_due(t_ms) and not self.nmea_fresh
+
+    @property
+    def waiting_for_nmea(self) -> bool:
+        """A lockstep tick is held for its NMEA fix (and for nothing else)."""
+        t_ms = self.pending_tick_ms
+        return t_ms is not None and not self._held_for_auto() and self._held_for_nmea(t_ms)
+
+    def nmea_epoch(self) -> list:
+        """A complete NMEA fix arrived: answer the tick held for it, if any."""
+        self.nmea_fresh = True
+        return self.resume()
+
+    def nmea_timeout(self) -> list:
+        """The fix a held tick waits for has not come (lost or corrupted): step without it."""
+        if not self.waiting_for_nmea:
+            return []
+        self.nmea_late += 1
+        if self.nmea_late == 1 or self.nmea_late % 10 == 0:
+            self.say(WARNING, f"NMEA: {self.nmea_late} due fixes missing, stepped without")
+        return self._step(self.pending_tick_ms)
+
+    def resume(self) -> list:
+        """Answer a held lockstep tick once nothing holds it (flying; the due NMEA fix here)."""
+        t_ms = self.pending_tick_ms
+        if t_ms is not None and not self._held_for_auto() and not self._held_for_nmea(t_ms):
+            return self._step(t_ms)
+        return []
+
+    # ---- the step ----------------------------------------------------------------------------------
+
+    def _step(self, t_ms: int) -> list:
+        self.pending_tick_ms = None
+        if self._nmea_due(t_ms):  # this tick takes the due fix (or goes without it)
+            period_ms = 1000.0 / self.options.nmea_rate_hz
+            while self.next_nmea_ms <= t_ms + 0.5:
+                self.next_nmea_ms += period_ms
+            self.nmea_fresh = False
+        m = self.state.measurement(t_ms)
+        self.command = NEUTRAL if m is None else self.fc.step(m)
+        self.last_step_ms = t_ms
+        self.after_step()
+        o = self.options
+        throttled = o.backend != "sitl" and not o.lockstep  # lockstep: the link's own speed paces the sim
+        if throttled and (t_ms - self.last_command_ms) < 1000.0 / o.max_command_rate_hz - 0.5:
+            return []  # the link cannot carry a command set every tick: the next one goes out later
+        self.last_command_ms = t_ms
+        c = self.command
+        controls = (c.delta_left, c.delta_right, c.thrust_N / self.fc.config.thrust_max_N)
+        self.reply = actuators.encode(o.backend, controls, o.outputs, t_ms * 1000, o.lockstep, VEHICLE)
+        return self.reply
+
+
+def stream_requests(control_period_s: float) -> list:
+    """Ask a flight controller for what the controllers need, at their rate: SET_MESSAGE_INTERVAL
+    (MAVLink 2, ArduPilot ≥ 4.0, PX4) and REQUEST_DATA_STREAM for older ArduPilot."""
+    period_us = round(control_period_s * 1e6)
+    rate_hz = max(1, round(1.0 / control_period_s))
+    wanted = (
+        (mavlink.MAVLINK_MSG_ID_ATTITUDE, period_us),
+        (mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, period_us),
+        (mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, 200_000),
+        (mavlink.MAVLINK_MSG_ID_SYSTEM_TIME, 1_000_000),
+    )
+    out = [
+        mavlink.MAVLink_command_long_message(
+            *VEHICLE, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, us, 0, 0, 0, 0, 0
+        )
+        for msg_id, us in wanted
+    ]
+    legacy = (
+        (mavlink.MAV_DATA_STREAM_EXTRA1, rate_hz),  # ATTITUDE
+        (mavlink.MAV_DATA_STREAM_POSITION, rate_hz),  # GLOBAL_POSITION_INT
+        (mavlink.MAV_DATA_STREAM_EXTENDED_STATUS, 2),  # GPS_RAW_INT, SYS_STATUS
+    )
+    out += [mavlink.MAVLink_request_data_stream_message(*VEHICLE, stream, rate, 1) for stream, rate in legacy]
+    return out
+
+
+def home_request():
+    """MAV_CMD_REQUEST_MESSAGE(HOME_POSITION) for the flight controller."""
+    return mavlink.MAVLink_command_long_message(
+        *VEHICLE, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, mavlink.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0
+    )
