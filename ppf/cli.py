@@ -1,7 +1,7 @@
 """The ``ppf`` command line: one console script, one subcommand per job.
 
 Owns: argument dispatch and the error policy. Each subcommand's options and code live in
-the package it belongs to (``sitl.cli``, ``benchmarks.cli``, ...); this module only wires
+the package it belongs to (``ppf.sitl.cli``, ``ppf.benchmarks.cli``, ...); this module only wires
 them together. A user mistake (bad file, bad value) is one line on stderr and exit code 2,
 never a traceback.
 """
@@ -20,10 +20,10 @@ def build_parser() -> argparse.ArgumentParser:
     from ppf.benchmarks import cli as bench_cli
     from ppf.experiments import cli as experiment_cli
     from ppf.gcs import cli as gcs_cli
-    from ppf.gcs import replay
     from ppf.sitl import app as sitl_app
     from ppf.sitl import cli as sitl_cli
-    from ppf.telemetry import ptypair
+    from ppf.stack import fly
+    from ppf.transport import ptypair
 
     parser = argparse.ArgumentParser(
         prog="ppf", description="Powered-parafoil autopilot, simulator and ground station."
@@ -35,10 +35,10 @@ def build_parser() -> argparse.ArgumentParser:
     sitl_app.register(sub)
     autopilot_app.register(sub)
     experiment_cli.register(sub)
+    fly.register(sub)
     ptypair.register(sub)
     bench_cli.register(sub)
     gcs_cli.register(sub)
-    replay.register(sub)
     return parser
 
 

@@ -5,10 +5,8 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 from fullstack import running_stack
@@ -16,44 +14,30 @@ from mcap.reader import make_reader
 
 from ppf.autopilot.flight import FlightConfig
 from ppf.experiments import metrics
-from ppf.experiments.fly import tracking, truth_arrays
-from ppf.experiments.runner import FlightSetup, fly, mavlink_measurement
+from ppf.experiments.scenarios import in_process_reference
 from ppf.missions.examples import example_path
 from ppf.missions.formats import load_mission
 from ppf.missions.geo import DEFAULT_HOME
-from ppf.missions.model import mission_path
-from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
-from ppf.sitl.sensors import SensorConfig, Sensors
-from ppf.sitl.wind import parse_wind
+from ppf.protocol import topics
+from ppf.sitl.model import default_params
+from ppf.stack.summary import tracking, truth_arrays
 from ppf.telemetry import read_log
-
-
-def _in_process_circle(duration_s: float) -> dict:
-    """The paper's circle in one process, with MAVLink's quantisation applied in between."""
-    items, home = load_mission(example_path("circle"))
-    home = home or DEFAULT_HOME
-    first = Sensors(SensorConfig(50.0)).sample(0.0, np.array(PAPER_INITIAL_STATE))
-    path, _ = mission_path(items, home, start_ne=mavlink_measurement(first, home).position_ned_m[:2])
-    setup = FlightSetup(
-        path, PAPER_INITIAL_STATE, duration_s, FlightConfig(), default_params(), SensorConfig(50.0),
-        parse_wind(["1,2,0@200"]), mavlink_home=home,
-    )  # fmt: skip
-    return fly(setup).arrays(), path
 
 
 def test_ppf_fly_reproduces_the_in_process_circle(tmp_path):
     out = subprocess.run(
-        [sys.executable, "-m", "ppf", "fly", "--out", str(tmp_path), "--json"],
+        [sys.executable, "-m", "ppf", "fly", "--duration", "250", "--out", str(tmp_path), "--json"],
         capture_output=True, text=True, timeout=600,
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
     summary = json.loads(out.stdout)
     sitl_log = next(p for p in summary["logs"] if p.endswith("sitl.mcap"))
     full = truth_arrays(sitl_log)
-    ref, path = _in_process_circle(400.0)
-    assert len(full["t_s"]) == len(ref["t_s"]) == 20000
+    items, home = load_mission(example_path("circle"))
+    ref, path = in_process_reference(items, home or DEFAULT_HOME, 250.0, ["1,2,0@200"])
+    assert len(full["t_s"]) == len(ref["t_s"]) == 12500  # the wind step at 200 s, and 50 s after it
     # Same code on the same integers in the same order: the trajectories are bit-identical,
-    # so the bound is the issue's 1e-6 m only as a ceiling.
+    # so the 1e-6 m bound is only a ceiling.
     diff = np.max(np.linalg.norm(full["states"][:, :3] - ref["states"][:, :3], axis=1))
     assert diff <= 1e-6
     # The summary's metrics are those of the truth trajectory, under the experiments' names.
@@ -67,31 +51,26 @@ def test_ppf_fly_reproduces_the_in_process_circle(tmp_path):
 
 
 def test_logs_open_with_the_standard_reader_and_survive_sigkill(tmp_path):
-    with running_stack(tmp_path, sitl_args=("--speedup", "1")) as stack:
-        time.sleep(4.0)
-        t_kill = time.monotonic()
-        stack.procs["autopilot"].send_signal(signal.SIGKILL)
-        stack.procs["autopilot"].wait(timeout=10)
-        time.sleep(1.5)  # the SITL stops advancing: lockstep waits for the dead autopilot
-    killed = read_log(stack.log)
+    with running_stack(tmp_path, ("--speedup", "1")) as stack, stack.client() as gcs:
+        gcs.wait_sim_time(3.0)  # a few seconds of flight logged
+        stack.kill("autopilot")
+    killed = read_log(stack.autopilot_log)
     assert not killed.complete and killed.records
     stamps = [r.log_time_ns for r in killed.records]
     assert stamps == sorted(stamps)  # sim-time stamps are monotonic
     # The SITL (stopped cleanly with SIGTERM) has a complete log the standard reader opens.
     with open(stack.sitl_log, "rb") as f:
-        truth = [m for _, c, m in make_reader(f).iter_messages() if c.topic == "/sitl/truth"]
+        truth = [m for _, c, m in make_reader(f).iter_messages() if c.topic == topics.SITL_TRUTH]
     last_tick_ns = truth[-1].log_time
     # The autopilot asked the vehicle for attitude and position at its control rate (20 ms).
-    asked = [
-        r.decoded for r in read_log(stack.sitl_log).records if r.topic == "/mavlink/vehicle/in/COMMAND_LONG"
-    ]
+    command_topic = topics.mavlink_topic(topics.VEHICLE_LINK, "in", "COMMAND_LONG")
+    asked = [r.decoded for r in read_log(stack.sitl_log).records if r.topic == command_topic]
     assert {"command": 511, "param1": 30.0, "param2": 20000.0} in [
         {k: a[k] for k in ("command", "param1", "param2")} for a in asked
     ]
-    # At speedup 1 sim time runs with wall time: the autopilot's log may miss at most the last
-    # second of the flight (its flush interval is 0.5 s).
+    # Lockstep stops the SITL with the autopilot, and at speedup 1 sim time runs no faster than
+    # wall time: what the kill lost is at most the log's 0.5 s flush interval, and a tick.
     assert last_tick_ns - stamps[-1] <= 1_000_000_000
-    assert time.monotonic() - t_kill > 1.0
 
 
 def test_ppf_fly_with_a_corrupted_mission_file_is_one_line_and_exit_2(tmp_path):

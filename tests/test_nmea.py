@@ -6,32 +6,34 @@ from __future__ import annotations
 import json
 import math
 import subprocess
-import time
 
 import numpy as np
 import pytest
-from fullstack import autopilot_command, ppf, receive, start_mission, wait_for
-from test_mission_protocol import CIRCLE, upload
+from fullstack import CIRCLE, ppf, running_stack
 
 from ppf.autopilot.flight import FlightConfig
-from ppf.autopilot.link.nmea import NmeaFix, NmeaReader
 from ppf.experiments import metrics
-from ppf.experiments.fly import in_process_reference, tracking, truth_arrays
+from ppf.experiments.scenarios import in_process_reference
 from ppf.missions.examples import example_path
 from ppf.missions.formats import load_mission
 from ppf.missions.geo import DEFAULT_HOME
+from ppf.protocol import topics
+from ppf.protocol.nmea import NmeaFix, NmeaReader
+from ppf.protocol.nmea import sentences as nmea_sentences
 from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
-from ppf.sitl.nmea import sentences
 from ppf.sitl.sensors import SensorConfig, Sensors
+from ppf.stack.summary import tracking, truth_arrays
 from ppf.telemetry import read_log
-from ppf.telemetry.link import Link, free_udp_port
-from ppf.telemetry.ptypair import PtyPair
 
 
 def _sample(offset_ne=(123.4, -56.7), t_s=7.5):
     x = np.array(PAPER_INITIAL_STATE, dtype=float)
     x[0:2] = offset_ne
     return Sensors(SensorConfig()).sample(t_s, x)
+
+
+def sentences(sample, home, fix: bool = True) -> list[str]:
+    return nmea_sentences(sample.t_s, sample.position_ned_m, sample.velocity_ned_m_s, home, fix)
 
 
 def test_sentences_round_trip_to_millimetres_in_any_chunking():
@@ -90,47 +92,22 @@ def test_bad_checksums_and_garbage_are_counted_and_skipped():
     assert no_fix.fix.quality == 0 and no_fix.fix.position_ned_m is None
 
 
-@pytest.mark.timeout(180)
 def test_the_autopilot_flies_on_nmea_over_a_serial_line(tmp_path):
-    vehicle_port, gcs_port = free_udp_port(), free_udp_port()
-    out = open(tmp_path / "processes.log", "ab")  # noqa: SIM115
-    with PtyPair(115200) as nmea:
-        sitl = subprocess.Popen(
-            ppf("sitl", "--link", f"udpout:127.0.0.1:{vehicle_port}", "--speedup", "2", "--duration", "30",
-                "--nmea", nmea.paths[0], "--nmea-corrupt", "0.3", "--log", str(tmp_path / "sitl.mcap")),
-            stdout=out, stderr=out,
-        )  # fmt: skip
-        ap_log = tmp_path / "ap.mcap"
-        ap = subprocess.Popen(
-            [
-                *autopilot_command(vehicle_port, gcs_port, tmp_path / "state", ap_log),
-                "--gps-nmea",
-                nmea.paths[1],
-            ],
-            stdout=out,
-            stderr=out,
-        )
-        link = Link(f"udpin:127.0.0.1:{gcs_port}", 255, 190)
-        try:
-            wait_for(link, lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1)
-            assert upload(link, CIRCLE).error is None
-            start_mission(link)  # accepted once the first NMEA fix gives a position
-            deadline = time.monotonic() + 120
-            while sitl.poll() is None and time.monotonic() < deadline:
-                receive(link)  # keeps the STATUSTEXTs
-                time.sleep(0.05)
-            assert sitl.returncode == 0
-        finally:
-            for p in (ap, sitl):  # a failed check must not leave a lockstep SITL waiting for ever
-                p.terminate()
-                p.wait(timeout=10)
-            link.close()
-            out.close()
-    internals = [r.decoded for r in read_log(ap_log).records if r.topic == "/autopilot/internals"]
+    sitl_args = ("--speedup", "0", "--duration", "30", "--nmea-corrupt", "0.3")
+    with running_stack(tmp_path, sitl_args, nmea_baud=115200) as s, s.client() as gcs:
+        gcs.connect()
+        gcs.upload(CIRCLE)
+        gcs.start_mission()  # accepted once the first NMEA fix gives a position
+        gcs.until(lambda: s.procs["sitl"].poll() is not None, 120.0, "the end of the flight")
+        assert s.procs["sitl"].returncode == 0
+        skipped = gcs.wait_text("bad sentences skipped")
+    assert skipped.startswith("NMEA:")
+    internals = [
+        r.decoded for r in read_log(s.autopilot_log).records if r.topic == topics.AUTOPILOT_INTERNALS
+    ]
     last = internals[-1]
     assert last["nmea_sentences"] >= 20  # ~2 per second of sim time, 30 % of them corrupted
     assert last["nmea_checksum_errors"] >= 1
-    assert any("NMEA:" in t and "bad sentences skipped" in t for t in link.statustexts)
     assert all(math.isfinite(r["cross_track_m"]) for r in internals[-100:])
 
 
@@ -157,6 +134,6 @@ def test_ppf_fly_hil_is_the_in_process_semi_physical_run(tmp_path):
     internals = [
         r.decoded
         for r in read_log(next(p for p in summary["logs"] if p.endswith("autopilot.mcap"))).records
-        if r.topic == "/autopilot/internals"
+        if r.topic == topics.AUTOPILOT_INTERNALS
     ]
     assert internals[-1]["nmea_sentences"] >= 2 * 399  # GGA + RMC each second

@@ -7,15 +7,13 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import time
 
 import numpy as np
-from fullstack import autopilot_command, ppf, wait_for
+from fullstack import from_vehicle, ppf, running_stack
 
-from ppf.experiments.fly import truth_arrays
+from ppf.protocol import topics
+from ppf.stack.summary import truth_arrays
 from ppf.telemetry import read_log
-from ppf.telemetry.link import Link, free_udp_port
-from ppf.telemetry.ptypair import PtyPair
 
 
 def _fly(out, *extra: str) -> dict:
@@ -28,11 +26,12 @@ def _fly(out, *extra: str) -> dict:
     return json.loads(proc.stdout)
 
 
-def test_ardupilot_backend_over_115200_baud_flies_exactly_as_over_udp(tmp_path):
-    """DO_SET_SERVO per output on a 115200-baud serial line, in lockstep: the SITL steps once all
-    three outputs are set. The same messages in the same order whatever carries them, so the
-    same flight, bit for bit; the line only sets the pace."""
-    serial = _fly(tmp_path / "serial", "--backend", "ardupilot", "--serial", "115200")
+def test_ardupilot_backend_over_a_serial_line_flies_exactly_as_over_udp(tmp_path):
+    """DO_SET_SERVO per output on a serial line, in lockstep: the SITL steps once all three
+    outputs are set. The same messages in the same order whatever carries them, so the same
+    flight, bit for bit; the line only sets the pace (460800 baud here, a quarter of 115200's
+    wall time: the bytes and their order are the same at any baud)."""
+    serial = _fly(tmp_path / "serial", "--backend", "ardupilot", "--serial", "460800")
     udp = _fly(tmp_path / "udp", "--backend", "ardupilot")
     hil_controls = _fly(tmp_path / "sitl-backend")
     a, b, c = (
@@ -47,7 +46,8 @@ def test_ardupilot_backend_over_115200_baud_flies_exactly_as_over_udp(tmp_path):
     # by millimetres to a centimetre (1.2 cm over 10 s of control, mostly in altitude).
     assert 0 < np.max(np.abs(a["states"][:, :3] - c["states"][:, :3])) < 0.05
     servo_log = read_log(next(p for p in serial["logs"] if p.endswith("autopilot.mcap")))
-    servo = [r for r in servo_log.records if r.topic == "/mavlink/vehicle/out/COMMAND_LONG"]
+    command_topic = topics.mavlink_topic(topics.VEHICLE_LINK, "out", "COMMAND_LONG")
+    servo = [r for r in servo_log.records if r.topic == command_topic]
     sent = [r for r in servo if r.decoded["command"] == 183]  # MAV_CMD_DO_SET_SERVO
     assert len(sent) >= 3 * 1250 - 3  # three DO_SET_SERVO a tick, every tick
 
@@ -65,39 +65,17 @@ def test_serial_pair_command_prints_two_devices():
 def test_unplug_the_sitl_mid_flight_and_plug_it_back(tmp_path):
     """Kill ``ppf sitl`` on the serial line and start it again: the autopilot survives, reports
     the lost vehicle link, and flies the new one (whose clock starts again at zero)."""
-    gcs_port = free_udp_port()
-    out = open(tmp_path / "processes.log", "ab")  # noqa: SIM115
-    with PtyPair(921600) as pair:
-        sitl_end, autopilot_end = pair.paths
-
-        def start_sitl(log):
-            return subprocess.Popen(
-                ppf("sitl", "--link", sitl_end, "--baud", "921600", "--speedup", "1", "--log", str(log)),
-                stdout=out, stderr=out,
-            )  # fmt: skip
-
-        cmd = autopilot_command(0, gcs_port, tmp_path / "state", tmp_path / "ap.mcap")
-        cmd[cmd.index("--vehicle") + 1] = autopilot_end
-        autopilot = subprocess.Popen([*cmd, "--baud", "921600"], stdout=out, stderr=out)
-        link = Link(f"udpin:127.0.0.1:{gcs_port}", 255, 190)
-        first = start_sitl(tmp_path / "sitl1.mcap")
-        try:
-            wait_for(link, lambda m: m.get_type() == "GLOBAL_POSITION_INT", timeout_s=30)
-            first.kill()  # unplugged
-            first.wait(timeout=10)
-            wait_for(link, lambda m: False if m.get_type() != "STATUSTEXT" else "vehicle link lost" in m.text)
-            second = start_sitl(tmp_path / "sitl2.mcap")
-            wait_for(link, lambda m: m.get_type() == "STATUSTEXT" and "vehicle link regained" in m.text)
-            time.sleep(3.0)
-            assert autopilot.poll() is None and second.poll() is None
-            second.terminate()
-            second.wait(timeout=10)
-        finally:
-            for p in (autopilot, first):
-                if p.poll() is None:
-                    p.terminate()
-                    p.wait(timeout=10)
-            link.close()
-            out.close()
-    truth = [r.decoded["t_s"] for r in read_log(tmp_path / "sitl2.mcap").records if r.topic == "/sitl/truth"]
+    second_log = tmp_path / "sitl2.mcap"
+    with running_stack(tmp_path, ("--speedup", "4"), serial_baud=921600) as s, s.client() as gcs:
+        gcs.wait_sim_time(5.0, timeout_s=30)
+        first_ms = gcs.sim_time_ms
+        s.kill("sitl")  # unplugged
+        gcs.wait_text("vehicle link lost")
+        s.start("sitl", s.sitl_command(second_log))
+        gcs.wait_text("vehicle link regained")
+        # The new simulation's clock started again at zero, and runs on.
+        gcs.wait_for(lambda m: from_vehicle("SYSTEM_TIME")(m) and m.time_boot_ms < first_ms)
+        gcs.wait_sim_time(2.5)
+        s.check()
+    truth = [r.decoded["t_s"] for r in read_log(second_log).records if r.topic == topics.SITL_TRUTH]
     assert truth[-1] > 2.0  # the new simulation ran: the autopilot answered its lockstep ticks

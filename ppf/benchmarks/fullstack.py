@@ -1,7 +1,7 @@
 """Full-stack speed: ``ppf fly``'s 400 s circle (two processes, lockstep over UDP, both logging),
 the processes' start-up, and the autopilot's latency in real-time mode.
 
-Issue targets: circle real-time factor ≥ 100 (wall from upload to the end), start-up (command
+Targets: circle real-time factor ≥ 100 (wall from upload to the end), start-up (command
 to first heartbeat) ≤ 2 s, latency p99 (vehicle datagram read → actuator command sent,
 measured inside the autopilot and logged per step) ≤ 2 ms.
 """
@@ -17,8 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ppf.experiments.fly import FlyOptions, fly
 from ppf.missions.examples import example_path
+from ppf.protocol import topics
+from ppf.stack.fly import FlyOptions, fly
 from ppf.telemetry import read_log
 
 _ECHO = """
@@ -56,17 +57,17 @@ def udp_round_trip_us(n: int = 3000) -> float:
 
 def run(quick: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        duration = 100.0 if quick else 400.0
+        duration = 40.0 if quick else 400.0
         lockstep = fly(FlyOptions(example_path("circle"), duration_s=duration, wind=["1,2,0@200"],
                                   out=Path(tmp) / "lockstep", quiet=True))  # fmt: skip
-        realtime = fly(FlyOptions(example_path("circle"), duration_s=10.0 if quick else 30.0, realtime=True,
+        realtime = fly(FlyOptions(example_path("circle"), duration_s=6.0 if quick else 30.0, realtime=True,
                                   out=Path(tmp) / "realtime", quiet=True))  # fmt: skip
         log = next(p for p in realtime.logs if p.endswith("autopilot.mcap"))
         latency = [
-            r.decoded["latency_ms"] for r in read_log(log).records if r.topic == "/autopilot/internals"
+            r.decoded["latency_ms"] for r in read_log(log).records if r.topic == topics.AUTOPILOT_INTERNALS
         ]
         latency = np.array([x for x in latency if x is not None])
-    rtt_us = udp_round_trip_us(1000 if quick else 3000)
+    rtt_us = udp_round_trip_us(500 if quick else 3000)
     return {
         "circle_realtime_factor": duration / lockstep.wall_s,
         # 50 Hz lockstep can go no faster than one round trip per tick, even with no work at all.

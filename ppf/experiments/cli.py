@@ -45,10 +45,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run monte-carlo on a dask cluster")
     p.set_defaults(handler=run)
 
-    from .fly import register as register_fly
-
-    register_fly(sub)
-
 
 def _vector(text: str, name: str) -> tuple[float, float, float]:
     try:
@@ -136,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
                 c: {k: v for k, v in m.items() if not isinstance(v, list)} for c, m in per.items()
             }
             if out:
-                from .figures import monte_carlo_figure
+                from ppf.figures import monte_carlo_figure
 
                 monte_carlo_figure(series, out)
             continue
@@ -146,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
         results[name] = per
         sections[name] = per
         if out:
-            from .figures import scenario_figures
+            from ppf.figures import scenario_figures
 
             scenario_figures(name, scenario.path, logs, out)
             if name == "circle":

@@ -19,15 +19,21 @@ from __future__ import annotations
 import itertools
 from dataclasses import dataclass, field, replace
 
+import numpy as np
+
 from ppf.autopilot.flight import FlightConfig
+from ppf.missions.geo import Home
 from ppf.missions.geometry import Line, Path, circle_entry
+from ppf.missions.model import MissionItem, mission_path
 from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
-from ppf.sitl.wind import StepWind
+from ppf.sitl.sensors import Sensors
+from ppf.sitl.wind import StepWind, parse_wind
 
 from . import metrics
-from .runner import FlightSetup, SensorConfig, fly
+from .runner import FlightSetup, SensorConfig, fly, mavlink_measurement, nmea_measurement
 
 REFERENCE_ALT_M = 160.0
+HIL_RATE_HZ = 1.0  # the paper's semi-physical rig: GPS and control at 1 Hz
 CONTROLLERS = ("smc", "ladrc")
 
 #: The paper's reported numbers (SMC, LADRC) where it gives them.
@@ -86,7 +92,34 @@ def s_path(waypoints=S_PATH_WAYPOINTS, **kw) -> Scenario:
 
 def hil(gps_noise_m: float = 0.0, **kw) -> Scenario:
     base = circle(**kw)
-    return replace(base, name="hil", control_rate_hz=1.0, sensor_rate_hz=1.0, gps_noise_m=gps_noise_m)
+    return replace(
+        base, name="hil", control_rate_hz=HIL_RATE_HZ, sensor_rate_hz=HIL_RATE_HZ, gps_noise_m=gps_noise_m
+    )
 
 
 BUILDERS = {"circle": circle, "s-path": s_path, "hil": hil}
+
+
+def in_process_reference(
+    items: list[MissionItem],
+    home: Home,
+    duration_s: float,
+    wind: list[str],
+    controller: str = "smc",
+    hil: bool = False,
+) -> tuple[dict, Path]:
+    """The flight ``ppf fly`` makes, in one process: the same model, sensors and flight computer,
+    with the measurements quantised exactly as the full stack carries them (MAVLink, or NMEA
+    for ``hil``); the per-tick log arrays and the path."""
+    rate = HIL_RATE_HZ if hil else FlightConfig().control_rate_hz
+    sensors = SensorConfig(rate)
+    first = Sensors(sensors).sample(0.0, np.array(PAPER_INITIAL_STATE))
+    measure = nmea_measurement if hil else mavlink_measurement
+    path, _ = mission_path(items, home, start_ne=measure(first, home).position_ned_m[:2])
+    flight = FlightConfig(control_rate_hz=rate, controller=controller)
+    wind_field = parse_wind(wind) if wind else None
+    setup = FlightSetup(
+        path, PAPER_INITIAL_STATE, duration_s, flight, default_params(), sensors, wind_field,
+        mavlink_home=home, nmea=hil,
+    )  # fmt: skip
+    return fly(setup).arrays(), path

@@ -1,0 +1,210 @@
+"""``ppf fly [MISSION]``: the full stack on one command, flown the way a user would fly it.
+
+Owns the flight as a user would fly it: start ``ppf sitl`` and ``ppf autopilot`` (lockstep; the
+autopilot holds the simulation at its first tick until the mission starts, so every run is the
+same) over UDP, a baud-paced serial cable (``--serial``) or the semi-physical rig's NMEA line
+(``--hil``) — :mod:`.launcher` —; be the ground station — upload the mission with the mission
+protocol, start it with MAV_CMD_DO_SET_MODE as MAVSDK does — (:mod:`.client`); wait for the end;
+stop the processes so their logs are closed; and summarise the flight from the SITL's truth log
+with the experiments' metric names (:mod:`.summary`) and a figure (:mod:`ppf.figures`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ppf.autopilot.config import CONTROLLERS
+from ppf.experiments.report import json_safe, short
+from ppf.experiments.scenarios import HIL_RATE_HZ
+from ppf.missions.examples import example_path
+from ppf.missions.formats import load_mission
+from ppf.missions.geo import DEFAULT_HOME, Home
+from ppf.protocol.actuators import BACKENDS
+from ppf.protocol.modes import Mode
+from ppf.sitl.wind import parse_wind
+
+from .client import CommandRefused, MissionRefused, Timeout
+from .launcher import Stack, StackError, StackSpec
+from .summary import truth_metrics
+
+PAPER_WIND = "1,2,0@200"
+NMEA_BAUD = 115200
+
+
+@dataclass
+class FlyOptions:
+    mission: Path
+    controller: str = "smc"
+    duration_s: float = 400.0
+    speedup: float = 0.0
+    realtime: bool = False
+    wind: list[str] = field(default_factory=list)
+    out: Path = Path("ppf-logs")
+    quiet: bool = False
+    backend: str = "sitl"  # the autopilot's actuator backend (lockstep whichever it is)
+    serial_baud: int | None = None  # vehicle link over a baud-paced pty pair instead of UDP
+    hil: bool = False  # the paper's semi-physical rig: 1 Hz control, GPS as 1 Hz NMEA over a pty
+
+
+@dataclass
+class FlightResult:
+    controller: str
+    metrics: dict
+    logs: list[str]
+    wall_s: float  # from the mission upload to the end of the flight
+    startup_s: float  # from starting the processes to the autopilot's first heartbeat
+    plot: str | None = None
+
+
+class FlyError(StackError):
+    """A full-stack flight that could not be flown (an OSError, so the CLI prints one line)."""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "fly",
+        help="fly a mission on the full stack (ppf sitl + ppf autopilot, over MAVLink) and summarise it",
+        description="Start the simulator and the autopilot as processes, upload MISSION over the GCS "
+        "link as a ground station would, fly it, and print the tracking metrics from the truth log.",
+    )
+    p.add_argument("mission", nargs="?", help="QGC .plan or WPL 110 file (default: the paper's circle)")
+    p.add_argument("--controller", choices=(*CONTROLLERS, "both"), default="smc")
+    p.add_argument(
+        "--duration", type=float, default=400.0, metavar="S", help="sim seconds to fly (default 400)"
+    )
+    p.add_argument("--speedup", type=float, default=0.0, help="sim time / wall time; 0 = flat out (default)")
+    p.add_argument("--realtime", action="store_true", help="free-running SITL on the wall clock")
+    p.add_argument(
+        "--wind", action="append", metavar="N,E,D[@T]", help=f"wind schedule (default mission: {PAPER_WIND})"
+    )
+    p.add_argument(
+        "--out", default="ppf-logs", metavar="DIR", help="logs and plot go here (default ppf-logs/)"
+    )
+    p.add_argument(
+        "--backend", choices=BACKENDS, default="sitl", help="the autopilot's actuator commands (default sitl)"
+    )
+    p.add_argument(
+        "--serial",
+        type=int,
+        metavar="BAUD",
+        help="vehicle link over a serial line (a pty pair paced to BAUD, as ppf serial-pair) instead of UDP",
+    )
+    p.add_argument(
+        "--hil",
+        action="store_true",
+        help="the paper's semi-physical configuration: 1 Hz control, GPS as 1 Hz NMEA over a 115200-baud pty",
+    )
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise ValueError(f"--duration: must be > 0 s, got {args.duration!r}")
+    if not (math.isfinite(args.speedup) and args.speedup >= 0):
+        raise ValueError(f"--speedup: must be >= 0, got {args.speedup!r}")
+    mission = Path(args.mission) if args.mission else example_path("circle")
+    wind = args.wind if args.wind is not None else ([] if args.mission else [PAPER_WIND])
+    parse_wind(wind)  # a bad spec is said here (it names the --wind), not in the SITL's log
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    controllers = CONTROLLERS if args.controller == "both" else (args.controller,)
+    summary: dict = {"mission": str(mission), "logs": []}
+    for controller in controllers:
+        out = Path(args.out) / f"{stamp}-{controller}"
+        options = FlyOptions(
+            mission, controller, args.duration, args.speedup, args.realtime, wind, out, args.json,
+            args.backend, args.serial, args.hil,
+        )  # fmt: skip
+        result = fly(options)
+        summary[controller] = result.metrics
+        summary["logs"] += result.logs
+        summary.setdefault("plots", []).append(result.plot)
+        summary.setdefault("wall_s", {})[controller] = result.wall_s
+        if not args.json:
+            shown = ", ".join(f"{k}={short(v)}" for k, v in result.metrics.items() if not isinstance(v, list))
+            print(f"{controller}: {shown}")
+            print(f"  logs: {', '.join(result.logs)}; plot: {result.plot}; {result.wall_s:.1f} s wall")
+    if args.json:
+        print(json.dumps(json_safe(summary), indent=2))
+    return 0
+
+
+def fly(o: FlyOptions) -> FlightResult:
+    """Fly one mission with one controller on the full stack; raises FlyError with one line."""
+    items, file_home = load_mission(o.mission)
+    home = DEFAULT_HOME if file_home is None else file_home
+    spec = StackSpec(
+        o.out, _sitl_args(o, home), _autopilot_args(o), serial_baud=o.serial_baud,
+        nmea_baud=NMEA_BAUD if o.hil else None,
+    )  # fmt: skip
+    t_start = time.monotonic()
+    try:
+        with Stack(spec) as stack, stack.start_all().client() as gcs:
+            gcs.connect()
+            startup_s = time.monotonic() - t_start
+            t_upload = time.monotonic()
+            gcs.upload(items)
+            gcs.set_mode(
+                Mode.AUTO
+            )  # DO_SET_MODE, as MAVSDK's start_mission; asked again until it has a position
+            _wait_end(stack, o, gcs)
+            wall_s = time.monotonic() - t_upload
+    except MissionRefused as exc:
+        raise FlyError(f"mission upload failed: {exc}") from None
+    except CommandRefused as exc:
+        raise FlyError(f"the autopilot refused to start the mission ({exc})") from None
+    except Timeout as exc:
+        raise FlyError(f"{exc} (see {spec.out / 'processes.log'})") from None
+    m, arrays, path = truth_metrics(stack.sitl_log, items, home)
+    plot = _plot(o, path, arrays)
+    return FlightResult(
+        o.controller, m, [str(stack.sitl_log), str(stack.autopilot_log)], wall_s, startup_s, plot
+    )
+
+
+def _sitl_args(o: FlyOptions, home: Home) -> list[str]:
+    args = ["--duration", repr(o.duration_s), "--home", f"{home.lat_deg!r},{home.lon_deg!r},{home.alt_m!r}"]
+    args += ["--realtime"] if o.realtime else ["--speedup", repr(o.speedup)]
+    for w in o.wind:
+        args += ["--wind", w]
+    if o.hil:  # the semi-physical rig: position from 1 Hz NMEA, control at 1 Hz
+        rate = str(HIL_RATE_HZ)
+        args += ["--rate", rate, "--gps-rate", rate, "--nmea-rate", rate]
+    return args
+
+
+def _autopilot_args(o: FlyOptions) -> list[str]:
+    args = ["--controller", o.controller, "--backend", o.backend]
+    if not o.realtime:
+        args += ["--lockstep", "--wait-for-auto"]
+    if o.hil:
+        args += ["--rate", str(HIL_RATE_HZ), "--gps-nmea-rate", str(HIL_RATE_HZ)]
+    return args
+
+
+def _wait_end(stack: Stack, o: FlyOptions, gcs) -> None:
+    """Until the SITL ends the flight (its --duration); the autopilot must stay up meanwhile.
+    The client keeps its 1 Hz heartbeat, so the autopilot's log holds no false "GCS link lost"."""
+    pace = o.speedup if o.speedup > 0 else 5.0  # flat out is well above 5× on any machine we know
+    if o.serial_baud is not None:  # the line paces lockstep: ≤ 400 bytes a 50 Hz tick, 8N1
+        pace = min(pace, o.serial_baud / 10.0 / 400.0 / 50.0)
+    limit = 60.0 + o.duration_s / (1.0 if o.realtime else pace)
+    deadline = time.monotonic() + limit
+    sitl = stack.procs["sitl"]
+    while sitl.poll() is None:
+        gcs.pump(0.1)  # checks that the autopilot is alive; what the vehicle says is in its log
+        if time.monotonic() > deadline:
+            raise FlyError(f"the flight did not end within {limit:.0f} s of wall time")
+    stack.check()
+
+
+def _plot(o: FlyOptions, path, log: dict) -> str | None:
+    from ppf.figures import scenario_figures
+
+    files = scenario_figures("flight", path, {o.controller: log}, o.out)
+    return str(files[0]) if files else None
