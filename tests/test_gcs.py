@@ -5,18 +5,14 @@ other, as on a socket), and the track canvas."""
 from __future__ import annotations
 
 import math
-import os
 import re
 import struct
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink
-
-from ppf.autopilot.core import Autopilot, _statustext
-from ppf.autopilot.flight import Mode
+from ppf.autopilot.core import Autopilot
 from ppf.gcs.canvas import BrailleCanvas
 from ppf.gcs.model import VehicleModel
 from ppf.gcs.paramfile import read_params
@@ -25,6 +21,9 @@ from ppf.missions.examples import example_path
 from ppf.missions.formats import load_mission
 from ppf.missions.geometry import segment_points
 from ppf.missions.model import MissionItem
+from ppf.protocol import statustext
+from ppf.protocol.dialect import mavlink
+from ppf.protocol.modes import Mode
 
 VEHICLE = mavlink.MAVLink(None, 1, 1)
 GCS = mavlink.MAVLink(None, 255, 190)
@@ -49,7 +48,7 @@ def _exchange(session: GcsSession, ap: Autopilot, first: list, now_s: float = 0.
 def test_packet_loss_is_counted_from_sequence_numbers():
     model = VehicleModel()
     sender = mavlink.MAVLink(None, 1, 1)
-    heartbeat = Autopilot().heartbeat()
+    heartbeat = Autopilot().gcs.heartbeat()
     for k in range(100):
         raw = heartbeat.pack(sender)
         sender.seq = (sender.seq + 1) % 256  # as MAVLink.send does after packing
@@ -62,10 +61,10 @@ def test_packet_loss_is_counted_from_sequence_numbers():
 def test_mode_names_for_ppf_and_for_ardupilot():
     ap = Autopilot()
     model = VehicleModel()
-    model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    model.handle(_wire(ap.gcs.heartbeat(), VEHICLE), 0.0)
     assert model.ppf and model.mode == "idle" and model.vehicle_type == "parafoil"
     ap.fc.mode = Mode.HOLD
-    model.handle(_wire(ap.heartbeat(), VEHICLE), 1.0)
+    model.handle(_wire(ap.gcs.heartbeat(), VEHICLE), 1.0)
     assert model.mode == "hold" and model.heartbeat_age_s(3.5) == 2.5
     plane = VehicleModel()
     hb = mavlink.MAVLink_heartbeat_message(
@@ -78,12 +77,12 @@ def test_mode_names_for_ppf_and_for_ardupilot():
 def test_chunked_statustext_is_joined_as_utf8():
     model = VehicleModel()
     text = "wind from 270° at 3 m/s, so the crab is 12°; " * 3  # '°' straddles a chunk boundary
-    chunks = _statustext(mavlink.MAV_SEVERITY_WARNING, text, 7)
+    chunks = statustext.chunks(mavlink.MAV_SEVERITY_WARNING, text, 7)
     assert len(chunks) == 3 and all(len(c.text) == 50 for c in chunks[:-1])
     for msg in chunks:
         model.handle(_wire(msg, VEHICLE), 0.0)
     assert [m.text for m in model.messages] == [text] and model.messages[0].severity_name == "warning"
-    lost = _statustext(mavlink.MAV_SEVERITY_INFO, text, 8)
+    lost = statustext.chunks(mavlink.MAV_SEVERITY_INFO, text, 8)
     for msg in (lost[0], lost[2]):  # the middle chunk lost: both parts shown, marked
         model.handle(_wire(msg, VEHICLE), 1.0)
     assert [m.text.count("[...]") for m in list(model.messages)[1:]] == [1, 1]
@@ -109,7 +108,7 @@ def test_unnamed_messages_keep_their_place_in_the_sequence_and_nan_is_not_plotte
 
 def test_upload_download_and_a_refused_upload_keeps_the_old_mission():
     ap, session = Autopilot(), GcsSession()
-    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    session.model.handle(_wire(ap.gcs.heartbeat(), VEHICLE), 0.0)
     assert session.open_mission(example_path("s-path"), 0.0)
     _exchange(session, ap, session.start_upload(0.0))
     assert session.status == "uploaded 4 items" and ap.missions.items == session.items
@@ -138,7 +137,7 @@ def test_a_silent_vehicle_fails_the_upload_with_a_reason():
 
 def test_parameters_are_range_checked_before_sending_and_confirmed_after():
     ap, session = Autopilot(), GcsSession()
-    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    session.model.handle(_wire(ap.gcs.heartbeat(), VEHICLE), 0.0)
     _exchange(session, ap, session.fetch_params(0.0))
     assert len(session.model.params) == session.model.param_count == len(ap.params.names)
     msgs, error = session.set_param("GUID_KE", 1e6, 0.0)
@@ -152,7 +151,7 @@ def test_parameters_are_range_checked_before_sending_and_confirmed_after():
 
 def test_parameters_saved_to_a_file_and_loaded_back_all_or_nothing(tmp_path):
     ap, session = Autopilot(), GcsSession()
-    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    session.model.handle(_wire(ap.gcs.heartbeat(), VEHICLE), 0.0)
     assert not session.save_params(tmp_path / "none.params", 0.0)  # nothing fetched yet
     _exchange(session, ap, session.fetch_params(0.0))
     saved = tmp_path / "ppf.params"
@@ -189,7 +188,7 @@ def test_parameters_saved_to_a_file_and_loaded_back_all_or_nothing(tmp_path):
 
 def test_mission_edits_below_home_or_tighter_than_a_hold_are_refused():
     session = GcsSession()
-    session.handle(_wire(Autopilot().heartbeat(), VEHICLE), 0.0)  # a ppf vehicle: its hold limit
+    session.handle(_wire(Autopilot().gcs.heartbeat(), VEHICLE), 0.0)  # a ppf vehicle: its hold limit
     assert session.open_mission(example_path("circle"), 0.0)  # one loiter, 160 m above home
     assert not session.set_item_altitude(0, -5.0) and "below 0 m, home" in session.status
     assert not session.set_item_radius(0, 5.0) and "too tight" in session.status
@@ -250,7 +249,7 @@ def test_px4_integer_parameters_are_packed_bytewise_and_ardupilots_are_cast():
 
 def test_a_loaded_file_goes_out_five_at_a_time_and_all_arrive(tmp_path):
     ap, session = Autopilot(), GcsSession()
-    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    session.model.handle(_wire(ap.gcs.heartbeat(), VEHICLE), 0.0)
     _exchange(session, ap, session.fetch_params(0.0))
     names = ["GUID_KE", "HOLD_RADIUS", "RTL_ALT", "LAT_K1", "LAT_K2", "ALT_K1", "ALT_K2", "LAT_C0", "ALT_C0",
              "PREF_VMAX", "FS_GPS_TIMEOUT", "FS_GCS_TIMEOUT"]  # fmt: skip
@@ -314,7 +313,7 @@ def _crc(frame: bytearray) -> int:
 
 def test_start_and_pause_are_the_modes_mavsdk_sends():
     ap, session = Autopilot(), GcsSession()
-    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    session.model.handle(_wire(ap.gcs.heartbeat(), VEHICLE), 0.0)
     msg = _wire(session.pause(0.0)[0], GCS)
     assert (
         msg.command == mavlink.MAV_CMD_DO_SET_MODE and msg.param1 == mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -397,14 +396,30 @@ def test_waypoint_numbers_and_the_way_to_the_current_item():
 
 def test_one_transfer_at_a_time_and_the_vehicle_coming_and_going_is_said():
     ap, session = Autopilot(), GcsSession()
-    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 0.0)
+    session.model.handle(_wire(ap.gcs.heartbeat(), VEHICLE), 0.0)
     session.open_mission(example_path("s-path"), 0.0)
     assert session.start_upload(0.0) and session.start_download(0.0) == []
     assert session.status == "download: wait for the transfer in progress"
     session.poll(0.5)
     session.poll(10.0)  # no heartbeat for 10 s
-    session.model.handle(_wire(ap.heartbeat(), VEHICLE), 11.0)
+    session.model.handle(_wire(ap.gcs.heartbeat(), VEHICLE), 11.0)
     session.poll(11.0)
     said = [m.text for m in session.model.messages]
     assert any(t.startswith("vehicle 1:1 connected") for t in said)
     assert "vehicle lost: no heartbeat for 3 s" in said and said[-1].startswith("vehicle 1:1 connected")
+
+
+def test_what_the_operator_types_is_parsed_or_refused_in_one_line():
+    from ppf.gcs.inputs import parse_goto, parse_item_edit, parse_number
+
+    assert parse_number("GUID_KE", " 25 ") == 25.0
+    with pytest.raises(ValueError, match="GUID_KE: 'x' is not a number"):
+        parse_number("GUID_KE", "x")
+    assert parse_item_edit(3, "180", loiter=False) == (180.0, None)
+    assert parse_item_edit(3, "180, -60", loiter=True) == (180.0, -60.0)
+    assert parse_item_edit(3, " , ", loiter=True) is None  # blank: nothing to do
+    with pytest.raises(ValueError, match=r"item 3: '180 60': expected ALT$"):
+        parse_item_edit(3, "180 60", loiter=False)
+    assert parse_goto("120s", 10.0, 400.0) == 120.0 and parse_goto("50%", 10.0, 400.0) == 210.0
+    with pytest.raises(ValueError, match=r"go to: must be 0\.\.100 %"):
+        parse_goto("150%", 10.0, 400.0)

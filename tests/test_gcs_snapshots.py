@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 
 from ppf.gcs.app import GcsApp
-from ppf.gcs.replay import Replay
 from ppf.gcs.sources import ReplaySource, uploaded_missions
 from ppf.telemetry import read_log
+from ppf.telemetry.replay import Replay
 
 LOG = Path(__file__).parent / "data" / "gcs-s-path.mcap"
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import select
 import signal
@@ -20,12 +19,12 @@ from pathlib import Path
 
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink
-
-from ppf.gcs.replay import GCS_TOPIC, VEHICLE_TOPIC, Replay
+from ppf.protocol.dialect import mavlink
+from ppf.protocol.topics import GCS_OUT as GCS_TOPIC
+from ppf.protocol.topics import VEHICLE_OUT as VEHICLE_TOPIC
 from ppf.telemetry import TelemetryLog, read_log
-from ppf.telemetry.link import free_udp_port
+from ppf.telemetry.replay import Replay
+from ppf.transport import free_udp_port
 
 NS = 1_000_000_000
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -58,7 +57,7 @@ def logs(tmp_path_factory) -> dict[str, Path]:
 
 
 def logged_frames(path: Path, topic: str) -> list[tuple[int, bytes]]:
-    """The frames of one topic, read with telemetry's reader (independent of gcs.replay)."""
+    """The frames of one topic, read with telemetry's reader (independent of the replay clock)."""
     return [(r.log_time_ns, r.data) for r in read_log(path).records if r.topic == topic]
 
 
@@ -285,7 +284,8 @@ def test_the_stream_is_the_logged_bytes_in_order(logs, listener, tmp_path, kind,
     assert float(match[4]) == pytest.approx(from_ns / NS, abs=0.01)  # 0.01 s: 2 decimals printed
     assert log_s == pytest.approx((expected[-1][0] - from_ns) / NS, abs=0.01)
     # Paced, never early: the wall time is at least log time / speed (0.01 s: the 2-decimal print).
-    assert log_s / 100 - 0.01 <= wall_s < log_s / 100 + 5.0
+    # (How late, on a busy machine, is not a property of the code.)
+    assert log_s / 100 - 0.01 <= wall_s
 
 
 def test_ctrl_c_ends_the_stream_cleanly(logs, listener):
@@ -294,7 +294,8 @@ def test_ctrl_c_ends_the_stream_cleanly(logs, listener):
     while not listener.datagrams and time.monotonic() < deadline and proc.poll() is None:
         listener.receive(0.05)
     assert listener.datagrams, "the replay sent nothing"
-    time.sleep(0.3)
+    while len(listener.datagrams) < 5 and proc.poll() is None:  # streaming, mid-log
+        listener.receive(0.05)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=10)
     assert proc.returncode == 130

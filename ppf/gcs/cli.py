@@ -1,14 +1,31 @@
-"""``ppf gcs [URL]``: argument handling for the terminal ground station (the app is imported only
-when it runs, so other ``ppf`` commands do not pay for Textual)."""
+"""The ground station's two commands: ``ppf gcs [URL]`` (the live terminal ground station) and
+``ppf replay LOG`` (a log in the same screens, sent as MAVLink to any GCS, or plotted).
+
+Owns their options and checks: every option is checked before anything slow happens (the log
+read, the screen taking over), and a mistake is one line. Textual is imported only when a
+screen runs, so other ``ppf`` commands do not pay for it.
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
+
+from ppf.telemetry.log import LogContents, load_log
+from ppf.telemetry.replay import SPEED_MAX, SPEED_MIN, Replay, check_speed, parse_start
+from ppf.transport import check_url
 
 DEFAULT_URL = "udpin:0.0.0.0:14550"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Both commands: ``ppf gcs`` and ``ppf replay``."""
+    _register_gcs(sub)
+    _register_replay(sub)
+
+
+def _register_gcs(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "gcs",
         help="the terminal ground station: monitor, missions, parameters, messages",
@@ -21,12 +38,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--mission", metavar="FILE", help="open this .plan or WPL 110 file at start")
     p.add_argument("--headless", action="store_true", help=argparse.SUPPRESS)  # benchmarks: no terminal
-    p.set_defaults(handler=run)
+    p.set_defaults(handler=run_gcs)
 
 
-def run(args: argparse.Namespace) -> int:
-    from ppf.telemetry.link import check_url
-
+def run_gcs(args: argparse.Namespace) -> int:
     from .app import GcsApp
     from .sources import LinkSource
 
@@ -41,4 +56,110 @@ def run(args: argparse.Namespace) -> int:
         load_mission(args.mission)  # a bad file: one line now, not only in the Messages tab
         source.submit(lambda s, now: s.open_mission(args.mission, now))
     GcsApp(source, args.url).run(headless=args.headless)
+    return 0
+
+
+# ---- ppf replay --------------------------------------------------------------------------------
+
+
+def _register_replay(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "replay",
+        help="play a ppf MCAP log back as MAVLink to any ground station, or plot it",
+        description="Replay LOG (autopilot.mcap: what its ground station saw; sitl.mcap: what the "
+        "vehicle sent) as the exact logged MAVLink bytes at log timing, or draw its flight.",
+    )
+    p.add_argument("log", metavar="LOG", help="an MCAP log written by ppf (autopilot.mcap or sitl.mcap)")
+    p.add_argument(
+        "--to", metavar="URL", help="send the frames to this pymavlink URL, e.g. udpout:127.0.0.1:14550"
+    )
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        metavar="X",
+        help=f"log seconds per wall second, {SPEED_MIN:g}..{SPEED_MAX:g} (default 1)",
+    )
+    p.add_argument(
+        "--start",
+        metavar="T|P%",
+        help="start at log time T seconds, or at P %% of the log (default: its start)",
+    )
+    p.add_argument(
+        "--plot", metavar="OUT.png", help="draw track, altitude, cross-track error, brakes and thrust"
+    )
+    p.add_argument(
+        "--gcs",
+        action="store_true",
+        help="replay into the terminal ground station (play/pause, speed, seek), with the mission "
+        "the log's ground station uploaded",
+    )
+    p.set_defaults(handler=run_replay)
+
+
+def load_replay(args: argparse.Namespace, contents: LogContents | None = None) -> Replay:
+    """The Replay that ``ppf replay``'s options ask for (``args.log``, ``args.speed``,
+    ``args.start``), positioned and paced; every problem is one ValueError line. ``contents``:
+    the log already read."""
+    speed = _option_speed(args.speed)
+    start = parse_start(args.start) if args.start is not None else None
+    replay = Replay.from_log(args.log) if contents is None else Replay.from_contents(contents, args.log)
+    replay.speed = speed
+    if start is not None:
+        start.apply(replay)
+    return replay
+
+
+def _option_speed(speed: float) -> float:
+    try:
+        return check_speed(speed)
+    except ValueError as exc:
+        raise ValueError(f"--speed: {exc}") from None
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    if args.gcs:
+        return _replay_gcs(args)
+    if args.to is None and args.plot is None:
+        raise ValueError(
+            "nothing to do: give --gcs (watch it), --to URL (send the frames) and/or --plot OUT.png "
+            "(draw the log)"
+        )
+    # Check every option before the (slow) log read.
+    _option_speed(args.speed)
+    if args.start is not None:
+        parse_start(args.start)
+    if args.to is not None:
+        check_url(args.to)
+    if args.plot is not None:
+        from ppf.figures import plot_log
+
+        print(plot_log(args.log, args.plot))
+    if args.to is None:
+        return 0
+    replay = load_replay(args)
+    if not replay.complete:
+        print(
+            f"ppf replay: {args.log} was cut short (its writer was killed): replaying up to "
+            f"{replay.end_s:.2f} s",
+            file=sys.stderr,
+        )
+    from ppf.telemetry.stream import stream
+
+    return stream(replay, args.to)
+
+
+def _replay_gcs(args: argparse.Namespace) -> int:
+    """The log in the terminal ground station's screens, on the log's clock."""
+    from .app import GcsApp
+    from .sources import ReplaySource, uploaded_missions
+
+    if args.to is not None or args.plot is not None:
+        raise ValueError("--gcs: on its own (it takes the terminal); run --to or --plot separately")
+    _option_speed(args.speed)  # every option checked before the (slow) log read
+    if args.start is not None:
+        parse_start(args.start)
+    contents = load_log(args.log)
+    replay = load_replay(args, contents)
+    GcsApp(ReplaySource(replay, uploaded_missions(contents)), f"replay {Path(args.log).name}").run()
     return 0

@@ -1,0 +1,60 @@
+"""The Mission tab: the items on screen (from a file, or downloaded), the vehicle's progress,
+the transfer in progress and the last mission action's outcome."""
+
+from __future__ import annotations
+
+from textual.app import ComposeResult
+from textual.widgets import DataTable, ProgressBar, Static, TabPane
+
+from ..session import GcsSession, items_summary
+
+
+def refill(table: DataTable, rows: list) -> None:
+    """Replace a table's rows, keeping the cursor where it was (or on the last row)."""
+    cursor = table.cursor_row
+    table.clear()
+    table.add_rows(rows)
+    if rows:
+        table.move_cursor(row=min(cursor, len(rows) - 1))
+
+
+class MissionTab(TabPane):
+    def __init__(self) -> None:
+        super().__init__("Mission", id="mission")
+        self._items_shown: list | None = None
+
+    def compose(self) -> ComposeResult:
+        yield Static(id="mission-status")
+        yield ProgressBar(total=1.0, show_eta=False, id="transfer")
+        yield DataTable(id="items", cursor_type="row", zebra_stripes=True)
+
+    def on_mount(self) -> None:
+        self.query_one("#items", DataTable).add_columns("#", "command", "lat", "lon", "alt m", "")
+
+    @property
+    def selected(self) -> int:
+        """The row (mission item) under the cursor."""
+        return self.query_one("#items", DataTable).cursor_row
+
+    def reset(self) -> None:
+        self._items_shown = None
+
+    def show(self, session: GcsSession) -> None:
+        m = session.model
+        source = f" ({session.items_source})" if session.items_source else ""
+        current = f"current item {m.mission_current}" if m.mission_current >= 0 else "no current item"
+        count = f"{m.mission_count} items, " if m.mission_count else ""
+        line = f"{len(session.items)} items{source} · vehicle: {count}{current}"
+        if session.status:
+            line += f" · {session.status}"
+        self.query_one("#mission-status", Static).update(line)
+        progress = session.transfer_progress
+        bar = self.query_one("#transfer", ProgressBar)
+        bar.display = progress is not None
+        if progress is not None:
+            bar.update(progress=progress)
+        rows = items_summary(session.items)
+        marked = [(("▶ " if int(r[0]) == m.mission_current else "  ") + r[0], *r[1:]) for r in rows]
+        if marked != self._items_shown:
+            refill(self.query_one("#items", DataTable), marked)
+            self._items_shown = marked
