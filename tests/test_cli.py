@@ -40,7 +40,7 @@ def test_trim_with_parameter_file_changes_the_numbers(tmp_path):
     f.write_text("payload_cd = 1.0\n", encoding="utf-8")
     out = ppf("trim", "--json", "--params", str(f))
     assert out.returncode == 0, out.stderr
-    # model.md §7.5: C_Dp = 1.0 gives 1.65 m/s sink and L/D 4.84.
+    # docs/model.md §7.5: C_Dp = 1.0 gives 1.65 m/s sink and L/D 4.84.
     assert json.loads(out.stdout)["glide"]["sink_m_s"] == pytest.approx(1.65, rel=0.01)
 
 
@@ -88,7 +88,7 @@ def test_bench_json_keys():
         assert m[key] > 0
     assert m["realtime_factor"] == pytest.approx(m["rk4_steps_per_s"] * 0.01)
     e = json.loads(out.stdout)["experiment"]
-    assert e["circle_wall_s"] > 0 and e["monte_carlo_10_wall_s"] > 0
+    assert e["circle_wall_s"] > 0 and e["monte_carlo_4_wall_s"] > 0
     g = json.loads(out.stdout)["gcs"]
     assert g["cpu_percent_50hz"] > 0 and g["telemetry_messages_per_s"] > 400
 
@@ -96,7 +96,7 @@ def test_bench_json_keys():
 def test_a_second_autopilot_on_a_taken_port_says_so_and_leaves_the_first_alone(tmp_path):
     """pymavlink listens with SO_REUSEADDR, so without a check a second process would share the
     port silently and take half the first one's datagrams."""
-    from ppf.telemetry.link import Link, free_udp_port
+    from ppf.transport import Link, free_udp_port
 
     port = free_udp_port()
     first = Link(f"udpin:127.0.0.1:{port}", 1, 1)

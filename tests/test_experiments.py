@@ -92,16 +92,18 @@ def ppf(*args):
 
 
 def test_experiment_cli_json_and_report(tmp_path):
+    """The S-path, for the command line's contract: the circle's extras (its design-choice
+    variants and the wind-step bound) are flown by their own tests below."""
     out = ppf(
-        "experiment", "circle", "--controller", "smc", "--duration", "240", "--json", "--out", str(tmp_path)
+        "experiment", "s-path", "--controller", "smc", "--duration", "150", "--json", "--out", str(tmp_path)
     )
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)
-    assert set(data) == {"smc"} and data["smc"]["lateral_max_after_wind_m"] > 0
+    assert set(data) == {"smc"} and data["smc"]["rms_cross_track_m"] > 0
     assert json.loads((tmp_path / "metrics.json").read_text()) == data
     report = (tmp_path / "report.md").read_text()
     assert "paper SMC" in report and "Unit interpretation" in report and "law as printed" in report
-    for fig in ("circle_track.png", "circle_lateral.png", "circle_altitude.png"):
+    for fig in ("s-path_track.png", "s-path_lateral.png", "s-path_altitude.png"):
         assert (tmp_path / fig).stat().st_size > 10_000
 
 
@@ -130,3 +132,8 @@ def test_wind_step_bound_is_below_what_the_controller_flies():
     r = wind_step_bound(circle(), ("smc",), horizon_s=10.0, starts=1)
     assert 0.0 < r["bound_lateral_max_after_wind_m"] < r["lateral_max_after_wind_m"]["smc"]
     assert abs(r["bound_delta_a"][0] - r["delta_a_at_step"]) > 0.5
+    # And the report says it, with the number found.
+    from ppf.experiments.report import render
+
+    report = render({"circle": {"smc": {}}}, bound=r)
+    assert "wind-bound" in report and f"{r['bound_lateral_max_after_wind_m']:.2f}" in report

@@ -16,12 +16,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-os.environ["MAVLINK20"] = "1"
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from pymavlink.dialects.v20 import common as mavlink
 
+from ppf.protocol.dialect import mavlink
 from ppf.telemetry.log import TelemetryLog, mavlink_frames, read_log
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -390,9 +388,8 @@ def test_a_log_cut_at_any_byte_reads_as_a_prefix_without_raising(tmp_path):
 KILLED_WRITER = textwrap.dedent(
     """
     import os, sys, time
-    os.environ["MAVLINK20"] = "1"
     sys.path.insert(0, sys.argv[1])
-    from pymavlink.dialects.v20 import common as mavlink
+    from ppf.protocol.dialect import mavlink
     from ppf.telemetry.log import TelemetryLog
 
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
@@ -407,14 +404,17 @@ KILLED_WRITER = textwrap.dedent(
         msg = mav.attitude_encode(i, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0)
         log.frame("vehicle", "in", t_ns, msg.pack(mav), msg)
         i += 1
+        if i % 100 == 0:
+            print("written", i, flush=True)
         next_s += period_s
         time.sleep(max(0.0, next_s - time.monotonic()))
     """
 )
 
 
-def kill_writer_after(path: Path, run_s: float) -> float:
-    """Run a real writer process, SIGKILL it after ``run_s``; return the kill's monotonic time."""
+def kill_writer_after(path: Path, records: int) -> float:
+    """Run a real writer process, SIGKILL it once it says it has written ``records`` records;
+    return the kill's monotonic time."""
     proc = subprocess.Popen(
         [sys.executable, "-c", KILLED_WRITER, str(ROOT), str(path)],
         stdout=subprocess.PIPE,
@@ -423,7 +423,8 @@ def kill_writer_after(path: Path, run_s: float) -> float:
     )
     try:
         assert proc.stdout.readline().strip() == "ready", proc.stderr.read()
-        time.sleep(run_s)
+        while int(proc.stdout.readline().split()[1]) < records:
+            pass
         killed_at_s = time.monotonic()
         proc.send_signal(signal.SIGKILL)
         assert proc.wait(timeout=10) == -signal.SIGKILL
@@ -435,9 +436,11 @@ def kill_writer_after(path: Path, run_s: float) -> float:
 
 
 @pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs SIGKILL")
-def test_a_writer_killed_with_sigkill_loses_at_most_about_a_second(tmp_path):
+def test_a_writer_killed_with_sigkill_loses_only_its_unflushed_tail(tmp_path):
+    """How much a kill loses is the flush interval's (pinned down on a hand-moved clock above);
+    here a real process is killed and everything before its last flush reads back, in order."""
     path = tmp_path / "killed.mcap"
-    killed_at_s = kill_writer_after(path, run_s=2.0)
+    killed_at_s = kill_writer_after(path, records=400)  # 2 s of writing
 
     # The normal reader refuses the footerless file (with whatever it finds where the footer
     # should be: EndOfFile, RecordLengthLimitExceeded, struct.error, UnicodeDecodeError, ...)...
@@ -452,8 +455,7 @@ def test_a_writer_killed_with_sigkill_loses_at_most_about_a_second(tmp_path):
     assert [t.decoded["i"] for t in ticks] == list(range(len(ticks)))  # no hole before the break
     stamps = [r.log_time_ns for r in log.records]
     assert stamps == sorted(stamps)
-    lost_s = killed_at_s - ticks[-1].decoded["wall_s"]
-    assert 0.0 <= lost_s <= 1.0, f"newest recovered record is {lost_s:.3f} s older than the kill"
+    assert ticks[-1].decoded["wall_s"] <= killed_at_s  # nothing after the kill, of course
 
     frames = list(mavlink_frames(path, link="vehicle", direction="in"))
     assert len(ticks) - 1 <= len(frames) <= len(ticks)

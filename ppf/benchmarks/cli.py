@@ -9,7 +9,7 @@ import json
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="speed benchmarks (model, experiments, full stack, ground station)")
     p.add_argument("--json", action="store_true", help="print JSON: {group: {metric: value}}")
-    p.add_argument("--quick", action="store_true", help="shorter runs (noisier figures)")
+    p.add_argument("--quick", action="store_true", help="a smoke run: short runs, noisy figures")
     p.set_defaults(handler=run_bench)
 
 

@@ -1,5 +1,5 @@
 """Experiment speed: one 400 s circle in-process (after compile), and the 50-run Monte-Carlo
-on all local cores. Issue targets: ≤ 0.3 s and ≤ 10 s on 2 cores."""
+on all local cores. Targets: ≤ 0.3 s and ≤ 10 s on 2 cores."""
 
 from __future__ import annotations
 
@@ -14,11 +14,11 @@ def run(quick: bool = False) -> dict:
     scenario = circle()
     scenario.run("smc")  # compile and warm up
     best = float("inf")
-    for _ in range(2 if quick else 3):
+    for _ in range(1 if quick else 3):
         t0 = time.perf_counter()
         scenario.run("smc")
         best = min(best, time.perf_counter() - t0)
-    runs = 10 if quick else 50
+    runs = 4 if quick else 50
     t0 = time.perf_counter()
     montecarlo.run("smc", runs=runs, seed=0, progress=False)
     mc = time.perf_counter() - t0

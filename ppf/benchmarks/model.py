@@ -77,12 +77,12 @@ def run(quick: bool = False) -> dict:
     dt = 0.01
     repeats = 3 if quick else 5
 
-    n_rhs = 200_000 if quick else 1_000_000
+    n_rhs = 100_000 if quick else 1_000_000
     x = PAPER_IC.copy()
     _rhs_loop(x, 10, cs)
     t_rhs = _best(lambda: _rhs_loop(x, n_rhs, cs), repeats)
 
-    n_steps = 20_000 if quick else 100_000  # 200 s / 1000 s of flight at 100 Hz
+    n_steps = 10_000 if quick else 100_000  # 100 s / 1000 s of flight at 100 Hz
     commands = np.tile([0.195, 0.0, 150.5], (n_steps, 1))
     winds = np.tile([1.0, 2.0, 0.0], (n_steps, 1))
     states = np.empty((n_steps + 1, N_STATE))

@@ -14,7 +14,8 @@ Rules (the same for both controllers, so the comparison is fair):
    the setting chosen minimises SMC cost + best LADRC cost (neither law gets the observer
    that suits only it); LADRC's ω_c is then its best on that setting. Each channel is tuned
    with the other at its defaults; the shipped defaults are a fixed point (re-running the
-   protocol on them returns them, which the test checks).
+   protocol returns them: ``ppf experiment tune`` on the full grid; the test on the star of
+   grid values next to the defaults, :func:`local_grid`).
 4. Costs (from each flight's metrics, summed over the two flights): lateral = RMS e_p +
    ½ max|e_p| after the wind + max|e_p| over the last 100 s + 20 × saturation fraction +
    50 × brake chattering + 100 if that last-100 s max exceeds 1 m (not converged); longitudinal =
@@ -102,30 +103,86 @@ def _config(
     return replace(base, **changes)
 
 
-def _evaluate(job: tuple) -> tuple:
+def _flight(job: tuple) -> tuple[FlightConfig, str]:
+    """The configuration and controller a job flies."""
     channel, omega_o, lag, crab, controller, omega_c = job
-    flight = _config(FlightConfig(), channel, omega_o, lag, crab, omega_c)
-    return job, sum(cost(channel, replace(s, flight=flight).run(controller)[0]) for s in TUNING)
+    return _config(FlightConfig(), channel, omega_o, lag, crab, omega_c), controller
 
 
-def tune(workers: int | None = None) -> dict:
-    """Run the protocol; returns the choice per channel and every evaluated cost."""
-    jobs = []
+def _metrics(flight: tuple[FlightConfig, str]) -> list[dict]:
+    """Both tuning flights' metrics for one configuration and controller."""
+    config, controller = flight
+    return [replace(s, flight=config).run(controller)[0] for s in TUNING]
+
+
+Setting = tuple[float, float, str | None]  # (ω_o, input lag, crab) shared by both laws
+
+
+def full_grid() -> dict[str, dict]:
+    """The protocol's grid: every shared setting of :data:`GRID`, and every LADRC ω_c."""
+    return {
+        channel: {
+            "settings": list(itertools.product(g["omega_o"], g["input_lag_s"], g["crab"])),
+            "omega_c": g["omega_c"],
+        }
+        for channel, g in GRID.items()
+    }
+
+
+def _neighbours(values: tuple, value) -> tuple:
+    """``value`` and its neighbours on an ordered axis of the grid (all of a categorical one)."""
+    if value is None or isinstance(value, str):
+        return values
+    k = values.index(value)
+    return values[max(0, k - 1) : k + 2]
+
+
+def local_grid() -> dict[str, dict]:
+    """The defaults and, one axis at a time, each grid value next to them: re-running the
+    protocol's choice on this star returns the defaults exactly when no single step on the grid
+    improves the protocol's cost, which is what a fixed point of the full grid needs locally.
+    A tenth of the full grid's flights (the full protocol stays ``ppf experiment tune``)."""
+    d = FlightConfig()
+    crab = next(name for name, v in CRAB.items() if v == (d.crab_source, d.crab_rate_compensation))
+    out = {}
     for channel, g in GRID.items():
-        for omega_o, lag, crab in itertools.product(g["omega_o"], g["input_lag_s"], g["crab"]):
+        ch = d.lateral if channel == "lateral" else d.longitudinal
+        center = (ch.omega_o, ch.input_lag_s, crab if channel == "lateral" else None)
+        axes = (g["omega_o"], g["input_lag_s"], g["crab"])
+        settings = [center]
+        for axis, values in enumerate(axes):
+            for v in _neighbours(values, center[axis]):
+                s = tuple(v if i == axis else c for i, c in enumerate(center))
+                if s not in settings:
+                    settings.append(s)
+        out[channel] = {"settings": settings, "omega_c": _neighbours(g["omega_c"], ch.ladrc.omega_c)}
+    return out
+
+
+def tune(workers: int | None = None, grid: dict[str, dict] | None = None) -> dict:
+    """Run the protocol on ``grid`` (default: :func:`full_grid`); returns the choice per channel
+    and every evaluated cost."""
+    grid = grid or full_grid()
+    jobs = []
+    for channel, g in grid.items():
+        for omega_o, lag, crab in g["settings"]:
             jobs.append((channel, omega_o, lag, crab, "smc", None))
             jobs += [(channel, omega_o, lag, crab, "ladrc", wc) for wc in g["omega_c"]]
+    # A job whose configuration another job flies too (each channel's defaults, say) is flown
+    # once: the flights are deterministic, and each channel's cost comes from the same metrics.
+    flights = list(dict.fromkeys(_flight(job) for job in jobs))
     workers = workers or os.cpu_count() or 1
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            results = list(pool.map(_evaluate, jobs))
+            flown = dict(zip(flights, pool.map(_metrics, flights), strict=True))
     else:
-        results = [_evaluate(j) for j in jobs]
+        flown = {f: _metrics(f) for f in flights}
+    results = [(job, sum(cost(job[0], m) for m in flown[_flight(job)])) for job in jobs]
     costs = {job: c for job, c in results}
     choice = {}
-    for channel, g in GRID.items():
+    for channel, g in grid.items():
         best = None
-        for omega_o, lag, crab in itertools.product(g["omega_o"], g["input_lag_s"], g["crab"]):
+        for omega_o, lag, crab in g["settings"]:
             smc = costs[(channel, omega_o, lag, crab, "smc", None)]
             ladrc = [(wc, costs[(channel, omega_o, lag, crab, "ladrc", wc)]) for wc in g["omega_c"]]
             wc, lad = min(ladrc, key=lambda p: p[1])
