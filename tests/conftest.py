@@ -1,4 +1,4 @@
-"""Shared fixtures: the default parameters and the paper's initial state (model.md §7.7)."""
+"""Shared fixtures: the default parameters and the paper's initial state (docs/model.md §7.7)."""
 
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """The channel controllers on the paper's simplified channel (eq. 5): ξ̈ = b u + f.
 
-LESO convergence and its rate independence (issue 3, check 1), and the SMC's asymptotic
-tracking under a non-diminishing disturbance where LADRC keeps a residual (check 2).
+LESO convergence and its rate independence, and the SMC's asymptotic tracking under a
+non-diminishing disturbance where LADRC keeps a residual.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Linearisation against model.md §7.6 and against the nonlinear model; closed-loop stability."""
+"""Linearisation against docs/model.md §7.6 and against the nonlinear model; closed-loop stability."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from ppf.sitl.model import simulate
 from ppf.sitl.model.linear import linearize, modes
 from ppf.sitl.model.trim import glide_trim
 
-# model.md §7.6, unpowered trim: (real, imag) of each mode, printed to 3 digits.
+# docs/model.md §7.6, unpowered trim: (real, imag) of each mode, printed to 3 digits.
 MODES_7_6 = [(-4.95, 0.0), (-2.20, 0.0), (-0.443, 0.923), (-0.137, 0.949), (-0.080, 1.083), (-2.15, 3.87),
              (-0.266, 6.091)]  # fmt: skip
 

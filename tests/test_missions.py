@@ -1,4 +1,4 @@
-"""Path geometry, the WGS84 frame and mission conversion (issue 3, check 3)."""
+"""Path geometry, the WGS84 frame and mission conversion."""
 
 from __future__ import annotations
 

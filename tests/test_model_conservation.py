@@ -1,5 +1,5 @@
 """Check 2: with no air, no gravity and no joint springs the two-body system conserves kinetic
-energy and linear momentum, and the relative-roll constraint holds (model.md §4.5)."""
+energy and linear momentum, and the relative-roll constraint holds (docs/model.md §4.5)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ FREE = default_params(rho_kg_m3=0.0, g_m_s2=0.0, twist_stiffness_N_m_rad=0.0, tw
 
 # Violent rates: the canopy spins through five turns of twist and the hinge swings to 90°. The
 # payload pitch stays below ~75°: a free tumble through θ = ±90° would test the Euler-angle
-# kinematics' singularity (the state of model.md §2.1), not the dynamics.
+# kinematics' singularity (the state of docs/model.md §2.1), not the dynamics.
 X0 = np.array([0, 0, -230, 0.1, 0.05, 0.3, 0.2, -0.1, 8, 1, 1.5, 0.7, -1.75, 1.35, 2.83, 2.03])
 
 

@@ -84,7 +84,7 @@ def test_slack_lines_warn(params, paper_ic):
 
 def test_line_tension_at_trim_is_payload_weight(params, paper_ic):
     tr = simulate(params, paper_ic, 60.0)
-    # Settled glide: the lines carry the payload's weight less its drag share (model.md §6: 748 N).
+    # Settled glide: the lines carry the payload's weight less its drag share (docs/model.md §6: 748 N).
     assert tr.line_tension_N[-1] == pytest.approx(748.7, rel=0.01)
 
 

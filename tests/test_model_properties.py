@@ -66,7 +66,7 @@ def test_rk4_fourth_order(params, paper_ic, command):
     err_coarse = np.linalg.norm(finals[0.02] - finals[0.01])
     err_fine = np.linalg.norm(finals[0.01] - finals[0.005])
     assert 14.0 < err_coarse / err_fine < 18.0
-    assert err_fine < 1e-6  # and 100 Hz is accurate: model.md §4.5 found 3e-8 over 20 s
+    assert err_fine < 1e-6  # and 100 Hz is accurate: docs/model.md §4.5 found 3e-8 over 20 s
 
 
 def test_simulator_chunks_equal_one_run(params, paper_ic):

@@ -1,4 +1,4 @@
-"""Checks 3 and 8: the trim tables of model.md §7 and the glide from the paper's initial state."""
+"""Checks 3 and 8: the trim tables of docs/model.md §7 and the glide from the paper's initial state."""
 
 from __future__ import annotations
 
@@ -83,7 +83,7 @@ def test_turn_table_7_4(params, delta_a, rate, bank, sink, airspeed, radius_tabl
     assert t.bank_deg == pytest.approx(bank, abs=ANGLE_DEG)
     assert t.sink_m_s == pytest.approx(sink, rel=SPEED_REL)
     assert t.airspeed_m_s == pytest.approx(airspeed, rel=SPEED_REL)
-    # model.md's radius column is airspeed / turn rate (rounded to 1 m); ours is the ground
+    # docs/model.md §7.4's V/ψ̇ column is airspeed / turn rate (rounded to 1 m); ours is the ground
     # track's (horizontal speed / rate, checked by a circle fit below), which differs by ≤ 2 %.
     assert t.airspeed_m_s / math.radians(t.rate_deg_s) == pytest.approx(radius_table, rel=0.01, abs=0.6)
     assert t.radius_m == pytest.approx(radius_table, rel=0.025)
@@ -105,11 +105,11 @@ def test_turn_radius_is_the_ground_track_radius(params):
 def test_glide_from_paper_initial_state_7_7(params, paper_ic):
     tr = simulate(params, paper_ic, 120.0)
     h = -tr.states[:, 2]
-    assert h[6000] == pytest.approx(139.7, abs=0.05)  # model.md prints one decimal
+    assert h[6000] == pytest.approx(139.7, abs=0.05)  # docs/model.md prints one decimal
     assert h[12000] == pytest.approx(49.4, abs=0.05)
     v = velocity_ned(tr.states)
     speed, sink = np.linalg.norm(v, axis=1), v[:, 2]
-    # Settled: |ΔV| and |Δsink| stay below 0.05 m/s after 13.4 s (model.md §7.7).
+    # Settled: |ΔV| and |Δsink| stay below 0.05 m/s after 13.4 s (docs/model.md §7.7).
     off = (np.abs(speed - speed[-1]) >= 0.05) | (np.abs(sink - sink[-1]) >= 0.05)
     settle_s = tr.t_s[np.flatnonzero(off)[-1] + 1]
     assert 12.0 <= settle_s <= 15.0

@@ -1,4 +1,4 @@
-"""Check 1: model.md §4.5 TEST 1 and TEST 2, and the compiled path against the dense reference."""
+"""Check 1: docs/model.md §4.5 TEST 1 and TEST 2, and the compiled path against the dense reference."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from ppf.sitl.model import default_params, evaluate
 from ppf.sitl.model.reference import reference_accelerations
 
-# The test vectors were produced with the rounded joint constants below (model.md §4.5).
+# The test vectors were produced with the rounded joint constants below (docs/model.md §4.5).
 P_TEST = default_params(twist_stiffness_N_m_rad=7.4688, twist_damping_N_m_s_rad=8.6253)
 D = math.radians
 

@@ -6,7 +6,7 @@ the wind step; from the truth state there, the brake is then chosen by open-loop
 optimisation *with perfect foresight of the wind* (piecewise-constant δa over
 ``piece_s``-second intervals, the thrust held at its value at the step) to minimise the
 largest |e_p| over the following ``horizon_s`` seconds. The model's own actuator dynamics
-(brake lag and 1/s slew, model.md §9) apply, as for every controller.
+(brake lag and 1/s slew, docs/model.md §9) apply, as for every controller.
 
 A feedback controller cannot beat this: it sees the wind only through its effect and has
 no more authority. The optimiser (SLSQP on the epigraph form, several seeded starts) finds

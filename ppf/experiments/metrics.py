@@ -121,5 +121,5 @@ def compute(
 
 
 def converged(m: dict) -> bool:
-    """Issue 3's convergence criterion: final |e_p| ≤ 1 m and |h − h_d| ≤ 1.4 m."""
+    """The convergence criterion: final |e_p| ≤ 1 m and |h − h_d| ≤ 1.4 m (docs/control.md §14)."""
     return m["final_cross_track_m"] <= LATERAL_BAND_M and m["final_altitude_error_m"] <= ALT_BAND_M

@@ -36,9 +36,9 @@ UNITS = """\
 
 - Lateral: ξ1 is the payload heading in rad (the crab angle, course − heading from GPS, is
   added to the tracking error so the track, not the heading, is held); δa is normalised to
-  [−1, 1]; b0 = 0.8 as printed (this model's ψ̈/δa is 0.30 rad/s² per unit, model.md §8).
+  [−1, 1]; b0 = 0.8 as printed (this model's ψ̈/δa is 0.30 rad/s² per unit, docs/model.md §8).
 - Longitudinal: ξ1 is the altitude in m; the input is thrust in units of 10 N, so the paper's
-  b0 = 0.12 is within 35 % of this model's ḧ/T = 0.089 per 10 N (model.md §8). Thrust in
+  b0 = 0.12 is within 35 % of this model's ḧ/T = 0.089 per 10 N (docs/model.md §8). Thrust in
   newtons with b0 = 0.12 would be 13.5× off.
 """
 

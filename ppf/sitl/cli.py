@@ -18,7 +18,11 @@ import numpy as np
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("trim", help="steady-state numbers of the model (glide, level flight, turns)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    p.add_argument("--params", metavar="TOML", help="model parameters (default: model.md Table 1, Set B)")
+    p.add_argument(
+        "--params",
+        metavar="TOML",
+        help="model parameters (default: the paper's Table 1, Set B; docs/model.md)",
+    )
     p.set_defaults(handler=run_trim)
 
     p = sub.add_parser(

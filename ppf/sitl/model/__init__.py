@@ -1,4 +1,4 @@
-"""The 8-DOF powered-parafoil model (model.md): parameters, equations of motion, RK4, trim.
+"""The 8-DOF powered-parafoil model (docs/model.md): parameters, equations of motion, RK4, trim.
 
 Public contract::
 

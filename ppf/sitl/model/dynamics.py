@@ -1,7 +1,7 @@
 """The 8-DOF right-hand side: ``derivatives(t, x, u, wind_ned, params) -> xdot``.
 
-Owns: the compiled equations of motion of model.md §2–§4 and their public, validated entry
-points. State x (16, SI, rad) is model.md §2.1:
+Owns: the compiled equations of motion of docs/model.md §2–§4 and their public, validated entry
+points. State x (16, SI, rad) is docs/model.md §2.1:
 
     [x_N, y_E, z_D, φ, θ, ψ, θr, ψr, u_p, v_p, w_p, p_p, q_p, r_p, θ̇r, ψ̇r]
 
@@ -48,7 +48,7 @@ STATE_NAMES = (
     "psi_r_dot_rad_s",
 )
 CONTROL_NAMES = ("delta_a", "delta_s", "thrust_N")
-# Canopy quantities written by the right-hand side next to xdot (model.md §2.1, §2.2, §6).
+# Canopy quantities written by the right-hand side next to xdot (docs/model.md §2.1, §2.2, §6).
 AUX_NAMES = (
     "V_c_x_m_s",
     "V_c_y_m_s",
@@ -62,7 +62,7 @@ AUX_NAMES = (
     "line_tension_N",
 )
 N_STATE, N_UNKNOWN, N_AUX = 16, 17, len(AUX_NAMES)
-#: The paper's initial state (model.md §7.7): h = 230 m, heading north, V_p = [8, 0, 1.5] m/s.
+#: The paper's initial state (docs/model.md §7.7): h = 230 m, heading north, V_p = [8, 0, 1.5] m/s.
 PAPER_INITIAL_STATE = (0.0, 0.0, -230.0, 0.0, 0.0, 0.0, 0.0, 0.0, 8.0, 0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 _SCALARS = (
@@ -213,7 +213,7 @@ def rhs(x, d_left, d_right, thrust, w_n, w_e, w_d, cs, xdot, X, aux):
     w_p = (x[11], x[12], x[13])
     dth_r, dps_r = x[14], x[15]
 
-    # Rotations (model.md §1.3, §1.4).
+    # Rotations (docs/model.md §1.3, §1.4).
     cf, sf = math.cos(phi), math.sin(phi)
     ct, st = math.cos(theta), math.sin(theta)
     cp, sp = math.cos(psi), math.sin(psi)
@@ -232,12 +232,12 @@ def rhs(x, d_left, d_right, thrust, w_n, w_e, w_d, cs, xdot, X, aux):
     r_p, r_c = vec(p.r_p), vec(p.r_c)
     r_ac = (p.x_ac, 0.0, 0.0)
 
-    # Canopy kinematics (model.md §2.1).
+    # Canopy kinematics (docs/model.md §2.1).
     dw_l = (spr * dth_r, cpr * dth_r, dps_r)
     w_c = add(mv(C_cp, w_p), mv(C_cl, dw_l))
     V_c = sub(mv(C_cp, add(V_p, cross(w_p, r_p))), cross(w_c, r_c))
 
-    # Air-relative velocities (model.md §2.2).
+    # Air-relative velocities (docs/model.md §2.2).
     W_n = (w_n, w_e, w_d)
     W_p = mv(C_pn, W_n)
     W_c = mv(C_cn, W_n)
@@ -250,7 +250,7 @@ def rhs(x, d_left, d_right, thrust, w_n, w_e, w_d, cs, xdot, X, aux):
     qbar = 0.5 * p.rho * V * V
     Vr = max(V, p.V_min)
 
-    # Canopy aerodynamics (model.md §3.5).
+    # Canopy aerodynamics (docs/model.md §3.5).
     d_a = d_right - d_left
     d_mean = 0.5 * (d_left + d_right)
     CL = p.CL0 + p.CLa * alpha + p.CLds * d_mean
@@ -265,12 +265,12 @@ def rhs(x, d_left, d_right, thrust, w_n, w_e, w_d, cs, xdot, X, aux):
     F_aero = (k_f * (CL * ww - CD * uu), k_f * (-CD * vv) + qbar * p.S * CY, k_f * (-CL * uu - CD * ww))
     M_aero = add((qbar * p.S * p.b * Cl, qbar * p.S * p.c * Cm, qbar * p.S * p.b * Cn), cross(r_ac, F_aero))
 
-    # Payload drag, thrust, gravity (model.md §3.3, §3.4).
+    # Payload drag, thrust, gravity (docs/model.md §3.3, §3.4).
     F_p_aero = scale(-0.5 * p.rho * norm(Va_p) * p.S_p * p.CD_p, Va_p)
     G_p = scale(p.m_p * p.g, (C_pn[0][2], C_pn[1][2], C_pn[2][2]))
     G_c = scale(p.m_c * p.g, (C_cn[0][2], C_cn[1][2], C_cn[2][2]))
 
-    # Joint laws and axes (model.md §3.6).
+    # Joint laws and axes (docs/model.md §3.6).
     n_l = (cpr, -spr, 0.0)
     y_l = (spr, cpr, 0.0)
     z_l = (0.0, 0.0, 1.0)
@@ -279,7 +279,7 @@ def rhs(x, d_left, d_right, thrust, w_n, w_e, w_d, cs, xdot, X, aux):
     nx_p = mtv(C_lp, n_l)  # C_pc C_cl n_l: roll axis in payload axes
     nx_c = mv(C_cl, n_l)  # roll axis in canopy axes
 
-    # Right-hand sides of the body rows (model.md §4.2), with the known m_y, m_z moved over.
+    # Right-hand sides of the body rows (docs/model.md §4.2), with the known m_y, m_z moved over.
     M_a = vec(p.M_a)
     f_p = sub(add(add(F_p_aero, G_p), (thrust, 0.0, 0.0)), scale(p.m_p, cross(w_p, V_p)))
     Jp_wp = (p.Jp[0] * w_p[0], p.Jp[1] * w_p[1], p.Jp[2] * w_p[2])
@@ -344,12 +344,12 @@ def rhs(x, d_left, d_right, thrust, w_n, w_e, w_d, cs, xdot, X, aux):
     Vc_dot = (aVc[0] + Mc_inv[0] * Fc[0], aVc[1] + Mc_inv[1] * Fc[1], aVc[2] + Mc_inv[2] * Fc[2])
     wc_dot = add(awc, mv(Jc_inv, add(cross(r_c, Fc), scale(m_x, nx_c))))
 
-    # Relative-angle accelerations (model.md §4.4).
+    # Relative-angle accelerations (docs/model.md §4.4).
     dw_dot = add(sub(mtv(C_cl, wc_dot), mv(C_lp, wp_dot)), cross(dw_l, mv(C_lp, w_p)))
     th_r_dd = spr * dw_dot[0] + cpr * dw_dot[1]
     ps_r_dd = dw_dot[2]
 
-    # Kinematics (model.md §1.3, §2.1).
+    # Kinematics (docs/model.md §1.3, §2.1).
     pos_dot = mtv(C_pn, V_p)
     tt = st / ct
     xdot[0], xdot[1], xdot[2] = pos_dot[0], pos_dot[1], pos_dot[2]
@@ -384,7 +384,7 @@ def check_inputs(
     """Validate a state, controls and wind; raise ``ValueError`` naming the bad field."""
     xa = np.asarray(x, dtype=float)
     if xa.shape != (N_STATE,):
-        raise ValueError(f"x: expected 16 states (model.md §2.1), got shape {xa.shape}")
+        raise ValueError(f"x: expected 16 states (docs/model.md §2.1), got shape {xa.shape}")
     bad = np.flatnonzero(~np.isfinite(xa))
     if bad.size:
         i = int(bad[0])
@@ -411,7 +411,7 @@ def check_inputs(
 
 
 def brakes(delta_a: float, delta_s: float) -> tuple[float, float]:
-    """(δL, δR) from (δa, δs): δR = δs + max(δa, 0), δL = δs + max(−δa, 0) (model.md §3.5)."""
+    """(δL, δR) from (δa, δs): δR = δs + max(δa, 0), δL = δs + max(−δa, 0) (docs/model.md §3.5)."""
     return delta_s + max(-delta_a, 0.0), delta_s + max(delta_a, 0.0)
 
 
@@ -430,7 +430,7 @@ def evaluate(
     wind_ned: Sequence[float] | np.ndarray,
     params: Params,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(xdot (16), X (17), aux) for one state: X is model.md §4's unknown vector, aux the canopy
+    """(xdot (16), X (17), aux) for one state: X is docs/model.md §4's unknown vector, aux the canopy
     quantities named by AUX_NAMES."""
     xa, (d_a, d_s, thrust), wa = check_inputs(x, u, wind_ned, params)
     d_left, d_right = brakes(d_a, d_s)
@@ -446,7 +446,7 @@ def derivatives(
     wind_ned: Sequence[float] | np.ndarray,
     params: Params,
 ) -> np.ndarray:
-    """ẋ of the 16-state model (model.md §2.1). The model is autonomous: t is accepted for the
+    """ẋ of the 16-state model (docs/model.md §2.1). The model is autonomous: t is accepted for the
     ``f(t, x, u, p)`` contract. Raises ``ValueError`` for non-finite or out-of-range inputs."""
     if not math.isfinite(t):
         raise ValueError(f"t is {t!r}: time must be finite")
@@ -454,7 +454,7 @@ def derivatives(
 
 
 def _body_to_ned(phi, theta, psi, u, v, w, cos, sin):
-    """C_pnᵀ [u, v, w] (model.md §1.3), with the trig functions of the caller's number type."""
+    """C_pnᵀ [u, v, w] (docs/model.md §1.3), with the trig functions of the caller's number type."""
     cf, sf, ct, st, cp, sp = cos(phi), sin(phi), cos(theta), sin(theta), cos(psi), sin(psi)
     return (
         ct * cp * u + (sf * st * cp - cf * sp) * v + (cf * st * cp + sf * sp) * w,

@@ -1,6 +1,6 @@
 """Fixed-step RK4 integration of the 8-DOF model, with the actuator dynamics between steps.
 
-Owns: the actuator model (model.md §9: saturation, first-order lag, slew limit), the compiled
+Owns: the actuator model (docs/model.md §9: saturation, first-order lag, slew limit), the compiled
 RK4 loop, and :class:`Simulator`, the small stateful driver that the SITL and the experiments
 advance by one control period at a time.
 
@@ -28,7 +28,7 @@ WindFn = Callable[[float, np.ndarray], np.ndarray]
 
 
 class LinesSlackWarning(RuntimeWarning):
-    """The joint force along the suspension lines dropped to zero or below (model.md §6)."""
+    """The joint force along the suspension lines dropped to zero or below (docs/model.md §6)."""
 
 
 class SimulationDivergedError(ValueError):
@@ -106,7 +106,7 @@ class Trajectory:
     """The output of :meth:`Simulator.advance`: n steps, n + 1 states."""
 
     t_s: np.ndarray  # (n+1,)
-    states: np.ndarray  # (n+1, 16), model.md §2.1
+    states: np.ndarray  # (n+1, 16), docs/model.md §2.1
     actuators: np.ndarray  # (n, 3): (δL, δR, T_N) held over each step
     wind_ned_m_s: np.ndarray  # (n, 3): wind held over each step
     line_tension_N: np.ndarray  # (n,): at the start of each step

@@ -3,7 +3,7 @@
 Owns: numerical Jacobians by central differences (the model is smooth except for the brake
 mixing's |δa| at δa = 0; there the δa column is the symmetric difference, the two-sided
 derivative of the odd part, which is what a small steering input sees), and the modal table
-of model.md §7.6.
+of docs/model.md §7.6.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def linearize(
 
 
 def modes(A: np.ndarray) -> list[complex]:
-    """The non-trivial eigenvalues (model.md §7.6 leaves out position and heading): sorted by
+    """The non-trivial eigenvalues (docs/model.md §7.6 leaves out position and heading): sorted by
     frequency, one of each conjugate pair."""
     ev = np.linalg.eigvals(A)
     ev = [e for e in ev if abs(e) > 1e-6 and e.imag >= 0]

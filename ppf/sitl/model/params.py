@@ -1,11 +1,12 @@
 """Physical parameters of the powered parafoil, and the quantities derived from them.
 
-Owns: the frozen :class:`Params` (model.md Table 1, Set B aerodynamics, joint and actuator
-values), its validation, loading from TOML, and the derived mass properties (canopy arc
-geometry, enclosed air, canopy inertia, Lissaman–Brown apparent mass, twist spring).
+Owns: the frozen :class:`Params` (the paper's Table 1 as docs/model.md §10.1 lists it, Set B
+aerodynamics, joint and actuator values), its validation, loading from TOML, and the derived
+mass properties (canopy arc geometry, enclosed air, canopy inertia, Lissaman–Brown apparent
+mass, twist spring).
 
 Everything is SI (m, kg, s, N, rad). A field that defaults to ``None`` is derived from the
-others (model.md §3, §6, §7.3) unless it is set explicitly; so a payload-mass override for
+others (docs/model.md §3, §6, §7.3) unless it is set explicitly; so a payload-mass override for
 Monte-Carlo also scales the payload inertia and the twist stiffness, as the physics says.
 """
 
@@ -52,7 +53,7 @@ def _require_triple(name: str, value: Any) -> None:
 
 @dataclass(frozen=True)
 class AeroCoefficients:
-    """Canopy aerodynamic derivatives (model.md §3.5, §5); angles in rad, deflections normalised."""
+    """Canopy aerodynamic derivatives (docs/model.md §3.5, §5); angles in rad, deflections normalised."""
 
     CL0: float = 0.51
     CLa: float = 2.0
@@ -79,7 +80,7 @@ class AeroCoefficients:
 
     @classmethod
     def named(cls, name: str) -> AeroCoefficients:
-        """One of model.md §5's sets: "B" (default PPF), "A" (Slegers & Costello), "M" (Mortaloni)."""
+        """One of docs/model.md §5's sets: "B" (default PPF), "A" (Slegers & Costello), "M" (Mortaloni)."""
         try:
             return AERO_SETS[name.upper()]
         except KeyError:
@@ -129,7 +130,7 @@ class Params:
     aero: AeroCoefficients = field(default_factory=AeroCoefficients)
     munk_moment: bool = False
 
-    # Payload (Table 1 and model.md §3.4).
+    # Payload (Table 1 and docs/model.md §3.4).
     payload_mass_kg: float = 76.5
     payload_hinge_m: float = 0.50  # lp: payload CG Op up to Om
     suspension_halfwidth_m: float = 0.25  # l: Om to each suspension point
@@ -138,7 +139,7 @@ class Params:
     payload_box_m: tuple[float, float, float] = (1.0, 0.75, 0.8)  # uniform box for J_p
     payload_inertia_kg_m2: tuple[float, float, float] | None = None  # diag J_p; None: from the box
 
-    # Joint (model.md §6). None: derived (bifilar stiffness, damping ratio).
+    # Joint (docs/model.md §6). None: derived (bifilar stiffness, damping ratio).
     twist_stiffness_N_m_rad: float | None = None
     twist_damping_N_m_s_rad: float | None = None
     twist_damping_ratio: float = 0.5
@@ -149,14 +150,14 @@ class Params:
     rho_kg_m3: float = 1.225
     g_m_s2: float = 9.81
 
-    # Actuators (model.md §9). A zero lag means none; an infinite slew means none.
+    # Actuators (docs/model.md §9). A zero lag means none; an infinite slew means none.
     thrust_max_N: float | None = None  # None: W/3
     thrust_lag_s: float = 0.3
     thrust_slew_N_s: float = 300.0
     brake_lag_s: float = 0.0
     brake_slew_per_s: float = 1.0
 
-    # Numerical guard for the b/2V rate factors (model.md §9, item 6).
+    # Numerical guard for the b/2V rate factors (docs/model.md §9, item 6).
     min_airspeed_m_s: float = 0.1
 
     def __post_init__(self) -> None:
@@ -205,18 +206,18 @@ class Params:
             _require_triple("payload_inertia_kg_m2", self.payload_inertia_kg_m2)
         if not isinstance(self.aero, AeroCoefficients):
             raise ValueError(f"aero: must be AeroCoefficients, got {type(self.aero).__name__}")
-        # The arc construction (model.md §3.1) has a solution ε < π/2 only if lc > 2b/π².
+        # The arc construction (docs/model.md §3.1) has a solution ε < π/2 only if lc > 2b/π².
         if self.line_length_m <= 2.0 * self.span_m / math.pi**2:
             raise ValueError(
                 f"line_length_m: must exceed 2·span/π² = {2 * self.span_m / math.pi**2:.3f} m "
-                "for the canopy arc construction (model.md §3.1)"
+                "for the canopy arc construction (docs/model.md §3.1)"
             )
 
     def replace(self, **changes: Any) -> Params:
         """A copy with some fields changed (validated again)."""
         return dataclasses.replace(self, **changes)
 
-    # ---- derived quantities (model.md §3.1, §3.2, §6) -------------------------------------------
+    # ---- derived quantities (docs/model.md §3.1, §3.2, §6) -------------------------------------------
 
     @cached_property
     def arc_half_angle_rad(self) -> float:
@@ -252,7 +253,7 @@ class Params:
 
     @cached_property
     def canopy_inertia_kg_m2(self) -> np.ndarray:
-        """J_c about Oc in canopy axes: a thin arc shell of mass m_ci (model.md §3.1)."""
+        """J_c about Oc in canopy axes: a thin arc shell of mass m_ci (docs/model.md §3.1)."""
         eps, R = self.arc_half_angle_rad, self.arc_radius_m
         c, t = self.chord_m, self.thickness_m
         e_y2 = R * R * (0.5 - math.sin(2 * eps) / (4 * eps))
@@ -265,12 +266,12 @@ class Params:
 
     @cached_property
     def apparent_mass_kg(self) -> np.ndarray:
-        """diag(A, B, C) of Lissaman–Brown, canopy axes at Oc (model.md §3.2)."""
+        """diag(A, B, C) of Lissaman–Brown, canopy axes at Oc (docs/model.md §3.2)."""
         return np.array(self._apparent()[:3])
 
     @cached_property
     def apparent_inertia_kg_m2(self) -> np.ndarray:
-        """diag(I_A, I_B, I_C) of Lissaman–Brown (model.md §3.2)."""
+        """diag(I_A, I_B, I_C) of Lissaman–Brown (docs/model.md §3.2)."""
         return np.array(self._apparent()[3:])
 
     def _apparent(self) -> tuple[float, float, float, float, float, float]:
@@ -297,7 +298,7 @@ class Params:
 
     @cached_property
     def twist_stiffness(self) -> float:
-        """k_ψ: bifilar estimate m_p g l²/lc unless given (model.md §6)."""
+        """k_ψ: bifilar estimate m_p g l²/lc unless given (docs/model.md §6)."""
         if self.twist_stiffness_N_m_rad is not None:
             return float(self.twist_stiffness_N_m_rad)
         l = self.suspension_halfwidth_m  # noqa: E741 - the spec's symbol
@@ -305,14 +306,14 @@ class Params:
 
     @cached_property
     def twist_damping(self) -> float:
-        """c_ψ = 2ζ sqrt(k_ψ J_p,zz) unless given (model.md §6)."""
+        """c_ψ = 2ζ sqrt(k_ψ J_p,zz) unless given (docs/model.md §6)."""
         if self.twist_damping_N_m_s_rad is not None:
             return float(self.twist_damping_N_m_s_rad)
         return 2.0 * self.twist_damping_ratio * math.sqrt(self.twist_stiffness * self.payload_inertia[2, 2])
 
     @cached_property
     def thrust_max(self) -> float:
-        """T_max: thrust-to-weight 1:3 unless given (model.md §7.3)."""
+        """T_max: thrust-to-weight 1:3 unless given (docs/model.md §7.3)."""
         if self.thrust_max_N is not None:
             return float(self.thrust_max_N)
         return self.weight_N / 3.0
@@ -337,7 +338,7 @@ class Params:
 
 
 def rot_x(a: float) -> np.ndarray:
-    """Passive rotation about x (model.md §1.2)."""
+    """Passive rotation about x (docs/model.md §1.2)."""
     c, s = math.cos(a), math.sin(a)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
 

@@ -1,7 +1,7 @@
-"""Reference implementation of the 8-DOF equations: model.md §2–§4 written out literally in numpy.
+"""Reference implementation of the 8-DOF equations: docs/model.md §2–§4 written out literally in numpy.
 
 Owns: nothing the simulator runs on. It fills the dense 17×17 system M·X = F exactly as the
-tables of model.md §4.1–§4.2 print it and solves it with ``numpy.linalg.solve``. It is slow
+tables of docs/model.md §4.1–§4.2 print it and solves it with ``numpy.linalg.solve``. It is slow
 (~0.2 ms a call) and exists so that the compiled block-elimination path in
 :mod:`sitl.model.dynamics` can be checked against an independent, readable transcription.
 """
@@ -16,14 +16,14 @@ from .params import Params, rot_x, rot_y, rot_z
 
 
 def skew(a: np.ndarray) -> np.ndarray:
-    """S(a), so that a × b = S(a) b (model.md §1.5)."""
+    """S(a), so that a × b = S(a) b (docs/model.md §1.5)."""
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 
 def reference_accelerations(
     x: np.ndarray, u: tuple[float, float, float], wind_ned: np.ndarray, p: Params
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Solve model.md §4 densely. Returns (X (17,), xdot (16,))."""
+    """Solve docs/model.md §4 densely. Returns (X (17,), xdot (16,))."""
     x = np.asarray(x, dtype=float)
     delta_a, delta_s, thrust_N = u
     phi, theta, psi, th_r, ps_r = x[3], x[4], x[5], x[6], x[7]
@@ -54,7 +54,7 @@ def reference_accelerations(
     qbar = 0.5 * p.rho_kg_m3 * V * V
     Vr = max(V, p.min_airspeed_m_s)
 
-    # Brake mixing (model.md §3.5).
+    # Brake mixing (docs/model.md §3.5).
     d_right = delta_s + max(delta_a, 0.0)
     d_left = delta_s + max(-delta_a, 0.0)
     d_mean = 0.5 * (d_left + d_right)

@@ -1,9 +1,9 @@
-"""Steady states of the model: glide, level flight, climb, steady turns (model.md §7).
+"""Steady states of the model: glide, level flight, climb, steady turns (docs/model.md §7).
 
 Owns: the trim computations behind ``ppf trim``. Longitudinal trims are a Newton solve
 (scipy ``root``) of the symmetric equilibrium u̇ = ẇ = q̇ = θ̈r = 0 over (u_p, w_p, θ, θr), with
 the thrust as a fifth unknown for level flight; steady turns are settled simulations (60 s
-after a δa step from the glide trim), as model.md §7.4 does. Nothing here is typed in: every
+after a δa step from the glide trim), as docs/model.md §7.4 does. Nothing here is typed in: every
 number is computed from the model each time.
 """
 
