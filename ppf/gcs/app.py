@@ -174,7 +174,7 @@ class GcsApp(App):
         if action in self.VEHICLE_ACTIONS and not self.source.live:
             return False
         owners = [tab for tab, actions in self.TAB_ACTIONS.items() if action in actions]
-        return not owners or not self.is_mounted or self.tabs.active in owners
+        return not owners or self.flight.parent is None or self.tabs.active in owners  # before compose: all
 
     def _do(self, action) -> None:
         self.source.submit(action)
