@@ -306,3 +306,18 @@ def test_a_lost_vehicle_is_not_passed_off_as_live_telemetry():
     assert "GLOBAL_POSITION_INT" not in kinds and "ATTITUDE" not in kinds and "VFR_HUD" not in kinds
     heartbeat = next(m for m in later if m.get_type() == "HEARTBEAT")
     assert heartbeat.system_status == mavlink.MAV_STATE_CRITICAL
+
+
+def test_a_flight_controller_that_reboots_is_seen_on_its_own_clock_too():
+    """Off lockstep the autopilot steps on ATTITUDE once a control period of vehicle time has
+    passed; a clock that goes back (a Pixhawk that rebooted) is a reboot, stepped at once."""
+    ap = Autopilot(options=AutopilotOptions(lockstep=False))
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    for _ in range(5):
+        _tick(ap, v)
+        v.advance()
+    late = mavlink.MAVLink_attitude_message(60_000, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert ap.on_vehicle(_from_gcs(late))  # a minute on: stepped
+    rebooted = mavlink.MAVLink_attitude_message(120, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert ap.on_vehicle(_from_gcs(rebooted))  # back to 0.12 s: stepped at once, not a minute later
+    assert any("vehicle time went back (60000 -> 120 ms)" in text for _, text in ap.gcs.status)

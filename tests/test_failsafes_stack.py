@@ -38,18 +38,19 @@ def test_a_silent_gcs_with_the_hold_action_holds_and_resumes(tmp_path):
     auto, hold = custom_mode(Mode.AUTO), custom_mode(Mode.HOLD)
     with running_stack(tmp_path, ("--speedup", "1")) as s, s.client() as gcs:
         gcs.connect()
-        # 2 s: twice the period of the client's heartbeat, so a heard GCS is never declared lost.
-        assert gcs.set_param("FS_GCS_TIMEOUT", 2.0) == 2.0
+        # 3 s: three periods of the client's heartbeat, so a heard GCS is not declared lost even
+        # if a busy machine holds the test up for a second.
+        assert gcs.set_param("FS_GCS_TIMEOUT", 3.0) == 3.0
         assert gcs.set_param("FS_GCS_ACTION", 1.0) == 1.0
         gcs.upload(CIRCLE)
         gcs.start_mission()
         gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == auto)
-        gcs.speaking = False  # say nothing for a while: only listen
+        gcs.speaking, silent = False, len(gcs.texts)  # say nothing for a while: only listen
         gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == hold)
-        assert "holding" in gcs.wait_text("GCS link lost")
-        gcs.speaking = True  # back, with the session's 1 Hz heartbeat as a real GCS sends it
+        assert "holding" in gcs.wait_text("GCS link lost", after=silent)
+        gcs.speaking, back = True, len(gcs.texts)  # back, with the session's 1 Hz heartbeat
         gcs.wait_for(lambda m: m.get_type() == "HEARTBEAT" and m.custom_mode == auto)
-        gcs.wait_text("GCS link regained")
+        gcs.wait_text("GCS link regained", after=back)
 
 
 def test_a_silent_gcs_and_the_vehicle_cable_pulled(tmp_path):
@@ -60,16 +61,16 @@ def test_a_silent_gcs_and_the_vehicle_cable_pulled(tmp_path):
         gcs.connect()
         gcs.upload(CIRCLE)
         gcs.start_mission()
-        gcs.speaking = False  # the GCS is gone
-        gcs.wait_text("GCS link lost (5 s silent): continuing the mission", timeout_s=30)
+        gcs.speaking, mark = False, len(gcs.texts)  # the GCS is gone
+        gcs.wait_text("GCS link lost (5 s silent): continuing the mission", timeout_s=30, after=mark)
         s.cable.unplug()
-        gcs.wait_text("vehicle link lost (2 s silent)")
+        gcs.wait_text("vehicle link lost (2 s silent)", after=mark)
         unplugged_ms = gcs.sim_time_ms
         s.cable.plug()
-        gcs.wait_text("vehicle link regained")
+        gcs.wait_text("vehicle link regained", after=mark)
         gcs.wait_sim_time(unplugged_ms / 1000.0 + 10.0)  # the simulation runs on after the replug
-        gcs.speaking = True  # and the GCS is back, on the same port
-        gcs.wait_text("GCS link regained")
+        gcs.speaking, mark = True, len(gcs.texts)  # and the GCS is back, on the same port
+        gcs.wait_text("GCS link regained", after=mark)
         s.check()
     said = _said(s.autopilot_log)
     critical = [t for t in said if "vehicle link lost" in t["text"]]

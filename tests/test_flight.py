@@ -135,3 +135,31 @@ def test_an_in_process_flight_flies_the_gps_failsafe(smc_flight):
     # convergence bound (1 m, metrics.converged) 60 s later, as the flight without the outage is.
     late = t > 130.0
     assert np.max(np.abs(a["cross_track_m"][late])) < 1.0
+
+
+def test_whatever_the_measurement_the_computer_answers_and_a_reboot_keeps_a_gps_loss():
+    fc = FlightComputer(FlightConfig(startup_delay_s=0.0), OFFSET_LINE)
+    for k in range(5):
+        fc.step(_m(t=30.0 + 0.02 * k))
+    assert fc.step(_m(t=math.nan)) == NEUTRAL  # no time: neutral, and said
+    assert "not finite" in fc.events[-1][2]
+    stale = Measurement(30.2, (0.0, 0.0, -200.0), (8.0, 0.0, 1.5), (0.0, 0.0, 0.0), 3, math.inf)
+    fc.step(stale)  # a position of unknown age is a stale one: never fresh, never a crash
+    lost = None
+    for k in range(200):  # 4 s without a fix: lost after FS_GPS_TIMEOUT
+        lost = fc.step(_m(t=30.3 + 0.02 * k)._replace(gps_fix=1, position_age_s=0.02 * k))
+    assert fc.failsafes.gps_lost and lost == (0.0, 0.0, 150.0)
+    fc.reboot()  # the vehicle rebooted meanwhile: its clock starts again
+    fc.pop_events()
+    for k in range(5):
+        fc.step(_m(t=0.02 * k))
+    assert not fc.failsafes.gps_lost
+    assert any("GPS back" in text for _, _, text in fc.pop_events())  # said after the reboot too
+
+
+def test_an_outage_from_the_start_gives_no_measurement_in_process():
+    """As over MAVLink, where the vehicle has no position yet: neutral, the computer not stepped."""
+    a = fly(FlightSetup(OFFSET_LINE, X0, 40.0, flight=FlightConfig(startup_delay_s=0.0),
+                        gps_outages=((0.0, 10.0),))).arrays()  # fmt: skip
+    t, u = a["t_s"], a["commands"]
+    assert np.all(u[t < 10.0 - 1e-9] == 0.0) and np.any(u[t > 10.0] != 0.0)

@@ -9,7 +9,7 @@ import subprocess
 import sys
 
 import numpy as np
-from fullstack import running_stack
+from fullstack import is_, running_stack
 from mcap.reader import make_reader
 
 from ppf.autopilot.flight import FlightConfig
@@ -19,7 +19,9 @@ from ppf.missions.examples import example_path
 from ppf.missions.formats import load_mission
 from ppf.missions.geo import DEFAULT_HOME
 from ppf.protocol import topics
+from ppf.protocol.ids import COMPANION
 from ppf.sitl.model import default_params
+from ppf.stack.client import GcsClient
 from ppf.stack.summary import tracking, truth_arrays
 from ppf.telemetry import read_log
 
@@ -54,6 +56,13 @@ def test_logs_open_with_the_standard_reader_and_survive_sigkill(tmp_path):
     with running_stack(tmp_path, ("--speedup", "1")) as stack, stack.client() as gcs:
         gcs.wait_sim_time(3.0)  # a few seconds of flight logged
         stack.kill("autopilot")
+        # Where the autopilot listened, the SITL now re-sends its held tick once a second: the
+        # same SYSTEM_TIME twice, so lockstep has stopped with the autopilot.
+        with GcsClient(stack.autopilot_end, COMPANION) as listener:
+            listener.speaking = False
+            held = listener.wait_for(is_("SYSTEM_TIME"), timeout_s=10).time_boot_ms
+            again = listener.wait_for(is_("SYSTEM_TIME"), timeout_s=10).time_boot_ms
+        assert again == held
     killed = read_log(stack.autopilot_log)
     assert not killed.complete and killed.records
     stamps = [r.log_time_ns for r in killed.records]
@@ -68,8 +77,9 @@ def test_logs_open_with_the_standard_reader_and_survive_sigkill(tmp_path):
     assert {"command": 511, "param1": 30.0, "param2": 20000.0} in [
         {k: a[k] for k in ("command", "param1", "param2")} for a in asked
     ]
-    # Lockstep stops the SITL with the autopilot, and at speedup 1 sim time runs no faster than
-    # wall time: what the kill lost is at most the log's 0.5 s flush interval, and a tick.
+    assert last_tick_ns == held * 1_000_000  # the SITL's last tick is the one it held
+    # At speedup 1 sim time runs no faster than wall time: what the kill lost is at most the
+    # log's 0.5 s flush interval, and a tick.
     assert last_tick_ns - stamps[-1] <= 1_000_000_000
 
 

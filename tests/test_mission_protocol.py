@@ -179,6 +179,8 @@ def test_parameters_list_read_set_with_range_checks(gcs):
 
 
 def test_commands_are_acknowledged_and_autopilot_version_has_mission_int(gcs):
+    # The client's own session asks for AUTOPILOT_VERSION on connect: its answer first, then ours.
+    gcs.until(lambda: gcs.session.model.capabilities != 0, 10.0, "the session's AUTOPILOT_VERSION")
     gcs.link.send(
         [
             mavlink.MAVLink_command_long_message(
@@ -214,3 +216,9 @@ def test_malformed_frames_and_unknown_messages_do_not_stop_the_autopilot(gcs):
         sock.sendto(g, peer)
     gcs.upload(S_PATH)  # still serving, mission protocol intact
     gcs.stack.check()
+    # A MAVLink 1 GCS is still answered: the log keeps MAVLink 2 frames, the command is handled.
+    from pymavlink.dialects.v10 import common as mavlink1
+
+    v1 = mavlink1.MAVLink_command_long_message(*TARGET, 31000, 0, 0, 0, 0, 0, 0, 0, 0)
+    sock.sendto(bytes(v1.pack(mavlink1.MAVLink(None, 255, 190))), peer)
+    assert gcs.wait_for(ack_of(31000)).result == mavlink.MAV_RESULT_UNSUPPORTED

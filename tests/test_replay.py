@@ -283,9 +283,9 @@ def test_the_stream_is_the_logged_bytes_in_order(logs, listener, tmp_path, kind,
     # The log time played: from the start position (not the first frame after it) to the end.
     assert float(match[4]) == pytest.approx(from_ns / NS, abs=0.01)  # 0.01 s: 2 decimals printed
     assert log_s == pytest.approx((expected[-1][0] - from_ns) / NS, abs=0.01)
-    # Paced, never early: the wall time is at least log time / speed (0.01 s: the 2-decimal print).
-    # (How late, on a busy machine, is not a property of the code.)
-    assert log_s / 100 - 0.01 <= wall_s
+    # Paced, never early: the wall time is at least log time / speed (0.01 s: the 2-decimal print);
+    # and at ×100, not at ×1: a tenth of the log's time leaves a busy machine 10× the room.
+    assert log_s / 100 - 0.01 <= wall_s < log_s / 10
 
 
 def test_ctrl_c_ends_the_stream_cleanly(logs, listener):

@@ -219,11 +219,15 @@ class Loop:
         try:
             handler(msg, *args)
         except Exception as exc:
-            self.errors += 1
-            text = f"error handling {msg.get_type()}: {type(exc).__name__}: {exc}"
-            if self.errors <= 20 or self.errors % 1000 == 0:
-                print(f"ppf autopilot: {text}", file=sys.stderr)
-            self.ap.gcs.say(ERROR, text)
+            self._fault(f"error handling {msg.get_type()}: {type(exc).__name__}: {exc}")
+
+    def _fault(self, text: str) -> None:
+        """A fault said on stderr and to the GCS: the first 20, then every 1000th (a peer that
+        sends a bad frame 50 times a second must not flood a radio with STATUSTEXT)."""
+        self.errors += 1
+        if self.errors <= 20 or self.errors % 1000 == 0:
+            print(f"ppf autopilot: {text}", file=sys.stderr)
+            self.ap.gcs.say(ERROR, f"{text} ({self.errors} faults so far)" if self.errors > 20 else text)
 
     def t_ns(self) -> int:
         return max(0, self.ap.state.time_ms) * 1_000_000
@@ -238,18 +242,26 @@ class Loop:
                 self.log.frame(link_name, "out", t, raw, msg)
 
     def _log_in(self, link_name: str, msg) -> None:
-        if self.log is not None:
+        """Log a received frame; a frame the log refuses (a MAVLink 1 frame, say) is still
+        handled, and the refusal is a fault like any other."""
+        if self.log is None:
+            return
+        try:
             self.log.frame(link_name, "in", self.t_ns(), msg.get_msgbuf(), msg)
+        except Exception as exc:
+            self._fault(f"{link_name} frame {msg.get_type()} not logged: {exc}")
 
     def _vehicle_frame(self, msg, now: float, t_rx: float) -> None:
-        reply = self.ap.on_vehicle(msg, now)
-        if reply:  # answer first, log after: the log is not in the control path
-            self.send(topics.VEHICLE_LINK, reply)
-            self.latency_ms = 1000.0 * (time.perf_counter() - t_rx)
-        self._log_in(topics.VEHICLE_LINK, msg)
+        try:
+            reply = self.ap.on_vehicle(msg, now)
+            if reply:  # answer first, log after: the log is not in the control path
+                self.send(topics.VEHICLE_LINK, reply)
+                self.latency_ms = 1000.0 * (time.perf_counter() - t_rx)
+        finally:  # a frame whose handling failed is the one most worth having in the log
+            self._log_in(topics.VEHICLE_LINK, msg)
 
     def _gcs_frame(self, msg, now: float) -> None:
-        self._log_in(topics.GCS_LINK, msg)
+        self._log_in(topics.GCS_LINK, msg)  # first: a replay reads a request before its answer
         self.send(topics.GCS_LINK, self.ap.on_gcs(msg, now))
 
     def run(self) -> None:

@@ -70,7 +70,7 @@ class FlightConfig:
     )
     thrust_unit_N: float = 10.0
     thrust_max_N: float = 272.7
-    # Actuator rate limits the commands respect (model.md §9: brake 1/s, thrust 300 N/s).
+    # Actuator rate limits the commands respect (docs/model.md §9: brake 1/s, thrust 300 N/s).
     brake_rate_per_s: float = 1.0
     thrust_rate_N_s: float = 300.0
     prefilter_omega: float = 0.15
@@ -79,7 +79,7 @@ class FlightConfig:
     rtl_alt_m: float = 0.0  # height above home to return at; 0: the height when RTL began
     # Failsafes (autopilot.failsafe): GPS loss, altitude floor, silent links.
     fs_gps_timeout_s: float = 2.0
-    fs_level_thrust_N: float = 150.0  # level flight at the default mass (model.md §7.2: 150.5 N)
+    fs_level_thrust_N: float = 150.0  # level flight at the default mass (docs/model.md §7.3: 150.5 N)
     fs_alt_floor_m: float = 0.0  # 0: off
     fs_alt_hysteresis_m: float = 2.0
     fs_gcs_timeout_s: float = 5.0

@@ -28,12 +28,12 @@ import math
 from dataclasses import dataclass, field
 
 from ppf.protocol.modes import Mode
+from ppf.protocol.sensors import GPS_FIX_3D
 from ppf.protocol.severity import CRITICAL, INFO, WARNING
 
 from .config import FlightConfig
 
 Event = tuple[int, str]  # (MAV_SEVERITY, text)
-GPS_FIX_3D = 3
 
 
 @dataclass
@@ -44,9 +44,21 @@ class Failsafes:
     below_floor: bool = False
     last_fix_ms: int | None = None
     events: list[Event] = field(default_factory=list)
+    _reanchor: bool = False  # the vehicle's clock restarted: the last fix is "now" on the new one
 
-    def gps_ok(self, cfg: FlightConfig, t_ms: int, fix_type: int, position_age_ms: int, finite: bool) -> bool:
+    def clock_restarted(self) -> None:
+        """The vehicle rebooted: its times start again. A fix held before counts as held at the
+        first tick after (the loss timeout runs from there); a loss goes on until a fix."""
+        self._reanchor = True
+
+    def gps_ok(
+        self, cfg: FlightConfig, t_ms: int, fix_type: int, position_age_ms: float, finite: bool
+    ) -> bool:
         """Track the GPS; False while the GPS failsafe is active."""
+        if self._reanchor:
+            self._reanchor = False
+            if self.last_fix_ms is not None:
+                self.last_fix_ms = t_ms
         fresh = position_age_ms <= 1000.0 * cfg.fs_gps_timeout_s
         if fix_type >= GPS_FIX_3D and fresh and finite:
             self.last_fix_ms = t_ms

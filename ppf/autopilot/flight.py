@@ -29,12 +29,13 @@ from ppf.missions.geometry import Arc, Line, Path, circle_entry, wrap_pi
 from ppf.missions.model import MissionItem, mission_path
 from ppf.protocol.modes import Mode
 from ppf.protocol.results import Refused
+from ppf.protocol.sensors import GPS_FIX_3D
 from ppf.protocol.severity import INFO
 
 from .channel import channels
 from .config import CONTROLLERS, CRAB_SOURCES, LATERAL_FEEDBACKS, ChannelConfig, FlightConfig
 from .control import Prefilter, SlidingMode
-from .failsafe import GPS_FIX_3D, Failsafes
+from .failsafe import Failsafes
 from .guidance import Guidance, GuidanceOutput
 
 __all__ = [
@@ -122,11 +123,13 @@ class FlightComputer:
 
     def reboot(self) -> None:
         """The vehicle's clock went back (it rebooted): the controllers start afresh from its
-        next measurement; the mission, the item being flown and the mode stay (auto only if
-        there is a path to fly)."""
-        mode = self.mode
+        next measurement; the mission, the item being flown, the mode and a hold's or RTL's
+        loiter stay (auto only if there is a path to fly), and so do the failsafes, on the new
+        clock (a GPS lost before the reboot is said to be back when it is)."""
+        mode, own = self.mode, self._own_guidance
         self._restart(self.path)
-        self.failsafes = Failsafes()
+        self._own_guidance = own
+        self.failsafes.clock_restarted()
         self.mode = mode if (mode is not Mode.AUTO or self.path is not None) else Mode.IDLE
 
     def pop_events(self) -> list[tuple[float, int, str]]:
@@ -179,13 +182,11 @@ class FlightComputer:
 
     # ---- mode and mission changes ---------------------------------------------------------------
 
-    def set_mission(self, path: Path | None, owners: Sequence[int] = (), start_segment: int = 0) -> None:
+    def set_mission(self, path: Path | None, owners: Sequence[int] = ()) -> None:
         """Fly ``path`` in auto (None: no mission); ``owners`` gives each segment's mission item."""
         self.path = path
         self.owners = tuple(owners)
         self.guidance = Guidance(path, self.config.k_e_m) if path is not None else None
-        if self.guidance is not None and start_segment:
-            self.guidance.reset(start_segment)
 
     def start_mission(self, items: Sequence[MissionItem], home: Home, first: int, m: Measurement) -> None:
         """Fly ``items`` from item ``first``, as a path from where the vehicle is (``m``).
@@ -235,12 +236,14 @@ class FlightComputer:
     def step(self, m: Measurement) -> Command:
         """The command for this tick: the controllers', or a failsafe's while one is active."""
         finite = m.finite()
-        if not (self.control_started and self.mode is not Mode.IDLE):  # not flying: no failsafe
+        flying = self.control_started and self.mode is not Mode.IDLE
+        if not flying or not math.isfinite(m.t_s):  # no failsafe to judge (without a time: neutral)
             self.command = command = self._control(m, finite)
             self._progress()
             return command
         cfg, fs = self.config, self.failsafes
-        t_ms, age_ms = round(m.t_s * 1000.0), round(m.position_age_s * 1000.0)
+        age_s = m.position_age_s
+        t_ms, age_ms = round(m.t_s * 1000.0), round(age_s * 1000.0) if math.isfinite(age_s) else math.inf
         if not fs.gps_ok(cfg, t_ms, m.gps_fix, age_ms, finite):
             command = Command(0.0, 0.0, min(cfg.thrust_max_N, max(0.0, cfg.fs_level_thrust_N)))
             self._failsafe_active = True

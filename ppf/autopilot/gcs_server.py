@@ -31,7 +31,7 @@ from ppf.protocol.ids import COMPID, SYSID
 from ppf.protocol.modes import Mode, custom_mode, decode_set_mode
 from ppf.protocol.parameters import param_name, param_value_message
 from ppf.protocol.results import Denied, Refused, Unsupported
-from ppf.protocol.sensors import home_position_message
+from ppf.protocol.sensors import GPS_FIX_3D, home_position_message
 from ppf.protocol.severity import INFO, WARNING
 
 from .failsafe import LinkWatch
@@ -397,7 +397,7 @@ class GcsServer:
             return [self.heartbeat()]
         if name == "SYS_STATUS":
             sensors = mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-            healthy = sensors if v.gps_fix_type >= 3 else mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+            healthy = sensors if v.gps_fix_type >= GPS_FIX_3D else mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
             # No geofence, so none is breached: MAVProxy reads a clear health bit as a breach.
             healthy |= mavlink.MAV_SYS_STATUS_GEOFENCE
             return [

@@ -77,21 +77,25 @@ class VehicleLink:
         self.warned_rate = False
         self.command_failures: dict[int, int] = {}
         self.dropped = 0  # messages refused by the inbound check
+        self.unknown = 0  # messages of another dialect (counted, not used)
 
     # ---- input -----------------------------------------------------------------------------------
 
     def on_message(self, msg, now_s: float | None = None) -> list:
         """Take one vehicle message (received at wall time ``now_s``, for the link watchdog);
         returns messages for the vehicle (the actuator command)."""
+        if now_s is not None:  # a whole frame (the link drops the rest): the vehicle is there
+            self.watch.heard_vehicle(now_s)
+        kind = msg.get_type()
+        if kind.startswith("UNKNOWN"):  # another dialect's (ArduPilot's MEMINFO, say): not ours
+            self.unknown += 1
+            return []
         reason = inbound.check(msg)
-        if reason is not None:  # garbage is not a vehicle: it neither counts as heard nor is used
+        if reason is not None:  # values that cannot be true: the last good ones stay
             self.dropped += 1
             if self.dropped == 1 or self.dropped % 1000 == 0:
                 self.say(WARNING, f"vehicle link: dropped {reason} ({self.dropped} so far)")
             return []
-        if now_s is not None:
-            self.watch.heard_vehicle(now_s)
-        kind = msg.get_type()
         if kind == "COMMAND_ACK":
             self._ack(msg)
             return []
@@ -99,12 +103,12 @@ class VehicleLink:
         if kind == "SYSTEM_TIME" and self.options.lockstep:
             return self._tick(msg.time_boot_ms)
         period_ms = 1000.0 * self.fc.config.dt_s
-        if (
-            kind == "ATTITUDE"
-            and not self.options.lockstep
-            and msg.time_boot_ms - self.last_step_ms >= period_ms - 0.5
-        ):
-            return self._tick(msg.time_boot_ms)
+        # On the vehicle's own clock: a step per control period of its time, or at once when
+        # its time went back (it rebooted: _tick starts afresh).
+        if kind == "ATTITUDE" and not self.options.lockstep:
+            since_ms = msg.time_boot_ms - self.last_step_ms
+            if since_ms >= period_ms - 0.5 or since_ms < 0:
+                return self._tick(msg.time_boot_ms)
         return []
 
     def _ack(self, msg) -> None:
@@ -129,7 +133,8 @@ class VehicleLink:
         if t_ms < self.last_step_ms:  # the vehicle rebooted: start the controllers afresh
             self.say(WARNING, f"vehicle time went back ({self.last_step_ms} -> {t_ms} ms)")
             self.fc.reboot()
-            self.state.time_ms, self.last_step_ms = t_ms, -1
+            self.state.time_ms, self.last_step_ms, self.last_command_ms = t_ms, -1, -(10**9)
+            self.next_nmea_ms = 0.0  # the SITL's NMEA schedule starts again at t = 0 too
         elif self.last_step_ms >= 0 and not self.warned_rate:
             period_ms = 1000.0 * self.fc.config.dt_s
             if abs((t_ms - self.last_step_ms) - period_ms) > 0.5:

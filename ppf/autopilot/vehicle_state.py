@@ -99,7 +99,3 @@ class VehicleState:
             self.position_time_ms = max(0, self.time_ms)
         if velocity_ne_m_s is not None:
             self.velocity_ned_m_s = (velocity_ne_m_s[0], velocity_ne_m_s[1], 0.0)
-
-    def finite(self) -> bool:
-        values = (*(self.position_ned_m or ()), *(self.velocity_ned_m_s or ()), *(self.attitude_rad or ()))
-        return all(math.isfinite(v) for v in values)

@@ -99,6 +99,7 @@ def fly(setup: FlightSetup) -> FlightLog:
     for _ in range(n_ticks):
         t = sim.t_s
         sample = sensors.sample(t, sim.x)
+        m: Measurement | None
         if home is None:
             m = Measurement(t, sample.position_ned_m, sample.velocity_ned_m_s, sample.attitude_rad)
         else:
@@ -112,7 +113,11 @@ def fly(setup: FlightSetup) -> FlightLog:
                 gps_fix=GPS_NO_FIX,
                 position_age_s=m.t_s - last_fix.t_s,
             )
-        if home is None:
+        else:  # no fix yet at all: no measurement, as the autopilot has none (neutral, no step)
+            m = None
+        if m is None:
+            delta_a, thrust = 0.0, 0.0
+        elif home is None:
             cmd: Command = fc.step(m)
             delta_a, thrust = cmd.delta_a, min(thrust_max, cmd.thrust_N)
         else:

@@ -25,13 +25,14 @@ from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.widgets import DataTable, Footer, Header, TabbedContent
 
+from ppf.protocol.severity import ERROR, INFO, WARNING
+
 from .inputs import parse_goto, parse_item_edit, parse_number
 from .session import GcsSession
 from .widgets import FlightTab, MessagesTab, MissionTab, ParamsTab, Prompt, ReplayBar
 
 REFRESH_S = 0.2
 SPEEDS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)  # replay speeds, + and - step along
-WARNING, ERROR = 4, 3  # MAV_SEVERITY_WARNING, MAV_SEVERITY_ERROR
 
 
 class GcsApp(App):
@@ -266,7 +267,7 @@ class GcsApp(App):
             if text is not None and text.strip().lower() == "yes":
                 self._vehicle(lambda s, now: s.clear_mission(now))
             else:
-                self._note("clear: cancelled", 6)
+                self._note("clear: cancelled", INFO)
 
         question = (
             "Clear the vehicle's mission? In auto it then holds (loiters where it is). Type yes to clear:"

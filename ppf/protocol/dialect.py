@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["enum_name", "mavlink", "message_name", "parser", "republish"]
+__all__ = ["enum_name", "mavlink", "parser", "republish"]
 
 
 def parser(system: int = 0, component: int = 0) -> mavlink.MAVLink:
@@ -28,12 +28,6 @@ def enum_name(enum: str, value: int, prefix: str | None = None) -> str:
     if entry is None or entry.name.endswith("_ENUM_END"):
         return str(value)
     return entry.name.removeprefix(enum + "_" if prefix is None else prefix)
-
-
-def message_name(msg_id: int) -> str:
-    """The message's name for an id (``"HOME_POSITION"``), or ``"message <id>"``."""
-    cls = mavlink.mavlink_map.get(msg_id)
-    return cls.msgname if cls is not None else f"message {msg_id}"
 
 
 def republish(msg):

@@ -3,11 +3,11 @@
 :func:`check` gives the reason a message must be dropped, or None. It refuses what is not a
 common.xml message (a frame pymavlink could not name, or bytes that are not a frame) and the
 telemetry whose values cannot be true: a latitude beyond ±90°, a longitude beyond ±180°, an
-attitude that is not a finite angle, an unknown GPS fix type. A receiver drops such a message,
-counts it and says so once, and keeps what it had: a bad sample must not become the vehicle's
-position. Requests whose fields are wrong are not dropped here but answered by their handlers
-(a mission item with its MAV_MISSION_RESULT, a parameter with the value in force), since the
-sender is owed a reply.
+attitude that is not a finite angle, an unknown GPS fix type. A receiver drops such a message
+and keeps what it had (a bad sample must not become the vehicle's position), and counts it;
+the autopilot's vehicle link also says so, on the first and every 1000th. Requests whose
+fields are wrong are not dropped here but answered by their handlers (a mission item with its
+MAV_MISSION_RESULT, a parameter with the value in force), since the sender is owed a reply.
 """
 
 from __future__ import annotations

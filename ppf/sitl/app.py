@@ -239,6 +239,7 @@ class Loop:
         self.answered = False
         self.stopping = False
         self.dropped = 0  # frames refused by the inbound check (not a common.xml message, or out of range)
+        self.log_faults = 0  # received frames the log refused
 
     def request_stop(self, signum=None, frame=None) -> None:
         self.stopping = True
@@ -263,7 +264,14 @@ class Loop:
 
     def _handle(self, msg) -> None:
         if self.log is not None:
-            self.log.frame(topics.VEHICLE_LINK, "in", self.t_ns(), msg.get_msgbuf(), msg)
+            try:  # a frame the log refuses (a MAVLink 1 frame, say) is still handled
+                self.log.frame(topics.VEHICLE_LINK, "in", self.t_ns(), msg.get_msgbuf(), msg)
+            except Exception as exc:
+                self.log_faults += 1
+                if self.log_faults == 1 or self.log_faults % 1000 == 0:
+                    self.vehicle.warnings.append(
+                        f"{msg.get_type()} not logged: {exc} ({self.log_faults} so far)"
+                    )
         reason = inbound.check(msg)
         if reason is not None:
             self.dropped += 1

@@ -47,13 +47,8 @@ class CommandRefused(Exception):
         self.command, self.result = command, result
 
 
-def _news(msg) -> bool:
-    """A report from the vehicle after which a rejected request may succeed."""
-    return msg.get_srcSystem() == SYSID and msg.get_type() in (
-        "HEARTBEAT",
-        "GLOBAL_POSITION_INT",
-        "HOME_POSITION",
-    )
+def _heartbeat(msg) -> bool:
+    return msg.get_srcSystem() == SYSID and msg.get_type() == "HEARTBEAT"
 
 
 class MissionRefused(Exception):
@@ -82,7 +77,11 @@ class GcsClient:
 
     def pump(self, timeout_s: float = POLL_S) -> list:
         """Wait up to ``timeout_s`` for messages; feed them to the session, send its answers,
-        heartbeat and retries; return what arrived."""
+        heartbeat and retries; return what arrived (which a later :meth:`wait_for` does not see)."""
+        self._pending = []
+        return self._receive(timeout_s)
+
+    def _receive(self, timeout_s: float) -> list:
         self.alive()
         select.select([self.link.fileno()], [], [], max(0.0, timeout_s))
         received = self.link.receive()
@@ -103,17 +102,20 @@ class GcsClient:
         return received
 
     def until(self, done: Callable[[], bool], timeout_s: float, what: str) -> None:
-        """Pump until ``done()``; :class:`Timeout` naming ``what`` after ``timeout_s``."""
+        """Pump until ``done()``; :class:`Timeout` naming ``what`` after ``timeout_s``. What
+        arrives meanwhile is the session's; a later :meth:`wait_for` looks from then on."""
+        self._pending = []
         deadline = time.monotonic() + timeout_s
         while not done():
             left = deadline - time.monotonic()
             if left <= 0:
                 raise Timeout(f"{what}: nothing within {timeout_s:g} s")
-            self.pump(min(POLL_S, left))
+            self._receive(min(POLL_S, left))
 
     def wait_for(self, predicate: Callable[[object], bool], timeout_s: float = 20.0, what: str = ""):
-        """The first message (from now, or left over from the last wait) that satisfies
-        ``predicate``; :class:`Timeout` if none comes."""
+        """The first message from now on that satisfies ``predicate`` (the rest of the batch in
+        which the previous ``wait_for`` found its message counts as now); :class:`Timeout` if
+        none comes."""
         deadline = time.monotonic() + timeout_s
         seen: set[str] = set()
         while True:
@@ -126,24 +128,23 @@ class GcsClient:
             left = deadline - time.monotonic()
             if left <= 0:
                 raise Timeout(f"{what or 'a message'}: not within {timeout_s:g} s (saw {sorted(seen)})")
-            self._pending = self.pump(min(POLL_S, left))
+            self._pending = self._receive(min(POLL_S, left))
 
     def connect(self, timeout_s: float = 30.0):
         """The vehicle's first heartbeat (after which the session knows whom to talk to)."""
-        return self.wait_for(
-            lambda m: m.get_type() == "HEARTBEAT" and m.get_srcSystem() == SYSID, timeout_s, "a heartbeat"
-        )
+        return self.wait_for(_heartbeat, timeout_s, "a heartbeat")
 
     def wait_sim_time(self, t_s: float, timeout_s: float = 60.0) -> None:
         """Until the vehicle's clock (its SYSTEM_TIME, 1 Hz on the GCS link) reads ``t_s``."""
         self.until(lambda: self.sim_time_ms >= 1000.0 * t_s, timeout_s, f"vehicle time {t_s:g} s")
 
-    def wait_text(self, part: str, timeout_s: float = 20.0) -> str:
-        """The first STATUSTEXT (from the start of the session) that contains ``part``."""
+    def wait_text(self, part: str, timeout_s: float = 20.0, after: int = 0) -> str:
+        """The first STATUSTEXT that contains ``part``, among those from ``after`` on (an index
+        into :attr:`texts`: ``len(client.texts)`` before an action looks only at what follows)."""
         found: list[str] = []
 
         def said() -> bool:
-            found[:] = [t for t in self.texts if part in t][:1]
+            found[:] = [t for t in self.texts[after:] if part in t][:1]
             return bool(found)
 
         self.until(said, timeout_s, f"a STATUSTEXT with {part!r}")
@@ -200,7 +201,7 @@ class GcsClient:
         deadline = time.monotonic() + timeout_s
         s = self.session
         if s.model.target is None:  # answers count only from the vehicle whose heartbeat we know
-            self.connect(timeout_s)
+            self.connect(max(0.0, deadline - time.monotonic()))
         while True:
             s.results.pop(command, None)
             self.link.send(send(time.monotonic()))
@@ -214,8 +215,9 @@ class GcsClient:
                 raise CommandRefused(command, result)
             if time.monotonic() >= deadline:
                 raise Timeout(f"{enum_name('MAV_CMD', command)}: still rejected after {timeout_s:g} s")
-            # Not yet (no home or position, say): ask again when the vehicle next reports one.
-            self.wait_for(_news, max(0.0, deadline - time.monotonic()), "the vehicle's next report")
+            # Not yet (no home or position, say): ask again at the vehicle's next heartbeat, as a
+            # pilot would press again (each refusal is a STATUSTEXT: once a second is plenty).
+            self.wait_for(_heartbeat, max(0.0, deadline - time.monotonic()), "the vehicle's heartbeat")
 
     def set_param(self, name: str, value: float, timeout_s: float = 10.0) -> float:
         """PARAM_SET; the value the vehicle then has (its answer, accepted or not)."""

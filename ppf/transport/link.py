@@ -93,6 +93,7 @@ class Link:
         if hasattr(port, "reset_input_buffer"):  # a serial port keeps bytes from before we opened it
             port.reset_input_buffer()
         self.bad_frames = 0
+        self.last_error = ""  # the latest transport error, for a reader that finds nothing to read
 
     def fileno(self) -> int:
         return self.conn.fd if getattr(self.conn, "fd", None) is not None else self.conn.port.fileno()
