@@ -98,3 +98,10 @@ def test_bad_urls_are_one_line_errors():
     for cmd in (["autopilot", "--vehicle", "udp:nowhere"], ["sitl", "--link", "carrier-pigeon"]):
         out = subprocess.run([sys.executable, "-m", "ppf", *cmd], capture_output=True, text=True, timeout=60)
         assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr
+
+
+def test_the_summary_measures_the_wind_step_where_the_flight_has_it():
+    from ppf.stack.fly import wind_step_time
+
+    assert wind_step_time(["1,2,0@200"]) == 200.0 and wind_step_time(["0,0,0", "0,3,0@60"]) == 60.0
+    assert wind_step_time([]) is None and wind_step_time(["1,2,0"]) is None  # a steady wind: no step

@@ -58,7 +58,7 @@ class FlightResult:
     logs: list[str]
     wall_s: float  # from the mission upload to the end of the flight
     startup_s: float  # from starting the processes to the autopilot's first heartbeat
-    plot: str | None = None
+    plots: list[str] = field(default_factory=list)
 
 
 class FlyError(StackError):
@@ -123,12 +123,13 @@ def run(args: argparse.Namespace) -> int:
         result = fly(options)
         summary[controller] = result.metrics
         summary["logs"] += result.logs
-        summary.setdefault("plots", []).append(result.plot)
+        summary.setdefault("plots", []).extend(result.plots)
         summary.setdefault("wall_s", {})[controller] = result.wall_s
         if not args.json:
             shown = ", ".join(f"{k}={short(v)}" for k, v in result.metrics.items() if not isinstance(v, list))
             print(f"{controller}: {shown}")
-            print(f"  logs: {', '.join(result.logs)}; plot: {result.plot}; {result.wall_s:.1f} s wall")
+            shown_plots = ", ".join(result.plots)
+            print(f"  logs: {', '.join(result.logs)}; plots: {shown_plots}; {result.wall_s:.1f} s wall")
     if args.json:
         print(json.dumps(json_safe(summary), indent=2))
     return 0
@@ -160,10 +161,10 @@ def fly(o: FlyOptions) -> FlightResult:
         raise FlyError(f"the autopilot refused to start the mission ({exc})") from None
     except Timeout as exc:
         raise FlyError(f"{exc} (see {spec.out / 'processes.log'})") from None
-    m, arrays, path = truth_metrics(stack.sitl_log, items, home)
-    plot = _plot(o, path, arrays)
+    m, arrays, path = truth_metrics(stack.sitl_log, items, home, wind_step_time(o.wind))
+    plots = _plot(o, path, arrays)
     return FlightResult(
-        o.controller, m, [str(stack.sitl_log), str(stack.autopilot_log)], wall_s, startup_s, plot
+        o.controller, m, [str(stack.sitl_log), str(stack.autopilot_log)], wall_s, startup_s, plots
     )
 
 
@@ -203,8 +204,16 @@ def _wait_end(stack: Stack, o: FlyOptions, gcs) -> None:
     stack.check()
 
 
-def _plot(o: FlyOptions, path, log: dict) -> str | None:
+def wind_step_time(specs: list[str]) -> float | None:
+    """When the wind steps (the first ``--wind`` with an ``@T``), for the metrics that compare
+    before and after it; None without one."""
+    for spec in specs:
+        if "@" in spec:
+            return float(spec.partition("@")[2])
+    return None
+
+
+def _plot(o: FlyOptions, path, log: dict) -> list[str]:
     from ppf.figures import scenario_figures
 
-    files = scenario_figures("flight", path, {o.controller: log}, o.out)
-    return str(files[0]) if files else None
+    return [str(f) for f in scenario_figures("flight", path, {o.controller: log}, o.out)]
