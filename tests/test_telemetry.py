@@ -278,12 +278,6 @@ def test_bad_arguments_raise_value_error(tmp_path):
             log.frame("vehicle", "sideways", 0, raw)
         with pytest.raises(ValueError, match="link"):
             log.frame("vehicle/1", "in", 0, raw)
-        with pytest.raises(ValueError, match="MAVLink 2"):
-            log.frame("vehicle", "in", 0, b"\xfe" + raw[1:])  # a MAVLink 1 start byte
-        with pytest.raises(ValueError, match="announces"):
-            log.frame("vehicle", "in", 0, raw[:-1])
-        with pytest.raises(ValueError, match="announces"):
-            log.frame("vehicle", "in", 0, raw + raw)
         with pytest.raises(ValueError, match="pymavlink"):
             log.frame("vehicle", "in", 0, raw, {"not": "a message"})
         with pytest.raises(ValueError, match="mapping"):
@@ -305,6 +299,35 @@ def test_bad_arguments_raise_value_error(tmp_path):
         read_log(not_mcap)
     with pytest.raises(ValueError, match="direction"):
         list(mavlink_frames(not_mcap, direction="both"))
+
+
+def test_any_bytes_a_link_delivers_are_logged_and_never_replayed_as_frames(tmp_path):
+    """A log takes whatever came in: a MAVLink 1 frame, a torn or doubled frame, garbage. They
+    go on the link's raw topic with their bytes and why; only whole MAVLink 2 frames are frames."""
+    mav = new_mav()
+    msg = mav.heartbeat_encode(28, 0, 0, 0, 4)
+    raw = msg.pack(mav)
+    v1 = mavlink.MAVLink(None, 1, 1)
+    v1_frame = mav.heartbeat_encode(28, 0, 0, 0, 4).pack(v1, force_mavlink1=True)
+    path = tmp_path / "any.mcap"
+    with TelemetryLog(path, source="any bytes") as log:
+        log.frame("vehicle", "in", 1, v1_frame, msg)
+        log.frame("vehicle", "in", 2, raw[:-1])
+        log.frame("vehicle", "in", 3, raw + raw)
+        log.raw("gcs", "in", 4, b"\x00\xfd\xff", "Bad prefix")
+        log.frame("vehicle", "in", 5, raw, msg)
+    records = read_log(path).records
+    raws = [r.decoded for r in records if r.topic.endswith("/raw")]
+    assert [r["reason"] for r in raws] == [
+        "a MAVLink 1 frame",
+        f"{len(raw) - 1} bytes, but the header announces a {len(raw)}-byte frame",
+        f"{2 * len(raw)} bytes, but the header announces a {len(raw)}-byte frame",
+        "Bad prefix",
+    ]
+    assert bytes.fromhex(raws[0]["hex"]) == v1_frame and raws[3]["length"] == 3
+    assert [t for t, _ in mavlink_frames(path)] == [5]  # replay sees the one whole frame
+    decoded = [r for r in records if r.topic == "/mavlink/vehicle/in/HEARTBEAT"]
+    assert len(decoded) == 2  # the MAVLink 1 heartbeat is decoded too
 
 
 def test_close_is_idempotent_and_writing_after_close_is_refused(tmp_path):

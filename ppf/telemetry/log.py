@@ -8,6 +8,9 @@ when to flush, never for a stamp. Topics:
   schema. Replay re-sends these bytes unchanged, so sysid, compid, seq and signature survive.
 - ``/mavlink/{link}/{in|out}/{MSG_NAME}``: the same frame decoded (pymavlink ``to_dict()``),
   schemaless ``json``, so Foxglove can plot any field.
+- ``/mavlink/{link}/{in|out}/raw``: whatever a link delivered that is not one whole MAVLink 2
+  frame (a MAVLink 1 frame, a torn frame, garbage), as ``json`` with the bytes in hex and why.
+  A log takes any bytes: what a link brings in never makes a writer raise.
 - any topic through :meth:`TelemetryLog.json` (controller internals, truth state, events):
   schemaless ``json``.
 - any topic through :meth:`TelemetryLog.location`: ``foxglove.LocationFix`` as ``json`` with its
@@ -69,6 +72,7 @@ MAVLINK2_ENCODING = "mavlink2"
 JSON_ENCODING = "json"
 LOCATION_FIX_SCHEMA_NAME = "foxglove.LocationFix"
 METADATA_NAME = "ppf"
+RAW = "raw"  # the sub-topic of bytes that are not a MAVLink 2 frame
 
 # Small chunks bound both the memory a chunk holds and what one torn chunk costs; at the rates
 # ppf logs (a few hundred records/s) the flush interval, not this size, closes the chunks.
@@ -85,6 +89,7 @@ _FOOTER_RECORD_BYTES = 1 + 8 + 8 + 8 + 4
 # MAVLink 2 framing: STX, 9 more header bytes, payload, 2-byte checksum, 13-byte signature when
 # incompat_flags bit 0 is set.
 _MAVLINK2_STX = 0xFD
+_MAVLINK1_STX = b"\xfe"
 _MAVLINK2_HEADER_BYTES = 10
 _MAVLINK2_CHECKSUM_BYTES = 2
 _MAVLINK2_SIGNATURE_BYTES = 13
@@ -212,17 +217,32 @@ class TelemetryLog:
         self._check_open()
         stamp = _check_stamp(t_ns)
         topic = mavlink_topic(link, direction)
-        frame_bytes = _check_frame(raw)
-        records = [(topic, MAVLINK2_ENCODING, "", frame_bytes)]
+        if msg is not None and not (hasattr(msg, "to_dict") and hasattr(msg, "get_type")):
+            raise ValueError(f"msg must be a decoded pymavlink message, got {type(msg).__name__}")
+        reason = _frame_problem(raw)
+        if reason is None:
+            records = [(topic, MAVLINK2_ENCODING, "", bytes(raw))]
+        else:  # not one whole MAVLink 2 frame: kept as bytes, never replayed as a frame
+            records = [(mavlink_topic(link, direction, RAW), JSON_ENCODING, "", _raw_record(raw, reason))]
         if msg is not None:
-            if not (hasattr(msg, "to_dict") and hasattr(msg, "get_type")):
-                raise ValueError(f"msg must be a decoded pymavlink message, got {type(msg).__name__}")
-            decoded = _encode_json(msg.to_dict())
-            records.append((mavlink_topic(link, direction, msg.get_type()), JSON_ENCODING, "", decoded))
+            decoded = _decoded(msg)
+            if decoded is not None:
+                records.append((mavlink_topic(link, direction, msg.get_type()), JSON_ENCODING, "", decoded))
         # Resolve every channel before writing, so a refused one leaves no half-logged frame.
         channel_ids = [self._channel(topic_, encoding, schema) for topic_, encoding, schema, _ in records]
         for channel_id, (_, _, _, data) in zip(channel_ids, records, strict=True):
             self._writer.add_message(channel_id, log_time=stamp, data=data, publish_time=stamp)
+        self._maybe_flush()
+
+    def raw(self, link: str, direction: str, t_ns: int, data: bytes, reason: str) -> None:
+        """Log bytes a link delivered that are not a frame pymavlink could use (garbage, a frame
+        that failed its CRC or its signature), on ``/mavlink/{link}/{direction}/raw``."""
+        self._check_open()
+        stamp = _check_stamp(t_ns)
+        topic = mavlink_topic(link, direction, RAW)
+        channel_id = self._channel(topic, JSON_ENCODING, "")
+        payload = _raw_record(data, str(reason))
+        self._writer.add_message(channel_id, log_time=stamp, data=payload, publish_time=stamp)
         self._maybe_flush()
 
     def json(self, topic: str, t_ns: int, data: Mapping[str, Any]) -> None:
@@ -519,19 +539,36 @@ def _check_topic(topic: object) -> None:
         raise ValueError(f"topic must be a non-empty string, got {topic!r}")
 
 
-def _check_frame(raw: object) -> bytes:
+def _frame_problem(raw: object) -> str | None:
+    """Why ``raw`` is not one whole MAVLink 2 frame, or None. Replay sends each frame record
+    as one frame, so a partial or doubled frame must not go on a frame topic."""
     if not isinstance(raw, (bytes, bytearray, memoryview)):
         raise ValueError(f"raw must be bytes, got {type(raw).__name__}")
     frame = bytes(raw)
+    if frame[:1] == _MAVLINK1_STX:
+        return "a MAVLink 1 frame"
     if len(frame) < _MAVLINK2_HEADER_BYTES + _MAVLINK2_CHECKSUM_BYTES or frame[0] != _MAVLINK2_STX:
-        raise ValueError("raw is not a MAVLink 2 frame (it must start with 0xFD)")
+        return "not a MAVLink 2 frame (it must start with 0xFD)"
     expected = _MAVLINK2_HEADER_BYTES + frame[1] + _MAVLINK2_CHECKSUM_BYTES
     if frame[2] & _MAVLINK_IFLAG_SIGNED:
         expected += _MAVLINK2_SIGNATURE_BYTES
-    # Replay sends each record as one frame: a partial or doubled frame would corrupt the stream.
     if len(frame) != expected:
-        raise ValueError(f"raw holds {len(frame)} bytes but its header announces a {expected}-byte frame")
-    return frame
+        return f"{len(frame)} bytes, but the header announces a {expected}-byte frame"
+    return None
+
+
+def _raw_record(data: object, reason: str) -> bytes:
+    raw = bytes(data) if isinstance(data, (bytes, bytearray, memoryview)) else repr(data).encode()
+    return _encode_json({"length": len(raw), "hex": raw.hex(), "reason": reason})
+
+
+def _decoded(msg: Any) -> bytes | None:
+    """A received message as JSON; None if pymavlink cannot even describe it (the frame record
+    keeps its bytes)."""
+    try:
+        return _encode_json(msg.to_dict())
+    except Exception:  # whatever a hostile frame makes to_dict raise: the bytes are logged anyway
+        return None
 
 
 def _finite(value: object, name: str) -> float:
