@@ -23,7 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     from ppf.sitl import app as sitl_app
     from ppf.sitl import cli as sitl_cli
     from ppf.stack import fly
-    from ppf.transport import ptypair
+    from ppf.transport import ptypair, signing
 
     parser = argparse.ArgumentParser(
         prog="ppf", description="Powered-parafoil autopilot, simulator and ground station."
@@ -37,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
     experiment_cli.register(sub)
     fly.register(sub)
     ptypair.register(sub)
+    signing.register(sub)
     bench_cli.register(sub)
     gcs_cli.register(sub)
     return parser

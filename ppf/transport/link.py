@@ -2,9 +2,21 @@
 
 Owns the byte-level plumbing every ppf process shares: URL checking (one clear error for a
 bad one), packing a list of messages with the link's sysid/compid and sequence numbers into
-*one* write (a lockstep bundle is one UDP datagram), draining every complete message that
-has arrived without blocking, and the raw bytes of each frame in both directions for the
+*one* write (a lockstep bundle is one UDP datagram), draining the complete messages that
+have arrived without blocking, and the raw bytes of each frame in both directions for the
 log. What the messages mean is the caller's business.
+
+What a receiver gets is bounded and tagged:
+
+- at most ``max_batch`` datagrams (UDP) or messages (serial, TCP) per :meth:`Link.receive`, so
+  a flooded link cannot hold a loop away from its other links; the rest waits in the socket;
+- every message carries ``link_source``: the UDP address it came from (None on a serial line);
+- bytes that are not a usable frame (garbage, a failed CRC, a torn frame) are kept with their
+  reason in :attr:`Link.rejects` for the caller to log and count (:meth:`Link.pop_rejects`);
+- :meth:`Link.lock_peer` makes a UDP server answer one peer only (its flight controller):
+  pymavlink would otherwise write to every address that ever sent it a datagram;
+- :meth:`Link.enable_signing` signs every frame sent and drops every received frame that is
+  not signed with the key (:mod:`ppf.transport.signing`), each with why.
 """
 
 from __future__ import annotations
@@ -18,14 +30,31 @@ from collections.abc import Iterable
 
 from pymavlink import mavutil
 
-from ppf.protocol.dialect import mavlink
+from .signing import SigningMAVLink, timestamp_now
 
 _MIN_FRAME = 8  # pymavlink's initial expected length: a MAVLink 1 header + CRC
+MAX_BATCH = 64  # datagrams or messages per receive(): a 50 Hz tick's bundle is one datagram
 _URL = re.compile(r"^(udpin|udpout|udp|udpbcast|tcp|tcpin):([^:]*):(\d+)$")
 
 
 class LinkError(ValueError):
     pass
+
+
+def reject_kind(reason: str) -> str:
+    """A short name for why bytes were rejected (the reasons name CRCs and ids; the kinds are
+    few, so a count and a rate limit per kind mean something)."""
+    if reason.startswith("invalid MAVLink CRC"):
+        return "bad CRC"
+    if reason.startswith("MAVLink 1 frame"):
+        return "MAVLink 1 frame"
+    if reason in ("unsigned", "bad signature", "replayed"):
+        return reason
+    if reason == "Bad prefix":
+        return "not a frame"
+    if reason.startswith("a torn frame"):
+        return "torn frame"
+    return "unparsable"
 
 
 def check_url(url: str) -> str:
@@ -84,7 +113,7 @@ class Link:
             raise LinkError(f"link {url}: {exc}") from None
         # MAVLink 2 whatever the environment says: mavutil picks its dialect from MAVLINK20,
         # and would otherwise switch on the first MAVLink 2 byte it reads (setting MAVLINK20).
-        self.conn.mav = mavlink.MAVLink(self.conn, srcSystem=source_system, srcComponent=source_component)
+        self.conn.mav = SigningMAVLink(self.conn, srcSystem=source_system, srcComponent=source_component)
         self.conn.mav.robust_parsing = True
         self.conn.WIRE_PROTOCOL_VERSION = "2.0"
         self.url = url
@@ -94,6 +123,9 @@ class Link:
             port.reset_input_buffer()
         self.bad_frames = 0
         self.last_error = ""  # the latest transport error, for a reader that finds nothing to read
+        self.rejects: list[tuple[bytes, str]] = []  # (bytes, why) not usable as frames, for the log
+        self.peer: tuple | None = None  # a UDP server's one peer once locked (lock_peer)
+        self.foreign_datagrams = 0  # datagrams from others than the locked peer
 
     def fileno(self) -> int:
         return self.conn.fd if getattr(self.conn, "fd", None) is not None else self.conn.port.fileno()
@@ -117,13 +149,41 @@ class Link:
             self.conn.write(data)
         return frames
 
-    def receive(self) -> list:
-        """Every complete message that has arrived (never blocks). Corrupt frames are counted
-        and skipped."""
+    @property
+    def signed(self) -> bool:
+        return self.mav.signing.secret_key is not None
+
+    def enable_signing(self, key: bytes, timestamp: int | None = None) -> None:
+        """Sign every frame sent with ``key`` and drop every frame received that is not signed
+        with it (unsigned, MAVLink 1, bad signature, replayed: :mod:`ppf.transport.signing`)."""
+        self.mav.enable_signing(key, timestamp_now(time.time()) if timestamp is None else timestamp)
+
+    def lock_peer(self, addr: tuple | None) -> None:
+        """Answer only ``addr`` from now on (a UDP server; None unlocks). Datagrams from others
+        are still read, and tagged with their address, for the caller to drop and count."""
+        self.peer = addr
+        conn = self.conn
+        if addr is not None and isinstance(conn, mavutil.mavudp) and conn.udp_server:
+            conn.clients = {addr}
+            conn.clients_last_alive = {addr: time.time()}
+
+    def pop_rejects(self) -> list[tuple[bytes, str]]:
+        """The unusable bytes received since the last call, each with why."""
+        rejects, self.rejects = self.rejects, []
+        return rejects
+
+    def _reject(self, data: bytes | bytearray, reason: str) -> None:
+        self.bad_frames += 1
+        if len(self.rejects) < 10 * MAX_BATCH:  # a caller that never pops must not grow without end
+            self.rejects.append((bytes(data), reason))
+
+    def receive(self, max_batch: int = MAX_BATCH) -> list:
+        """The complete messages that have arrived, up to ``max_batch`` datagrams or messages
+        (never blocks). Unusable bytes go to :attr:`rejects`."""
         if isinstance(self.conn, mavutil.mavudp):
-            return self._receive_datagrams()
+            return self._receive_datagrams(max_batch)
         out = []
-        while True:
+        while len(out) < max_batch:
             try:
                 msg = self.conn.recv_msg()
             except (OSError, ValueError) as exc:  # a transport hiccup or a frame pymavlink chokes on
@@ -133,41 +193,45 @@ class Link:
             if msg is None:
                 break
             if msg.get_type() == "BAD_DATA":
-                self.bad_frames += 1
+                self._reject(msg.data, self.mav.refusal_of(msg.data, msg.reason))
                 continue
+            msg.link_source = None
             out.append(msg)
         return out
 
-    def _receive_datagrams(self) -> list:
+    def _receive_datagrams(self, max_batch: int) -> list:
         """UDP fast path: parse each whole datagram at once (a lockstep bundle is one), and keep
         pymavlink's peer bookkeeping so its writes still reach the peers it has heard from."""
         conn, out = self.conn, []
-        while True:
+        for _ in range(max_batch):
             try:
                 data, addr = conn.port.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
                 break
             except ConnectionRefusedError:  # an ICMP error from an earlier send: the peer is not there yet
                 continue
-            if conn.udp_server:
+            if self.peer is not None and addr != self.peer:
+                self.foreign_datagrams += 1
+            elif conn.udp_server:
                 conn.clients.add(addr)
                 conn.clients_last_alive[addr] = time.time()
             elif conn.broadcast:
                 conn.last_address = addr
             mav = self.mav
-            if mav.buf_len() > 0:  # a frame never spans datagrams: a leftover is a broken frame
-                self.bad_frames += 1
             mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, _MIN_FRAME
             try:
                 msgs = mav.parse_buffer(data) or []
-            except Exception as exc:
-                self.bad_frames += 1
+            except Exception as exc:  # whatever pymavlink raises on a hostile datagram
                 self.last_error = str(exc)
+                self._reject(data, f"{type(exc).__name__}: {exc}")
                 continue
+            if mav.buf_len() > 0:  # a frame never spans datagrams: a leftover is a torn frame
+                self._reject(mav.buf[mav.buf_index :], "a torn frame at the end of a datagram")
             for msg in msgs:
                 if msg.get_type() == "BAD_DATA":
-                    self.bad_frames += 1
+                    self._reject(msg.data, mav.refusal_of(msg.data, msg.reason))
                 else:
+                    msg.link_source = addr
                     out.append(msg)
         return out
 
