@@ -25,6 +25,11 @@ def _from_gcs(msg):
     return mavlink.MAVLink(None, 1, 1).decode(bytearray(msg.pack(GCS)))
 
 
+def _from_vehicle(msg):
+    """A message from the flight controller (sysid 1, compid 1), as the vehicle link decodes it."""
+    return mavlink.MAVLink(None, 255, 191).decode(bytearray(msg.pack(mavlink.MAVLink(None, 1, 1))))
+
+
 def _tick(ap: Autopilot, v: SitlVehicle) -> list:
     replies = []
     for m in v.bundle():
@@ -53,10 +58,10 @@ def test_a_nan_attitude_gives_a_neutral_command_and_streams_keep_going():
     v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
     _tick(ap, v)
     bad = mavlink.MAVLink_attitude_message(20, math.nan, 0.0, math.nan, 0.0, 0.0, 0.0)
-    ap.on_vehicle(_from_gcs(bad))
+    ap.on_vehicle(_from_vehicle(bad))
     sent = ap.gcs.streams(100.0, 0)  # every stream due: none may raise on the NaN
     assert any(m.get_type() == "HEARTBEAT" for m in sent)
-    reply = ap.on_vehicle(_from_gcs(mavlink.MAVLink_system_time_message(0, 40)))
+    reply = ap.on_vehicle(_from_vehicle(mavlink.MAVLink_system_time_message(0, 40)))
     controls = reply[0].controls[:3]
     assert all(math.isfinite(c) and 0.0 <= c <= 1.0 for c in controls)
 
@@ -193,7 +198,7 @@ def test_gcs_and_vehicle_link_loss_are_reported_and_gcs_loss_can_hold():
     ap = Autopilot(params=Parameters(replace(Parameters().config, fs_gcs_action=1)))
     v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
     _started(ap, v, circle)
-    ap.on_vehicle(_from_gcs(mavlink.MAVLink_heartbeat_message(1, 0, 0, 0, 0, 3)), now_s=0.0)
+    ap.on_vehicle(_from_vehicle(mavlink.MAVLink_heartbeat_message(1, 0, 0, 0, 0, 3)), now_s=0.0)
     ap.on_gcs(_from_gcs(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 0.0)
     sent = ap.gcs.streams(4.0, 0)  # the vehicle's 2 s timeout has passed, the GCS's 5 s not yet
     assert ap.mode is Mode.AUTO and not ap.watch.gcs_lost and ap.watch.vehicle_lost
@@ -205,7 +210,7 @@ def test_gcs_and_vehicle_link_loss_are_reported_and_gcs_loss_can_hold():
     )
     ap.on_gcs(_from_gcs(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3)), 7.0)
     assert ap.mode is Mode.AUTO and not ap.watch.gcs_lost  # back to the mode it left
-    ap.on_vehicle(_from_gcs(mavlink.MAVLink_heartbeat_message(1, 0, 0, 0, 0, 3)), now_s=7.0)
+    ap.on_vehicle(_from_vehicle(mavlink.MAVLink_heartbeat_message(1, 0, 0, 0, 0, 3)), now_s=7.0)
     assert not ap.watch.vehicle_lost
 
 
@@ -267,7 +272,7 @@ def test_an_nmea_position_before_the_home_does_not_start_a_mission():
     ap = Autopilot()
     assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
     ap.state.use_nmea((10.0, 5.0, -230.0), (8.0, 0.0), 1, 10)
-    ap.on_vehicle(_from_gcs(mavlink.MAVLink_attitude_message(20, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
+    ap.on_vehicle(_from_vehicle(mavlink.MAVLink_attitude_message(20, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
     start = mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
     ack = [m for m in ap.on_gcs(_from_gcs(start), 0.0) if m.get_type() == "COMMAND_ACK"]
     assert ack[0].result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
@@ -316,8 +321,50 @@ def test_a_flight_controller_that_reboots_is_seen_on_its_own_clock_too():
     for _ in range(5):
         _tick(ap, v)
         v.advance()
-    late = mavlink.MAVLink_attitude_message(60_000, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    assert ap.on_vehicle(_from_gcs(late))  # a minute on: stepped
-    rebooted = mavlink.MAVLink_attitude_message(120, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    assert ap.on_vehicle(_from_gcs(rebooted))  # back to 0.12 s: stepped at once, not a minute later
-    assert any("vehicle time went back (60000 -> 120 ms)" in text for _, text in ap.gcs.status)
+
+    def attitude(t_ms: int):
+        return _from_vehicle(mavlink.MAVLink_attitude_message(t_ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+
+    assert ap.on_vehicle(attitude(60_000))  # a minute on: stepped
+    # Back to 0.12 s and staying there: a reboot after three samples (60 ms at 50 Hz), not a
+    # minute later; the first two are dropped.
+    assert ap.on_vehicle(attitude(120)) == [] and ap.on_vehicle(attitude(140)) == []
+    assert ap.on_vehicle(attitude(160))
+    assert ap.vehicle.last_step_ms == 160
+    texts = [text for _, text in ap.gcs.status]
+    assert any("vehicle time went back (60000 -> 120 ms)" in text for text in texts)
+    assert any("vehicle rebooted: its time went back (60000 -> 160 ms)" in text for text in texts)
+
+
+def test_one_stray_sample_from_the_past_changes_nothing():
+    """A frame from the flight controller's own address whose time is behind (a delayed or
+    forged one) is dropped: the flight computer is not rebuilt, the next tick steps as before."""
+    ap = Autopilot(options=AutopilotOptions(lockstep=True))
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    for _ in range(50):
+        _tick(ap, v)
+        v.advance()
+    fc, last = ap.fc, ap.vehicle.last_step_ms
+    state = fc.internals()
+    assert ap.on_vehicle(_from_vehicle(mavlink.MAVLink_system_time_message(0, 20))) == []
+    assert ap.fc is fc and fc.internals() == state and ap.vehicle.last_step_ms == last
+    assert _tick(ap, v) and ap.vehicle.last_step_ms == last + 20  # the old clock goes on
+    assert not any("rebooted" in text for _, text in ap.gcs.status)
+
+
+def test_the_vehicle_link_locks_onto_its_flight_controller():
+    """The first autopilot to heartbeat is the flight controller; a second one's telemetry
+    and a ground station's frames on the vehicle link are dropped and counted."""
+    ap = Autopilot(options=AutopilotOptions(lockstep=True))
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    _tick(ap, v)
+    assert ap.vehicle.peer == (1, 1)
+    rogue = mavlink.MAVLink(None, 7, 1)
+    for m in (
+        mavlink.MAVLink_heartbeat_message(1, 3, 0, 0, 4, 3),
+        mavlink.MAVLink_system_time_message(0, 10_000),
+        mavlink.MAVLink_global_position_int_message(20, 0, 0, 0, 0, 0, 0, 0, 0),
+    ):
+        assert ap.on_vehicle(mavlink.MAVLink(None, 255, 191).decode(bytearray(m.pack(rogue))), 0.1) == []
+    assert ap.vehicle.peer == (1, 1) and ap.state.time_ms == 0
+    assert ap.drops.counts[("vehicle", "stranger's")] == 3

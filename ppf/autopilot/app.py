@@ -8,7 +8,11 @@ the track as foxglove.LocationFix, all stamped with vehicle (sim) time.
 
 The decisions are :class:`ppf.autopilot.core.Autopilot`'s; this module only moves bytes. Every
 received frame is handled under one guard — decoded, checked, acted on, answered and logged —
-so no frame, and no fault in handling one, ends the process.
+so no frame, and no fault in handling one, ends the process; bytes that are not a frame are
+logged as they came and counted. Each loop turn takes a bounded batch from each link, the
+vehicle's first, so a flooded GCS link never holds a control tick back; the parameters reach
+their file at most once a second. With ``--signing-key`` the GCS link (and with
+``--vehicle-signing-key`` the vehicle link) signs every frame and drops what is not signed.
 """
 
 from __future__ import annotations
@@ -28,7 +32,8 @@ from ppf.protocol.actuators import BACKENDS, OutputMap, frame_bytes
 from ppf.protocol.nmea import NmeaFix, NmeaReader
 from ppf.protocol.severity import ERROR, WARNING
 from ppf.telemetry import TelemetryLog
-from ppf.transport import Link, LinkError
+from ppf.transport import Link, LinkError, reject_kind
+from ppf.transport.signing import load_key, write_key
 
 from .config import CONTROLLERS
 from .core import Autopilot
@@ -87,6 +92,22 @@ def register(sub: argparse._SubParsersAction) -> None:
         action=argparse.BooleanOptionalAction,
         help="step on the vehicle's bundle end marker and answer every tick, as a lockstep ppf sitl "
         "expects (default: on for --backend sitl, off for the hardware backends)",
+    )
+    p.add_argument(
+        "--vehicle-sysid",
+        type=int,
+        metavar="N",
+        help="the flight controller's system id (default: the first autopilot that heartbeats)",
+    )
+    p.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="sign the GCS link with this key file (ppf signing-key FILE) and drop unsigned frames",
+    )
+    p.add_argument(
+        "--vehicle-signing-key",
+        metavar="FILE",
+        help="sign the vehicle link too (a flight controller or ppf sitl --signing-key with this key)",
     )
     p.add_argument(
         "--wait-for-auto",
@@ -150,6 +171,10 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--rate: {exc}") from None
     if not (math.isfinite(args.gps_nmea_rate) and 0 < args.gps_nmea_rate <= 50):
         raise ValueError(f"--gps-nmea-rate: must be > 0 and at most 50 Hz, got {args.gps_nmea_rate!r}")
+    if args.vehicle_sysid is not None and not 1 <= args.vehicle_sysid <= 255:
+        raise ValueError(f"--vehicle-sysid: 1..255, got {args.vehicle_sysid}")
+    gcs_key = load_key(args.signing_key) if args.signing_key else None
+    vehicle_key = load_key(args.vehicle_signing_key) if args.vehicle_signing_key else None
     missions = MissionServer(state / "mission.json")
     options = AutopilotOptions(
         backend=args.backend,
@@ -158,34 +183,48 @@ def run(args: argparse.Namespace) -> int:
         outputs=_outputs(args.servos, args.pwm),
         max_command_rate_hz=_command_rate(args.vehicle, args.baud, args.backend),
         nmea_rate_hz=args.gps_nmea_rate if args.gps_nmea else None,
+        vehicle_sysid=args.vehicle_sysid,
     )
     autopilot = Autopilot(params, missions, options)
     for severity, text in autopilot.gcs.status:  # the stored state's troubles: the GCS hears them too
-        if severity <= WARNING:
-            print(f"ppf autopilot: {text}", file=sys.stderr)
+        _echo(severity, text)
+    autopilot.gcs.echo = _echo
     try:
         vehicle = Link(args.vehicle, *ids.COMPANION, baud=args.baud)
         gcs = Link(args.gcs, *ids.VEHICLE)
     except LinkError as exc:
         raise ValueError(str(exc)) from None
+    if gcs_key is not None:
+        gcs.enable_signing(gcs_key)
+    if vehicle_key is not None:
+        vehicle.enable_signing(vehicle_key)
     log = None
     if not args.no_log:
         path = Path(args.log) if args.log else state / "logs" / time.strftime("autopilot-%Y%m%d-%H%M%S.mcap")
         log = TelemetryLog(path, source="ppf autopilot")
         print(f"ppf autopilot: logging to {path}", file=sys.stderr)
     loop = Loop(autopilot, Links(vehicle, gcs, _open_nmea(args.gps_nmea, args.gps_nmea_baud)), log)
+    loop.key_file = Path(args.signing_key) if args.signing_key else None
     signal.signal(signal.SIGTERM, loop.request_stop)  # leave the loop between messages, never mid-write
-    print(f"ppf autopilot: vehicle {args.vehicle}, GCS {args.gcs}", file=sys.stderr)
+    signed = " (signed)" if gcs_key is not None else ""
+    print(f"ppf autopilot: vehicle {args.vehicle}, GCS {args.gcs}{signed}", file=sys.stderr)
     try:
         loop.run()
     except KeyboardInterrupt:
         pass
     finally:
+        params.flush()
         if log is not None:
             log.close()
         vehicle.close()
         gcs.close()
     return 0
+
+
+def _echo(severity: int, text: str) -> None:
+    """What the vehicle tells its GCS, on stderr too when it is a warning or worse."""
+    if severity <= WARNING:
+        print(f"ppf autopilot: {text}", file=sys.stderr)
 
 
 class Loop:
@@ -207,27 +246,25 @@ class Loop:
         self.next_home_request_s = 0.0
         self.next_stream_request_s = 0.0
         self._rate_probe: tuple[int, int] | None = None  # (ATTITUDE count, vehicle ms) at the last check
-        self.errors = 0
+        self.next_param_save_s = 0.0
+        self.key_file: Path | None = None  # where a key set by SETUP_SIGNING is kept
 
     def request_stop(self, signum=None, frame=None) -> None:
         self.stopping = True
 
-    def _guarded(self, handler, msg, *args) -> None:
-        """Everything one received frame touches; a failure is one line on stderr and a
-        STATUSTEXT, and the loop goes on with the next frame (a bad frame or a bug must not take
-        the vehicle down)."""
+    def _guarded(self, what: str, handler, *args) -> None:
+        """Everything one received frame (or one loop chore) touches; a failure is counted and
+        said (at most once a second: stderr and STATUSTEXT), and the loop goes on (a bad frame
+        or a bug must not take the vehicle down)."""
         try:
-            handler(msg, *args)
+            handler(*args)
         except Exception as exc:
-            self._fault(f"error handling {msg.get_type()}: {type(exc).__name__}: {exc}")
+            self._fault(what, f"{type(exc).__name__}: {exc}")
 
-    def _fault(self, text: str) -> None:
-        """A fault said on stderr and to the GCS: the first 20, then every 1000th (a peer that
-        sends a bad frame 50 times a second must not flood a radio with STATUSTEXT)."""
-        self.errors += 1
-        if self.errors <= 20 or self.errors % 1000 == 0:
-            print(f"ppf autopilot: {text}", file=sys.stderr)
-            self.ap.gcs.say(ERROR, f"{text} ({self.errors} faults so far)" if self.errors > 20 else text)
+    def _fault(self, what: str, text: str) -> None:
+        line = self.ap.drops.drop("autopilot", f"fault {what}", f"{what}: {text}", time.monotonic())
+        if line is not None:
+            self.ap.gcs.say(ERROR, line)
 
     def t_ns(self) -> int:
         return max(0, self.ap.state.time_ms) * 1_000_000
@@ -242,14 +279,25 @@ class Loop:
                 self.log.frame(link_name, "out", t, raw, msg)
 
     def _log_in(self, link_name: str, msg) -> None:
-        """Log a received frame; a frame the log refuses (a MAVLink 1 frame, say) is still
-        handled, and the refusal is a fault like any other."""
+        """Log a received frame (any bytes: a MAVLink 1 frame goes on the raw topic); a fault
+        in the log is counted and said, and the frame is still handled."""
         if self.log is None:
             return
         try:
             self.log.frame(link_name, "in", self.t_ns(), msg.get_msgbuf(), msg)
         except Exception as exc:
-            self._fault(f"{link_name} frame {msg.get_type()} not logged: {exc}")
+            self._fault("logging", f"{link_name} {msg.get_type()}: {exc}")
+
+    def _rejects(self, link_name: str) -> None:
+        """Bytes a link could not use: logged as they came, counted and said per kind."""
+        link = getattr(self.links, link_name)
+        now = time.monotonic()
+        for data, reason in link.pop_rejects():
+            if self.log is not None:
+                self.log.raw(link_name, "in", self.t_ns(), data, reason)
+            line = self.ap.drops.drop(link_name, reject_kind(reason), reason, now)
+            if line is not None:
+                self.ap.gcs.say(WARNING, line)
 
     def _vehicle_frame(self, msg, now: float, t_rx: float) -> None:
         try:
@@ -265,36 +313,59 @@ class Loop:
         self.send(topics.GCS_LINK, self.ap.on_gcs(msg, now))
 
     def run(self) -> None:
-        ap = self.ap
+        order = {"vehicle": 0, "nmea": 1, "gcs": 2}  # the control path first
         while not self.stopping:
-            now = time.monotonic()
-            self.send("gcs", ap.gcs.streams(now, time.time_ns() // 1000))
-            self.send("gcs", ap.missions.poll(now))
-            if ap.state.counts.get("HEARTBEAT") and now >= self.next_stream_request_s:
-                # Until ATTITUDE comes at the control rate, ask for it (a Pixhawk starts slow).
-                self.next_stream_request_s = now + 10.0
-                if not self._attitude_at_rate():
-                    self.send("vehicle", stream_requests(ap.fc.config.dt_s))
-            if ap.state.home is None and now >= self.next_home_request_s:
-                # A flight controller sends HOME_POSITION on request (ArduPilot only then).
-                self.next_home_request_s = now + 2.0
-                self.send("vehicle", [home_request()])
-            self._nmea_watch(now)
-            for key, _ in self.selector.select(timeout=0.02):
+            self._guarded("chores", self._chores, time.monotonic())
+            ready = sorted(self.selector.select(timeout=0.02), key=lambda kv: order[kv[0].data])
+            for key, _ in ready:
                 if key.data == "nmea":
-                    self._read_nmea()
-                    self._log_step()
+                    self._guarded("NMEA", self._read_nmea)
                 elif key.data == "vehicle":
-                    t_rx, now = time.perf_counter(), time.monotonic()
-                    for msg in self.links.vehicle.receive():
-                        self._guarded(self._vehicle_frame, msg, now, t_rx)
-                    self._log_step()
+                    self._read_vehicle()
                 else:
-                    now = time.monotonic()
-                    for msg in self.links.gcs.receive():
-                        self._guarded(self._gcs_frame, msg, now)
-                    self.send("vehicle", ap.vehicle.resume())
-                    self._log_step()
+                    self._read_gcs()
+                self._guarded("logging", self._log_step)
+
+    def _chores(self, now: float) -> None:
+        """What each loop turn does besides reading: streams, retries, requests, the parameter
+        file, a new signing key."""
+        ap = self.ap
+        self.send("gcs", ap.gcs.streams(now, time.time_ns() // 1000))
+        self.send("gcs", ap.missions.poll(now))
+        if ap.state.counts.get("HEARTBEAT") and now >= self.next_stream_request_s:
+            # Until ATTITUDE comes at the control rate, ask for it (a Pixhawk starts slow).
+            self.next_stream_request_s = now + 10.0
+            if not self._attitude_at_rate():
+                self.send("vehicle", stream_requests(ap.fc.config.dt_s))
+        if ap.state.home is None and ap.vehicle.peer is not None and now >= self.next_home_request_s:
+            # A flight controller sends HOME_POSITION on request (ArduPilot only then).
+            self.next_home_request_s = now + 2.0
+            self.send("vehicle", [home_request()])
+        if now >= self.next_param_save_s:
+            self.next_param_save_s = now + 1.0
+            ap.params.flush()
+        while ap.gcs.new_keys:
+            key, timestamp = ap.gcs.new_keys.pop(0)
+            self.links.gcs.enable_signing(key, timestamp)
+            if self.key_file is not None:
+                write_key(self.key_file, key)
+        self._nmea_watch(now)
+
+    def _read_vehicle(self) -> None:
+        t_rx, now = time.perf_counter(), time.monotonic()
+        link = self.links.vehicle
+        for msg in link.receive():
+            self._guarded(f"handling vehicle {msg.get_type()}", self._vehicle_frame, msg, now, t_rx)
+        if self.ap.vehicle.peer_source != link.peer:  # locked onto (or back from) its flight controller
+            link.lock_peer(self.ap.vehicle.peer_source)
+        self._guarded("logging", self._rejects, "vehicle")
+
+    def _read_gcs(self) -> None:
+        now = time.monotonic()
+        for msg in self.links.gcs.receive():
+            self._guarded(f"handling GCS {msg.get_type()}", self._gcs_frame, msg, now)
+        self._guarded("logging", self._rejects, "gcs")
+        self._guarded("resuming", lambda: self.send("vehicle", self.ap.vehicle.resume()))
 
     def _nmea_watch(self, now: float) -> None:
         """A lockstep tick held for an NMEA fix that does not come is stepped without it."""
@@ -354,4 +425,5 @@ class Loop:
         v = ap.state
         if v.home is not None and v.position_ned_m is not None and step_ms % 100 == 0:
             lat, lon, alt = v.home.to_global(*v.position_ned_m)
-            self.log.location(topics.AUTOPILOT_TRACK, t, lat, lon, alt)
+            if all(map(math.isfinite, (lat, lon, alt))) and abs(lat) <= 90 and abs(lon) <= 180:
+                self.log.location(topics.AUTOPILOT_TRACK, t, lat, lon, alt)

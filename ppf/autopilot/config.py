@@ -85,6 +85,10 @@ class FlightConfig:
     fs_gcs_timeout_s: float = 5.0
     fs_gcs_action: int = 0  # on GCS loss: 0 = keep flying the mission, 1 = hold, 2 = RTL
     fs_vehicle_timeout_s: float = 2.0
+    # The ground stations the vehicle obeys, by MAVLink system id (ArduPilot's SYSID_MYGCS): from
+    # MAVSDK's 245 to the 255 of QGroundControl, MAVProxy, Mission Planner and ppf gcs.
+    gcs_sysid_min: int = 245
+    gcs_sysid_max: int = 255
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:
@@ -110,6 +114,8 @@ class FlightConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: must be > 0, got {value!r}")
+        if not 1 <= self.gcs_sysid_min <= 255 or not 1 <= self.gcs_sysid_max <= 255:
+            raise ValueError(f"GCS system ids: 1..255, got {self.gcs_sysid_min!r}..{self.gcs_sysid_max!r}")
         if self.fs_gcs_action not in (0, 1, 2):
             raise ValueError(f"fs_gcs_action: 0, 1 or 2, got {self.fs_gcs_action!r}")
         if not (math.isfinite(self.rtl_alt_m) and self.rtl_alt_m >= 0):
@@ -120,6 +126,10 @@ class FlightConfig:
     @property
     def dt_s(self) -> float:
         return 1.0 / self.control_rate_hz
+
+    def is_own_gcs(self, sysid: int) -> bool:
+        """A ground station the vehicle obeys (GCS_SYSID..GCS_SYSID_HI; a HI below it: just it)."""
+        return self.gcs_sysid_min <= sysid <= max(self.gcs_sysid_min, self.gcs_sysid_max)
 
     @classmethod
     def as_printed(cls) -> FlightConfig:

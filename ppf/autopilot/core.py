@@ -5,8 +5,8 @@ Owns the composition and the bookkeeping between the parts, nothing else:
 - the :class:`~ppf.autopilot.flight.FlightComputer` (all the vehicle logic),
 - the :class:`~ppf.autopilot.vehicle_link.VehicleLink` (telemetry in, a step per tick,
   actuator commands out) and the :class:`~ppf.autopilot.gcs_server.GcsServer` (the vehicle as
-  a ground station sees it), which share the vehicle state, the link watchdog and the STATUSTEXT
-  queue;
+  a ground station sees it), which share the vehicle state, the link watchdog, the count of
+  dropped messages and the STATUSTEXT queue;
 - after each control step and each GCS message: what the flight computer said goes out as
   STATUSTEXT, and the mission item it flies becomes the stored mission's progress (reported
   with MISSION_CURRENT and MISSION_ITEM_REACHED, kept across a restart).
@@ -16,6 +16,7 @@ The process layer (:mod:`ppf.autopilot.app`) moves the bytes and logs them.
 
 from __future__ import annotations
 
+from ppf.protocol import inbound
 from ppf.protocol.modes import Mode
 
 from .failsafe import LinkWatch
@@ -41,8 +42,11 @@ class Autopilot:
         self.fc = FlightComputer(self.params.config)
         self.state = VehicleState()
         self.watch = LinkWatch()
-        self.gcs = GcsServer(self.fc, self.state, self.params, self.missions, self.watch)
-        self.vehicle = VehicleLink(self.fc, self.state, self.watch, self.gcs.say, options, self._collect)
+        self.drops = inbound.Drops()  # every message dropped or refused, on either link
+        self.gcs = GcsServer(self.fc, self.state, self.params, self.missions, self.watch, self.drops)
+        self.vehicle = VehicleLink(
+            self.fc, self.state, self.watch, self.gcs.say, options, self._collect, self.drops
+        )
 
     @property
     def mode(self) -> Mode:

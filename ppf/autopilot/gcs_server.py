@@ -13,7 +13,13 @@ Owns the GCS link's side of the conversation (sysid 1, compid 1, MAV_TYPE_PARAFO
 - the periodic streams (position, attitude, GPS, VFR_HUD, outputs, controller internals as
   NAMED_VALUE_FLOAT, mission progress, home) and every STATUSTEXT, in 50-byte chunks;
 - the GCS-loss failsafe's action (the silence itself is watched by
-  :class:`~ppf.autopilot.failsafe.LinkWatch`).
+  :class:`~ppf.autopilot.failsafe.LinkWatch`);
+- who may command it: only its own ground stations (system ids GCS_SYSID..GCS_SYSID_HI, as
+  ArduPilot's SYSID_MYGCS) change anything — commands, parameter sets, mission writes, mode
+  changes, a new signing key. Anyone else's are refused (COMMAND_ACK / MISSION_ACK DENIED, a
+  PARAM_VALUE with the value kept) and reported; only its own GCS's messages keep the GCS-loss
+  failsafe quiet. Reads (heartbeat and streams, parameter and mission download) stay open to
+  any observer; with signing on, the link drops what is not signed before it gets here.
 
 Messages in, messages out; the wall clock (``now_s``) is passed in for stream periods and link
 timing only.
@@ -33,6 +39,7 @@ from ppf.protocol.parameters import param_name, param_value_message
 from ppf.protocol.results import Denied, Refused, Unsupported
 from ppf.protocol.sensors import GPS_FIX_3D, home_position_message
 from ppf.protocol.severity import INFO, WARNING
+from ppf.protocol.topics import GCS_LINK
 
 from .failsafe import LinkWatch
 from .flight import NEUTRAL, Command, FlightComputer, Measurement
@@ -78,6 +85,12 @@ INTERNALS = {  # NAMED_VALUE_FLOAT name (≤ 10 chars): FlightComputer.internals
     "wind_e": "wind_e_m_s",
 }
 FORCE_DISARM = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in flight
+# What only the vehicle's own ground station may send: everything that changes something.
+MISSION_WRITES = (
+    "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_CLEAR_ALL",
+    "MISSION_SET_CURRENT", "MISSION_WRITE_PARTIAL_LIST",
+)  # fmt: skip
+READ_COMMANDS = (mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES)
 
 
 class _NotAvailable(Denied):
@@ -96,15 +109,18 @@ class GcsServer:
         params: Parameters,
         missions: MissionServer,
         watch: LinkWatch,
+        drops: inbound.Drops | None = None,
     ) -> None:
         self.fc, self.state, self.params, self.missions, self.watch = fc, state, params, missions, watch
+        self.drops = drops or inbound.Drops()  # shared with the vehicle link and the process
+        self.echo = None  # a callable(severity, text) that also gets every STATUSTEXT (stderr)
+        self.new_keys: list[tuple[bytes, int]] = []  # SETUP_SIGNING accepted: (key, timestamp)
         self.status: deque[tuple[int, str]] = deque(maxlen=64)  # STATUSTEXTs to send
         self.statustexts_sent = 0
         self.reached: set[int] = set()  # items to report with MISSION_ITEM_REACHED
         self.next_stream_s: dict[str, float] = {}
         self.stream_period_override: dict[str, float] = {}
         self.held_for_gcs = False  # the GCS-loss failsafe holds: a GCS that is back resumes
-        self.dropped = 0
         self.command: Command = NEUTRAL  # the last command sent to the vehicle
         for note in params.warnings:
             self.say(WARNING, note)
@@ -113,6 +129,14 @@ class GcsServer:
     def say(self, severity: int, text: str) -> None:
         """Queue a STATUSTEXT for the GCS (and the log)."""
         self.status.append((severity, text))
+        if self.echo is not None:
+            self.echo(severity, text)
+
+    def drop(self, kind: str, reason: str, now_s: float) -> None:
+        """Count a GCS-link message dropped or refused; say so at most once a second per kind."""
+        line = self.drops.drop(GCS_LINK, kind, reason, now_s)
+        if line is not None:
+            self.say(WARNING, line)
 
     def stream_now(self, name: str) -> None:
         """Send stream ``name`` at the next :meth:`streams` (a GCS hears of a change at once)."""
@@ -124,16 +148,22 @@ class GcsServer:
         """Take one GCS message; returns messages for the GCS."""
         reason = inbound.check(msg)
         if reason is not None:
-            self.dropped += 1
+            unknown = msg.get_type().startswith("UNKNOWN")
+            self.drop("unknown message" if unknown else "out of range", reason, now_s)
             return []
-        if self.watch.heard_gcs(now_s) and self.held_for_gcs:  # back: the mode it left
+        kind = msg.get_type()
+        own = self.fc.config.is_own_gcs(msg.get_srcSystem())
+        if own and self.watch.heard_gcs(now_s) and self.held_for_gcs:  # back: the mode it left
             self.held_for_gcs = False
             self._try(self.set_mode, Mode.AUTO)
         self._link_events()
-        kind = msg.get_type()
         target = getattr(msg, "target_system", SYSID)
         if target not in (0, SYSID):
             return []
+        if not own and self._writes(msg):
+            return self._refuse_stranger(msg, now_s)
+        if kind == "SETUP_SIGNING":
+            return self._setup_signing(msg, now_s)
         if kind.startswith("MISSION_"):
             if self.state.home is not None:
                 self.missions.home = self.state.home  # check uploads against the vehicle's own home
@@ -146,6 +176,43 @@ class GcsServer:
             return self._command(msg)
         if kind.startswith("PARAM_"):
             return self._param(msg)
+        return []
+
+    def _writes(self, msg) -> bool:
+        """Whether ``msg`` would change anything (only the vehicle's own GCS may send it)."""
+        kind = msg.get_type()
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            return msg.command not in READ_COMMANDS
+        return kind in MISSION_WRITES or kind in ("PARAM_SET", "SETUP_SIGNING", "SET_MODE")
+
+    def _refuse_stranger(self, msg, now_s: float) -> list:
+        """A write from a system that is not the vehicle's GCS: DENIED, and reported."""
+        kind, src = msg.get_type(), (msg.get_srcSystem(), msg.get_srcComponent())
+        cfg = self.fc.config
+        allowed = f"{cfg.gcs_sysid_min}..{max(cfg.gcs_sysid_min, cfg.gcs_sysid_max)}"
+        self.drop("stranger's write", f"{kind} from sysid {src[0]} (GCS_SYSID {allowed})", now_s)
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            return [mavlink.MAVLink_command_ack_message(msg.command, mavlink.MAV_RESULT_DENIED, 0, 0, *src)]
+        if kind in MISSION_WRITES:
+            mission_type = getattr(msg, "mission_type", 0)
+            return [mavlink.MAVLink_mission_ack_message(*src, mavlink.MAV_MISSION_DENIED, mission_type)]
+        if kind == "PARAM_SET":
+            name = param_name(msg.param_id)
+            return [self._param_value(name)] if name in self.params.names else []
+        return []
+
+    def _setup_signing(self, msg, now_s: float) -> list:
+        """A new signing key: taken only over a link already signed, in a signed message (a key
+        sent in the clear is no secret), never the all-zero "signing off"."""
+        key = bytes(msg.secret_key)
+        if not getattr(msg, "_signed", False):
+            self.drop("unsigned SETUP_SIGNING", "SETUP_SIGNING: refused, the link is not signed", now_s)
+            return []
+        if not any(key):
+            self.say(WARNING, "SETUP_SIGNING: refused to turn signing off (restart without a key)")
+            return []
+        self.new_keys.append((key, int(msg.initial_timestamp)))
+        self.say(INFO, "signing key changed by the ground station")
         return []
 
     def _try(self, action, *args) -> str | None:

@@ -8,7 +8,9 @@ float on the wire (MAV_PARAM_TYPE_REAL32); integer-like parameters (controller t
 are whole numbers within their range.
 
 A rejected value (out of range, not finite, or a combination FlightConfig refuses) leaves the
-parameters as they were and gives one line saying why.
+parameters as they were and gives one line saying why. An accepted one is in force at once and
+reaches the file at the next :meth:`Parameters.flush` (atomic write; the process flushes at
+most once a second and when it stops).
 """
 
 from __future__ import annotations
@@ -89,6 +91,8 @@ def _accessors() -> dict[str, tuple[Getter, Setter]]:
         "FS_GCS_TIMEOUT": _top("fs_gcs_timeout_s"),
         "FS_GCS_ACTION": _top("fs_gcs_action", int),
         "PREF_VMAX": _top("prefilter_rate_max_m_s"),
+        "GCS_SYSID": _top("gcs_sysid_min", int),
+        "GCS_SYSID_HI": _top("gcs_sysid_max", int),
     }
     for prefix, channel in (("LAT", "lateral"), ("ALT", "longitudinal")):
         field, smc, ladrc = _channel(channel)
@@ -123,6 +127,7 @@ class Parameters:
         self.config = config or FlightConfig()
         self.path = path
         self.warnings: list[str] = []
+        self.unsaved = False  # values set since the file was written
         if path is not None and path.exists():
             self._load(path)
 
@@ -137,11 +142,18 @@ class Parameters:
         return self.names.index(name)
 
     def set(self, name: str, value: float) -> FlightConfig:
-        """Apply one value and persist; ParamError (old values kept) if it is unknown or out of
-        range."""
+        """Apply one value, to be saved by the next :meth:`flush`; ParamError (old values kept)
+        if it is unknown or out of range."""
         self.config = self._checked(name, value)
-        self.save()
+        self.unsaved = True
         return self.config
+
+    def flush(self) -> None:
+        """Save the values if any changed since the last save (the process calls this at most
+        once a second, and on the way out: a PARAM_SET flood must not become a disk flood)."""
+        if self.unsaved:
+            self.unsaved = False
+            self.save()
 
     def _checked(self, name: str, value: float) -> FlightConfig:
         schema = SCHEMA_BY_NAME.get(name)

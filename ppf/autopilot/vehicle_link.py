@@ -3,12 +3,19 @@
 Owns what the autopilot does with what a flight controller (or ``ppf sitl``) sends, and when it
 answers:
 
+- One flight controller: the link locks onto the first autopilot that sends a HEARTBEAT (or
+  the one with ``vehicle_sysid``) — its system and component id and the address it spoke
+  from — and drops everyone else's frames, counted. A vehicle that went silent
+  (``fs_vehicle_timeout_s``) may come back from another address (a restarted SITL), with the
+  same ids and a HEARTBEAT.
 - Telemetry goes into the :class:`~ppf.autopilot.vehicle_state.VehicleState` (after the inbound
   range check); a refused actuator command comes back as a COMMAND_ACK and is reported.
 - A control step per vehicle tick: in lockstep at the bundle's end marker (SYSTEM_TIME),
   otherwise when the vehicle time has advanced by a control period (on ATTITUDE). A re-sent
-  bundle is answered again, never stepped twice; a vehicle clock that goes back (a reboot)
-  restarts the controllers.
+  bundle is answered again, never stepped twice. A vehicle clock that goes back is a reboot
+  only once it stays back (:data:`REBOOT_SAMPLES` samples on the new clock): then the
+  controllers restart; until then the samples are dropped, so one stray frame never rebuilds
+  the flight computer.
 - Holds: ``--wait-for-auto`` holds the simulation at its first tick until a mission starts;
   with NMEA GPS in lockstep, a tick at which a fix is due waits for that fix (or its timeout).
 - The actuator command goes out through the chosen backend (:mod:`ppf.protocol.actuators`),
@@ -30,6 +37,7 @@ from ppf.protocol.dialect import mavlink
 from ppf.protocol.ids import VEHICLE
 from ppf.protocol.modes import Mode
 from ppf.protocol.severity import ERROR, INFO, WARNING
+from ppf.protocol.topics import VEHICLE_LINK
 
 from .failsafe import LinkWatch
 from .flight import NEUTRAL, Command, FlightComputer
@@ -37,6 +45,9 @@ from .vehicle_state import VehicleState
 
 ACTUATOR_COMMANDS = (mavlink.MAV_CMD_DO_SET_SERVO, mavlink.MAV_CMD_DO_SET_ACTUATOR)
 Say = Callable[[int, str], None]
+# Samples on a clock that went back before it is a reboot: a lockstep SITL re-sends its first
+# bundle every second, a Pixhawk sends ATTITUDE at the control rate, so this is 2 s or 60 ms.
+REBOOT_SAMPLES = 3
 
 
 @dataclass
@@ -48,6 +59,7 @@ class AutopilotOptions:
     max_command_rate_hz: float = math.inf  # what the link carries (a 57600-baud radio: ~40 sets/s);
     # not applied in lockstep, where the simulation waits for every tick's command set
     nmea_rate_hz: float | None = None  # position from NMEA at this rate: lockstep ticks wait for it
+    vehicle_sysid: int | None = None  # lock onto this flight controller; None: the first that heartbeats
 
 
 class VehicleLink:
@@ -62,8 +74,13 @@ class VehicleLink:
         say: Say,
         options: AutopilotOptions | None = None,
         after_step: Callable[[], None] = lambda: None,
+        drops: inbound.Drops | None = None,
     ) -> None:
         self.fc, self.state, self.watch, self.say = fc, state, watch, say
+        self.drops = drops or inbound.Drops()
+        self.peer: tuple[int, int] | None = None  # the flight controller's (sysid, compid)
+        self.peer_source: object = None  # the address it speaks from (None on a serial line)
+        self.behind: list[int] = []  # samples on a clock behind the last step (a reboot?)
         self.options = options or AutopilotOptions()
         self.after_step = after_step  # the autopilot's bookkeeping after each control step
         self.command: Command = NEUTRAL  # the last command sent
@@ -76,25 +93,56 @@ class VehicleLink:
         self.nmea_late = 0  # due fixes that never came (stepped without them)
         self.warned_rate = False
         self.command_failures: dict[int, int] = {}
-        self.dropped = 0  # messages refused by the inbound check
-        self.unknown = 0  # messages of another dialect (counted, not used)
 
     # ---- input -----------------------------------------------------------------------------------
+
+    def drop(self, kind: str, reason: str, now_s: float | None) -> None:
+        """Count a dropped vehicle-link message; say so at most once a second per kind."""
+        t_s = now_s if now_s is not None else self.state.time_ms / 1000.0
+        line = self.drops.drop(VEHICLE_LINK, kind, reason, t_s)
+        if line is not None:
+            self.say(WARNING, line)
+
+    def _from_peer(self, msg, now_s: float | None) -> bool:
+        """Whether ``msg`` is the flight controller's; locks onto it at its first HEARTBEAT."""
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        source = getattr(msg, "link_source", None)
+        if self.peer is None:
+            wanted = self.options.vehicle_sysid
+            if msg.get_type() == "HEARTBEAT" and _flight_controller(msg) and wanted in (None, src[0]):
+                self.peer, self.peer_source = src, source
+                where = "" if source is None else f" at {source[0]}:{source[1]}"
+                self.say(INFO, f"vehicle link: flight controller {src[0]}/{src[1]}{where}")
+                return True
+            self.drop("before the flight controller", f"{msg.get_type()} before its HEARTBEAT", now_s)
+            return False
+        if src != self.peer:
+            who = f"{src[0]}/{src[1]}"
+            self.drop("stranger's", f"{msg.get_type()} from {who}, not the flight controller", now_s)
+            return False
+        if source != self.peer_source:
+            if self.watch.vehicle_lost and msg.get_type() == "HEARTBEAT":  # back, from elsewhere
+                self.peer_source = source
+                self.say(INFO, f"vehicle link: flight controller back at {source}")
+                return True
+            self.drop("stranger's", f"{msg.get_type()} from {source}, not the flight controller's", now_s)
+            return False
+        return True
 
     def on_message(self, msg, now_s: float | None = None) -> list:
         """Take one vehicle message (received at wall time ``now_s``, for the link watchdog);
         returns messages for the vehicle (the actuator command)."""
-        if now_s is not None:  # a whole frame (the link drops the rest): the vehicle is there
-            self.watch.heard_vehicle(now_s)
         kind = msg.get_type()
         if kind.startswith("UNKNOWN"):  # another dialect's (ArduPilot's MEMINFO, say): not ours
-            self.unknown += 1
+            self.drop("unknown message", f"a message common.xml does not define ({kind})", now_s)
             return []
+        if not self._from_peer(msg, now_s):
+            return []
+        if now_s is not None:  # a whole frame from the flight controller: the vehicle is there
+            self.watch.heard_vehicle(now_s)
         reason = inbound.check(msg)
         if reason is not None:  # values that cannot be true: the last good ones stay
-            self.dropped += 1
-            if self.dropped == 1 or self.dropped % 1000 == 0:
-                self.say(WARNING, f"vehicle link: dropped {reason} ({self.dropped} so far)")
+            self.drop("out of range", reason, now_s)
             return []
         if kind == "COMMAND_ACK":
             self._ack(msg)
@@ -127,24 +175,44 @@ class VehicleLink:
 
     # ---- ticks and holds ---------------------------------------------------------------------------
 
+    def _rebooted(self, t_ms: int) -> bool:
+        """A sample at ``t_ms``, behind the last step: True once the clock has stayed back for
+        :data:`REBOOT_SAMPLES` samples (each at or after the one before)."""
+        if self.behind and t_ms < self.behind[-1]:
+            self.behind = []  # back again: the evidence starts over
+        self.behind.append(t_ms)
+        if len(self.behind) == 1:
+            self.say(WARNING, f"vehicle time went back ({self.last_step_ms} -> {t_ms} ms): a reboot?")
+        return len(self.behind) >= REBOOT_SAMPLES
+
     def _tick(self, t_ms: int) -> list:
         if t_ms == self.last_step_ms:  # a re-sent bundle: answer again, do not step twice
             return self.reply
-        if t_ms < self.last_step_ms:  # the vehicle rebooted: start the controllers afresh
-            self.say(WARNING, f"vehicle time went back ({self.last_step_ms} -> {t_ms} ms)")
+        if t_ms > self.last_step_ms:
+            self.behind = []
+            self._check_rate(t_ms)
+        elif not self._rebooted(t_ms):
+            return []  # one stray sample is not a reboot: dropped
+        else:  # the vehicle rebooted: start the controllers afresh
+            self.say(WARNING, f"vehicle rebooted: its time went back ({self.last_step_ms} -> {t_ms} ms)")
+            self.behind = []
             self.fc.reboot()
             self.state.time_ms, self.last_step_ms, self.last_command_ms = t_ms, -1, -(10**9)
             self.next_nmea_ms = 0.0  # the SITL's NMEA schedule starts again at t = 0 too
-        elif self.last_step_ms >= 0 and not self.warned_rate:
-            period_ms = 1000.0 * self.fc.config.dt_s
-            if abs((t_ms - self.last_step_ms) - period_ms) > 0.5:
-                self.warned_rate = True
-                gap = t_ms - self.last_step_ms
-                self.say(WARNING, f"vehicle ticks every {gap} ms, control at {period_ms:g} ms")
         if self._held_for_auto() or self._held_for_nmea(t_ms):
             self.pending_tick_ms = t_ms
             return []
         return self._step(t_ms)
+
+    def _check_rate(self, t_ms: int) -> None:
+        """Say once if the vehicle ticks at another period than the control rate."""
+        if self.last_step_ms < 0 or self.warned_rate:
+            return
+        period_ms = 1000.0 * self.fc.config.dt_s
+        if abs((t_ms - self.last_step_ms) - period_ms) > 0.5:
+            self.warned_rate = True
+            gap = t_ms - self.last_step_ms
+            self.say(WARNING, f"vehicle ticks every {gap} ms, control at {period_ms:g} ms")
 
     def _held_for_auto(self) -> bool:
         # --wait-for-auto holds only the first tick: later IDLE periods must not freeze the sim.
@@ -211,6 +279,11 @@ class VehicleLink:
         controls = (c.delta_left, c.delta_right, c.thrust_N / self.fc.config.thrust_max_N)
         self.reply = actuators.encode(o.backend, controls, o.outputs, t_ms * 1000, o.lockstep, VEHICLE)
         return self.reply
+
+
+def _flight_controller(msg) -> bool:
+    """A HEARTBEAT from an autopilot (not a ground station, a radio or a companion)."""
+    return msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID and msg.type != mavlink.MAV_TYPE_GCS
 
 
 def stream_requests(control_period_s: float) -> list:

@@ -92,6 +92,8 @@ SCHEMA: tuple[ParamSchema, ...] = (
         "FS_GCS_ACTION", 0, 2, "", "on GCS loss in auto: 0 = continue, 1 = hold, 2 = return to launch", True
     ),
     ParamSchema("PREF_VMAX", 0.1, 10.0, "m/s", "altitude reference prefilter rate limit"),
+    ParamSchema("GCS_SYSID", 1, 255, "", "lowest ground-station system id the vehicle obeys", True),
+    ParamSchema("GCS_SYSID_HI", 1, 255, "", "highest ground-station system id it obeys", True),
     *_channel("LAT", "heading", "rad"),
     *_channel("ALT", "altitude", "m"),
 )

@@ -12,10 +12,17 @@ modes, the truth log, and shutting down cleanly.
   ``--speedup N`` paces sim time to N × wall time; 0 runs as fast as the two processes can.
 - Real time (``--realtime``): integrate on the wall clock and apply the latest command.
 
-The truth log (MCAP, sim-time stamps) holds every frame in and out, the truth state of both
-bodies with wind and actuators per tick (``/sitl/truth``), joint loads, line tension and
-canopy air data (``/sitl/loads``) and the track as foxglove.LocationFix, both at 1/5 of the
-tick rate.
+The truth log (MCAP, sim-time stamps) holds every frame in and out (and, on the raw topic,
+whatever came in that was not a frame), the truth state of both bodies with wind and actuators
+per tick (``/sitl/truth``), joint loads, line tension and canopy air data (``/sitl/loads``) and
+the track as foxglove.LocationFix, both at 1/5 of the tick rate.
+
+The link has one autopilot. With ``udpout`` (the default) it is whoever speaks from the address
+the SITL sends to; on a listening or serial link, the first to send an actuator command. From
+then on only its frames are used; anyone else's are dropped and counted, so a stranger can
+neither steer the model nor change its streams. Every received frame is handled under one
+guard, and each kind of warning (a clamped command, a dropped frame) is printed at most once a
+second with its count. ``--signing-key`` signs the link and drops every unsigned frame.
 """
 
 from __future__ import annotations
@@ -33,17 +40,21 @@ import numpy as np
 
 from ppf.missions.geo import DEFAULT_HOME, Home
 from ppf.protocol import inbound, topics
+from ppf.protocol.dialect import mavlink
 from ppf.protocol.ids import VEHICLE
 from ppf.protocol.nmea import sentences
 from ppf.sitl.model import PAPER_INITIAL_STATE, default_params, load_params
 from ppf.sitl.wind import Gust1Cos, parse_wind
 from ppf.telemetry import TelemetryLog
-from ppf.transport import Link, LinkError
+from ppf.transport import Link, LinkError, reject_kind
+from ppf.transport.signing import load_key
 
 from .sensors import SensorConfig
 from .vehicle import SitlVehicle, VehicleConfig
 
 RESEND_S = 1.0
+ACTUATOR_MESSAGES = ("HIL_ACTUATOR_CONTROLS", "RC_CHANNELS_OVERRIDE", "SET_ACTUATOR_CONTROL_TARGET")
+ACTUATOR_COMMANDS = (mavlink.MAV_CMD_DO_SET_SERVO, mavlink.MAV_CMD_DO_SET_ACTUATOR)
 
 
 @dataclass
@@ -55,6 +66,7 @@ class SitlOptions:
     duration_s: float = math.inf
     log: Path | None = None
     nmea: NmeaOut | None = None
+    signing_key: bytes | None = None
 
 
 class NmeaOut:
@@ -141,6 +153,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--nmea-corrupt", type=float, default=0.0, metavar="P", help="corrupt a sentence with probability P"
     )
     p.add_argument("--log", metavar="MCAP", help="truth log (default: none)")
+    p.add_argument(
+        "--signing-key", metavar="FILE", help="sign the link with this key file and drop unsigned frames"
+    )
     p.set_defaults(handler=run)
 
 
@@ -197,6 +212,8 @@ def build(args: argparse.Namespace) -> tuple[SitlVehicle, SitlOptions]:
     options = SitlOptions(
         args.link, args.baud, args.speedup, args.realtime, duration, Path(args.log) if args.log else None
     )
+    if args.signing_key:
+        options.signing_key = load_key(args.signing_key)
     if args.nmea:
         if not (math.isfinite(args.nmea_rate) and 0 < args.nmea_rate <= args.rate):
             raise ValueError(
@@ -214,6 +231,8 @@ def run(args: argparse.Namespace) -> int:
         link = Link(options.link, *VEHICLE, options.baud)
     except LinkError as exc:
         raise ValueError(str(exc)) from None
+    if options.signing_key is not None:
+        link.enable_signing(options.signing_key)
     log = TelemetryLog(options.log, source="ppf sitl") if options.log else None
     loop = Loop(vehicle, link, log, options)
     signal.signal(signal.SIGTERM, loop.request_stop)  # leave the loop between ticks, never mid-write
@@ -238,8 +257,11 @@ class Loop:
         self.selector.register(link.fileno(), selectors.EVENT_READ)
         self.answered = False
         self.stopping = False
-        self.dropped = 0  # frames refused by the inbound check (not a common.xml message, or out of range)
-        self.log_faults = 0  # received frames the log refused
+        self.drops = inbound.Drops()  # frames dropped, per kind
+        self.said = inbound.RateLimited()  # warnings printed, per kind
+        # The autopilot: (sysid, compid, address). With udpout, whoever speaks from the address
+        # we send to; otherwise the first to command an actuator.
+        self.autopilot: tuple | None = None
 
     def request_stop(self, signum=None, frame=None) -> None:
         self.stopping = True
@@ -259,24 +281,52 @@ class Loop:
             try:  # everything one frame touches, under one guard: no frame ends the simulation
                 self._handle(msg)
             except Exception as exc:
-                self.vehicle.warnings.append(f"error handling {msg.get_type()}: {type(exc).__name__}: {exc}")
+                self._drop(f"fault {msg.get_type()}", f"{msg.get_type()}: {type(exc).__name__}: {exc}")
+        for data, reason in self.link.pop_rejects():
+            try:
+                if self.log is not None:
+                    self.log.raw(topics.VEHICLE_LINK, "in", self.t_ns(), data, reason)
+            except Exception as exc:  # a log that cannot write: said, the simulation goes on
+                self._drop("fault logging", f"raw bytes not logged: {exc}")
+            self._drop(reject_kind(reason), reason)
         self.report()
+
+    def _drop(self, kind: str, reason: str) -> None:
+        line = self.drops.drop(topics.VEHICLE_LINK, kind, reason, time.monotonic())
+        if line is not None:
+            self.vehicle.warnings.append(line)
+
+    def _from_autopilot(self, msg) -> bool:
+        """Whether ``msg`` is the autopilot's; locks onto it (module docstring)."""
+        who = (msg.get_srcSystem(), msg.get_srcComponent(), getattr(msg, "link_source", None))
+        if self.autopilot is None:
+            conn = self.link.conn
+            udpout = getattr(conn, "udp_server", True) is False and not getattr(conn, "broadcast", False)
+            if udpout:  # the address we send to (pymavlink resolves a host name at the first send)
+                if who[2] != conn.destination_addr:
+                    self._drop("stranger's", f"{msg.get_type()} from {who[2]}, not the autopilot's address")
+                    return False
+            elif not _actuator(msg):
+                return True  # no autopilot yet: anyone may look (and set the wind)
+            self.autopilot = who
+            self.vehicle.warnings.append(f"autopilot: sysid {who[0]}, compid {who[1]}")
+            return True
+        if who != self.autopilot:
+            self._drop("stranger's", f"{msg.get_type()} from {who[0]}/{who[1]}, not the autopilot")
+            return False
+        return True
 
     def _handle(self, msg) -> None:
         if self.log is not None:
-            try:  # a frame the log refuses (a MAVLink 1 frame, say) is still handled
+            try:  # a frame the log cannot write is still handled
                 self.log.frame(topics.VEHICLE_LINK, "in", self.t_ns(), msg.get_msgbuf(), msg)
             except Exception as exc:
-                self.log_faults += 1
-                if self.log_faults == 1 or self.log_faults % 1000 == 0:
-                    self.vehicle.warnings.append(
-                        f"{msg.get_type()} not logged: {exc} ({self.log_faults} so far)"
-                    )
+                self._drop("fault logging", f"{msg.get_type()} not logged: {exc}")
+        if not self._from_autopilot(msg):
+            return
         reason = inbound.check(msg)
         if reason is not None:
-            self.dropped += 1
-            if self.dropped == 1 or self.dropped % 1000 == 0:
-                self.vehicle.warnings.append(f"dropped {reason} ({self.dropped} so far)")
+            self._drop("out of range", reason)
             return
         if msg.get_type() == "HIL_ACTUATOR_CONTROLS":
             if self.options.realtime or msg.time_usec == self.vehicle.time_us:
@@ -290,10 +340,15 @@ class Loop:
             self.answered = True  # a hardware backend's command set (ppf autopilot --lockstep)
 
     def report(self) -> None:
+        """The vehicle's warnings on stderr and in the log: each kind (the text before its first
+        colon) at most once a second, with how many there were."""
+        now = time.monotonic()
         for text in self.vehicle.warnings:
-            print(f"ppf sitl: {text}", file=sys.stderr)
+            n = self.said.count(("sitl", text.split(":", 1)[0]), now)
             if self.log is not None:
                 self.log.json(topics.SITL_EVENTS, self.t_ns(), {"text": text})
+            if n is not None:
+                print(f"ppf sitl: {text}" + (f" ({n} like it so far)" if n > 1 else ""), file=sys.stderr)
         self.vehicle.warnings.clear()
 
     def send_nmea(self) -> None:
@@ -377,3 +432,9 @@ class Loop:
             self.log_truth()
             self.wait(wall0 + (v.t_s + period - sim0) - time.monotonic())
             v.advance()
+
+
+def _actuator(msg) -> bool:
+    """An actuator command (any backend's): only the autopilot may send these."""
+    kind = msg.get_type()
+    return kind in ACTUATOR_MESSAGES or (kind == "COMMAND_LONG" and msg.command in ACTUATOR_COMMANDS)
