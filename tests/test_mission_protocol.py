@@ -9,7 +9,7 @@ import time
 import pytest
 from fullstack import CIRCLE, S_PATH, TARGET, ack_of, is_, running_stack
 
-from ppf.autopilot.mission_server import ITEM_RETRIES, ITEM_TIMEOUT_S, MissionServer
+from ppf.autopilot.mission_server import PROTOCOL_TIMEOUT_S, REQUEST_INTERVAL_S, MissionServer
 from ppf.gcs.transfer import MissionUpload
 from ppf.missions.model import MissionItem
 from ppf.protocol.dialect import mavlink, parser
@@ -73,8 +73,9 @@ def test_a_dropped_item_is_requested_again(gcs):
 
 
 def test_the_vehicle_times_out_items_on_its_own_clock():
-    """250 ms per item, 5 retries, then the transfer is cancelled: on the time passed in, so the
-    timing is exact (the process test above shows the retry happens at all)."""
+    """An item not yet here is asked for every 250 ms for as long as the GCS keeps talking; 5 s
+    after its last word the transfer is cancelled: on the time passed in, so the timing is exact
+    (the process test above shows the retry happens at all)."""
     server = MissionServer()
     gcs = parser(255, 190)
 
@@ -83,14 +84,24 @@ def test_the_vehicle_times_out_items_on_its_own_clock():
 
     first = server.handle(received(mavlink.MAVLink_mission_count_message(1, 1, 2, 0)), 10.0)
     assert first[0].get_type() == "MISSION_REQUEST_INT" and first[0].seq == 0
-    assert server.poll(10.0 + ITEM_TIMEOUT_S - 1e-6) == []
-    asked = [server.poll(10.0 + ITEM_TIMEOUT_S * k) for k in range(1, ITEM_RETRIES + 1)]
-    assert all(a[0].get_type() == "MISSION_REQUEST_INT" and a[0].seq == 0 for a in asked)
-    cancelled = server.poll(10.0 + ITEM_TIMEOUT_S * (ITEM_RETRIES + 1))
+    assert server.poll(10.0 + REQUEST_INTERVAL_S - 1e-6) == []
+    # Item 0 at 12 s restarts the protocol timeout; item 1 never comes.
+    steps = round(PROTOCOL_TIMEOUT_S / REQUEST_INTERVAL_S)
+    early = [server.poll(10.0 + REQUEST_INTERVAL_S * k) for k in range(1, 8)]
+    assert all(a[0].get_type() == "MISSION_REQUEST_INT" and a[0].seq == 0 for a in early)
+    server.handle(received(item_message(TARGET, 0, S_PATH[0])), 12.0)
+    asked = [server.poll(12.0 + REQUEST_INTERVAL_S * k) for k in range(1, steps)]
+    assert all(len(a) == 1 and a[0].get_type() == "MISSION_REQUEST_INT" and a[0].seq == 1 for a in asked)
+    cancelled = server.poll(12.0 + PROTOCOL_TIMEOUT_S)
     assert (
         cancelled[0].get_type() == "MISSION_ACK"
         and cancelled[0].type == mavlink.MAV_MISSION_OPERATION_CANCELLED
     )
+    assert server.upload is None and server.poll(20.0) == []
+    assert [text for _, text in server.notes] == [
+        "mission upload cancelled: nothing from the GCS for 5 s, item 1 of 2 never arrived; "
+        "previous mission kept"
+    ]
 
 
 def test_items_outside_the_count_and_a_count_too_large_are_refused(gcs):

@@ -269,7 +269,7 @@ class Loop:
         while not self.stopping:
             now = time.monotonic()
             self.send("gcs", ap.gcs.streams(now, time.time_ns() // 1000))
-            self.send("gcs", ap.missions.poll(now))
+            self.send("gcs", ap.gcs.poll_missions(now))
             if ap.state.counts.get("HEARTBEAT") and now >= self.next_stream_request_s:
                 # Until ATTITUDE comes at the control rate, ask for it (a Pixhawk starts slow).
                 self.next_stream_request_s = now + 10.0

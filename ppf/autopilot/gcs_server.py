@@ -158,6 +158,13 @@ class GcsServer:
 
     # ---- missions ----------------------------------------------------------------------------------
 
+    def poll_missions(self, now_s: float) -> list:
+        """The mission server's timers (requests asked again, an upload cancelled, the final
+        ACK's repeats); what it says on the way goes out as STATUSTEXT at once."""
+        out = self.missions.poll(now_s)
+        self._mission_notes()
+        return out
+
     def _mission_notes(self) -> None:
         for severity, note in self.missions.notes:
             self.say(severity, note)

@@ -3,19 +3,37 @@
 Owns the stored mission (items, current item) and the transfers: upload (MISSION_COUNT →
 MISSION_REQUEST_INT per item → MISSION_ACK), download (MISSION_REQUEST_LIST → MISSION_COUNT →
 items on request), clear, set-current, and the persistence file. Messages in, messages out;
-the wall clock is passed in (``now_s``) for the upload's per-item timeout: 250 ms, 5 retries
-(the MAVLink mission protocol's; docs/mavlink.md §7.1), then the transfer is cancelled.
+the wall clock is passed in (``now_s``) for the upload's timing (docs/mavlink.md §7.1), which is
+PX4's mission manager's:
+
+- while it waits for an item, the vehicle asks for it again every ``REQUEST_INTERVAL_S``
+  (250 ms), for as long as the uploading GCS keeps talking;
+- only after ``PROTOCOL_TIMEOUT_S`` (5 s) without a MISSION_COUNT or item from that GCS is the
+  upload cancelled (MISSION_ACK OPERATION_CANCELLED and one WARNING).
+
+So a 200-item upload over a radio that loses a third of the frames each way goes through,
+however long it takes, and a GCS that has vanished is given up 5 s after its last word.
+
+A MISSION_COUNT from the uploading GCS during its upload: the same count before any item has
+arrived is that GCS repeating itself (our first request was lost), so the expected item is
+asked for again and the transfer goes on; any other count, or the same count once items have
+arrived, is a new upload and starts again from item 0 (never a mix of two missions). Another
+GCS's count is DENIED.
 
 Atomicity: a new mission replaces the stored one only when every item arrived and the whole
 mission converts to a path; any error is ACKed with its MAV_MISSION_RESULT and the old
 mission stays. count = 0 clears. Out-of-order or duplicate items are answered by requesting
-the expected item again. The deprecated MISSION_REQUEST / MISSION_ITEM (float coordinates)
-are answered too.
+the expected item again. How the last upload ended is kept: its GCS sending its last item
+again (it missed our ACK) gets the same ACK again. After an upload on which frames were lost
+(a request had to be repeated), the ACCEPTED is also sent ``ACK_REPEATS`` more times,
+``REQUEST_INTERVAL_S`` apart, until that GCS says anything else. The deprecated
+MISSION_REQUEST / MISSION_ITEM (float coordinates) are answered too.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -25,8 +43,9 @@ from ppf.missions.model import MissionError, MissionItem, mission_path
 from ppf.protocol.dialect import mavlink
 from ppf.protocol.missions import MISSION, item_from_message, item_message
 
-ITEM_TIMEOUT_S = 0.25
-ITEM_RETRIES = 5
+REQUEST_INTERVAL_S = 0.25  # an item not yet here is asked for again this often (PX4: 250 ms)
+PROTOCOL_TIMEOUT_S = 5.0  # an upload whose GCS says nothing of it for this long is cancelled (PX4: 5 s)
+ACK_REPEATS = 2  # the final ACCEPTED of an upload that lost frames is sent this many more times
 MAX_ITEMS = 1000
 
 
@@ -35,9 +54,23 @@ class _Upload:
     system: int
     component: int
     count: int
+    heard_at_s: float  # the last MISSION_COUNT or item of this transfer from its GCS
     items: list[MissionItem] = field(default_factory=list)
-    requested_at_s: float = 0.0
-    retries: int = 0
+    requested_at_s: float = 0.0  # the last request sent
+    re_requests: int = 0  # requests sent again (a timeout, a repeated count, an item out of order)
+
+
+@dataclass
+class _Outcome:
+    """How the last upload ended, for its GCS: it sends an item of ``seqs`` again when it missed
+    our ACK, and gets the same ACK again."""
+
+    system: int
+    component: int
+    seqs: frozenset[int]  # the items a GCS that missed the ACK sends again
+    result: int  # the MAV_MISSION_RESULT answered
+    repeats_left: int = 0  # unasked ACKs still to send (ACCEPTED on a lossy link only)
+    next_repeat_s: float = math.inf
 
 
 class MissionServer:
@@ -51,7 +84,7 @@ class MissionServer:
         self.items: list[MissionItem] = []
         self.current = 0
         self.upload: _Upload | None = None
-        self.completed: tuple[int, int, int] | None = None  # (sysid, compid, count) of the last upload
+        self.outcome: _Outcome | None = None  # how the last upload ended
         self.events: list[str] = []
         self.notes: list[tuple[int, str]] = []  # (MAV_SEVERITY, text) for the GCS
         if path is not None and path.exists():
@@ -115,24 +148,46 @@ class MissionServer:
 
     def handle(self, msg, now_s: float) -> list:
         kind = msg.get_type()
+        done = self.outcome
+        if (
+            done is not None
+            and (msg.get_srcSystem(), msg.get_srcComponent()) == (done.system, done.component)
+            and kind not in ("MISSION_ITEM_INT", "MISSION_ITEM")
+        ):
+            done.repeats_left = 0  # the GCS has moved on: it needs our ACK no more
         handler = getattr(self, "_on_" + kind.lower(), None)
         return handler(msg, now_s) if handler else []
 
     def poll(self, now_s: float) -> list:
+        """Requests asked again, the upload's cancellation after the protocol timeout, and the
+        final ACK's repeats; call it often (the autopilot: every loop, at least 50 Hz)."""
+        out: list = []
+        done = self.outcome
+        if done is not None and done.repeats_left > 0 and now_s >= done.next_repeat_s:
+            done.repeats_left -= 1
+            done.next_repeat_s = now_s + REQUEST_INTERVAL_S
+            out.append(self._ack(done.system, done.component, done.result))
         up = self.upload
-        if up is None or now_s - up.requested_at_s < ITEM_TIMEOUT_S:
-            return []
-        if up.retries >= ITEM_RETRIES:
+        if up is None:
+            return out
+        if now_s - up.heard_at_s >= PROTOCOL_TIMEOUT_S:
             self.upload = None
+            seq = len(up.items)
+            self.outcome = _Outcome(
+                up.system, up.component, frozenset({seq - 1, seq}), mavlink.MAV_MISSION_OPERATION_CANCELLED
+            )
             self.notes.append(
                 (
                     mavlink.MAV_SEVERITY_WARNING,
-                    f"mission upload cancelled: item {len(up.items)} never arrived",
+                    f"mission upload cancelled: nothing from the GCS for {PROTOCOL_TIMEOUT_S:g} s, "
+                    f"item {seq} of {up.count} never arrived; previous mission kept",
                 )
             )
-            return [self._ack(up.system, up.component, mavlink.MAV_MISSION_OPERATION_CANCELLED)]
-        up.retries += 1
-        return [self._request(up, now_s)]
+            return [*out, self._ack(up.system, up.component, mavlink.MAV_MISSION_OPERATION_CANCELLED)]
+        if now_s - up.requested_at_s >= REQUEST_INTERVAL_S:
+            up.re_requests += 1
+            out.append(self._request(up, now_s))
+        return out
 
     def _ack(self, system: int, component: int, result: int, mission_type: int = MISSION):
         return mavlink.MAVLink_mission_ack_message(system, component, result, mission_type)
@@ -150,8 +205,18 @@ class MissionServer:
         if msg.count == 0:
             self.clear()
             return [self._ack(*src, mavlink.MAV_MISSION_ACCEPTED)]
-        if self.upload is not None and src != (self.upload.system, self.upload.component):
+        up = self.upload
+        if up is not None and src != (up.system, up.component):
             return [self._ack(*src, mavlink.MAV_MISSION_DENIED)]  # another GCS is uploading
+        if up is not None and msg.count == up.count and not up.items:
+            # The uploading GCS sending its count again before any item: it has not heard our
+            # request. Ask again; starting over would gain nothing and lose the timing.
+            up.heard_at_s = now_s
+            up.re_requests += 1
+            return [self._request(up, now_s)]
+        self.upload = None  # any other count from it is a new upload: what arrived so far is dropped
+        if self.outcome is not None and src == (self.outcome.system, self.outcome.component):
+            self.outcome = None
         if msg.count > MAX_ITEMS:
             self.notes.append(
                 (
@@ -160,7 +225,7 @@ class MissionServer:
                 )
             )
             return [self._ack(*src, mavlink.MAV_MISSION_NO_SPACE)]
-        self.upload = _Upload(*src, msg.count)  # a new count restarts any transfer in progress
+        self.upload = _Upload(*src, msg.count, heard_at_s=now_s)
         return [self._request(self.upload, now_s)]
 
     def _on_mission_item_int(self, msg, now_s: float) -> list:
@@ -170,42 +235,54 @@ class MissionServer:
         return self._item(msg, now_s)
 
     def _item(self, msg, now_s: float) -> list:
-        up = self.upload
         if getattr(msg, "mission_type", MISSION) != MISSION:
             return []
-        if up is None:
-            # The last item again after we accepted: our ACK was lost, so say it again.
-            done = self.completed
-            src = (msg.get_srcSystem(), msg.get_srcComponent())
-            if done is not None and src == done[:2] and msg.seq == done[2] - 1:
-                return [self._ack(*src, mavlink.MAV_MISSION_ACCEPTED)]
-            return []
-        if (msg.get_srcSystem(), msg.get_srcComponent()) != (up.system, up.component):
-            return []  # another GCS's item: not part of this transfer
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        up = self.upload
+        if up is None or src != (up.system, up.component):
+            return self._say_again(src, msg.seq, now_s)
+        up.heard_at_s = now_s
         if msg.seq != len(up.items):  # duplicate or out of order: ask again for the one we need
+            up.re_requests += 1
             return [self._request(up, now_s)]
         item = item_from_message(msg)
         try:
             item.validate(msg.seq)
         except MissionError as exc:
-            return self._refuse(up, exc)
+            return self._refuse(up, msg.seq, exc)
         up.items.append(item)
-        up.retries = 0
         if len(up.items) < up.count:
             return [self._request(up, now_s)]
         try:
             mission_path(up.items, self.home)  # the whole mission must make a flyable path
         except MissionError as exc:
-            return self._refuse(up, exc)
+            return self._refuse(up, msg.seq, exc)
         self.items, self.current, self.upload = up.items, 0, None
-        self.completed = (up.system, up.component, up.count)
+        repeats = ACK_REPEATS if up.re_requests else 0  # frames were lost: the ACK may be too
+        self.outcome = _Outcome(
+            up.system, up.component, frozenset({up.count - 1}), mavlink.MAV_MISSION_ACCEPTED,
+            repeats, now_s + REQUEST_INTERVAL_S,
+        )  # fmt: skip
         self._save()
         self.events.append("uploaded")
         self.notes.append((mavlink.MAV_SEVERITY_INFO, f"mission accepted: {len(self.items)} items"))
         return [self._ack(up.system, up.component, mavlink.MAV_MISSION_ACCEPTED)]
 
-    def _refuse(self, up: _Upload, exc: MissionError) -> list:
+    def _say_again(self, src: tuple[int, int], seq: int, now_s: float) -> list:
+        """An item outside any transfer of its sender's: if it is the last one of the upload
+        that sender finished, our ACK was lost, so say it again (and, for an ACCEPTED, repeat it
+        unasked as after a lossy upload). Anything else is ignored (another GCS's item is not
+        part of this transfer)."""
+        done = self.outcome
+        if done is None or src != (done.system, done.component) or seq not in done.seqs:
+            return []
+        if done.result == mavlink.MAV_MISSION_ACCEPTED:
+            done.repeats_left, done.next_repeat_s = ACK_REPEATS, now_s + REQUEST_INTERVAL_S
+        return [self._ack(*src, done.result)]
+
+    def _refuse(self, up: _Upload, seq: int, exc: MissionError) -> list:
         self.upload = None
+        self.outcome = _Outcome(up.system, up.component, frozenset({seq}), exc.result)
         self.notes.append(
             (mavlink.MAV_SEVERITY_WARNING, f"mission upload refused, previous mission kept: {exc}")
         )
@@ -235,7 +312,19 @@ class MissionServer:
         return [item_message(src, msg.seq, self.items[msg.seq], int(msg.seq == self.current), integer)]
 
     def _on_mission_ack(self, msg, now_s: float) -> list:
-        return []  # the end of a download: nothing to do
+        up = self.upload
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if (
+            up is not None
+            and src == (up.system, up.component)
+            and getattr(msg, "mission_type", MISSION) == MISSION
+            and msg.type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+        ):  # the uploading GCS gives up: so do we
+            self.upload = None
+            self.notes.append(
+                (mavlink.MAV_SEVERITY_WARNING, "mission upload cancelled by the GCS; previous mission kept")
+            )
+        return []  # else the end of a download: nothing to do
 
     def _on_mission_clear_all(self, msg, now_s: float) -> list:
         mission_type = getattr(msg, "mission_type", MISSION)
