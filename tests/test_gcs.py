@@ -132,7 +132,7 @@ def test_a_silent_vehicle_fails_the_upload_with_a_reason():
         t += 0.05
         session.poll(t)
     assert session.status.startswith("upload failed: no answer from the vehicle")
-    assert t < 5.0  # 1.5 s for the first answer, then 5 retries 0.25 s apart
+    assert 9.0 <= t < 9.2  # the count sent 6 times (5 retries), 1.5 s apart
 
 
 def test_parameters_are_range_checked_before_sending_and_confirmed_after():

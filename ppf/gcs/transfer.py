@@ -5,8 +5,12 @@ the item → MISSION_ACK) and download (MISSION_REQUEST_LIST → MISSION_COUNT �
 item, with retries → send MISSION_ACK). Messages in, messages out, the wall clock passed in:
 ``ppf fly`` and the ground station drive the same objects, and tests drive them directly.
 
-Timeouts are the MAVLink mission protocol's (docs/mavlink.md §7.1): 1.5 s for the first answer,
-250 ms per item, 5 retries.
+Timing (docs/mavlink.md §7.1) is a standard retrying GCS's, QGroundControl's and the MAVLink
+mission protocol's recommendation: every wait is ``TIMEOUT_S`` (1.5 s), after which the last
+message is sent again, up to ``RETRIES`` (5) times; the count restarts with each answer. An
+upload is paced by the vehicle (it asks for each item and asks again when one is lost), so
+the GCS only waits; a download is paced by the GCS, which asks again for an item after
+``ITEM_TIMEOUT_S`` (250 ms), as QGroundControl does.
 """
 
 from __future__ import annotations
@@ -18,8 +22,8 @@ from ppf.protocol.dialect import mavlink
 from ppf.protocol.ids import VEHICLE
 from ppf.protocol.missions import MISSION, item_from_message, item_message, result_name
 
-FIRST_TIMEOUT_S = 1.5
-ITEM_TIMEOUT_S = 0.25
+TIMEOUT_S = 1.5  # a wait for an answer, before the last message goes again
+ITEM_TIMEOUT_S = 0.25  # a download's wait for the item it asked for
 RETRIES = 5
 
 
@@ -29,6 +33,7 @@ class _Transfer:
         self.done = False
         self.error: str | None = None
         self.deadline_s = 0.0
+        self.timeout_s = TIMEOUT_S  # the wait that applies to the last message sent
         self.retries = 0
         self.last: list = []
 
@@ -46,7 +51,7 @@ class _Transfer:
         if self.retries >= RETRIES:
             return self._fail(f"no answer from the vehicle after {RETRIES} retries")
         self.retries += 1
-        self.deadline_s = now_s + ITEM_TIMEOUT_S
+        self.deadline_s = now_s + self.timeout_s
         return list(self.last)
 
 
@@ -64,7 +69,7 @@ class MissionUpload(_Transfer):
 
     def start(self, now_s: float) -> list:
         self.last = [mavlink.MAVLink_mission_count_message(*self.target, len(self.items), MISSION)]
-        self.deadline_s = now_s + FIRST_TIMEOUT_S
+        self.deadline_s = now_s + TIMEOUT_S
         return list(self.last)
 
     def handle(self, msg, now_s: float) -> list:
@@ -78,10 +83,16 @@ class MissionUpload(_Transfer):
                 return self._fail(f"the vehicle asked for item {msg.seq} of {len(self.items)}")
             self.sent.add(msg.seq)
             reply = item_message(self.target, msg.seq, self.items[msg.seq], 0, kind == "MISSION_REQUEST_INT")
-            self.last, self.retries = [reply], 0
-            self.deadline_s = now_s + FIRST_TIMEOUT_S  # the vehicle times the items; we wait
+            self.last, self.retries = [reply], 0  # the last item goes again if the ACK is lost
+            self.deadline_s = now_s + TIMEOUT_S  # the vehicle times the items; we wait
             return [reply]
         if kind == "MISSION_ACK" and getattr(msg, "mission_type", MISSION) == MISSION:
+            if (
+                msg.type == mavlink.MAV_MISSION_ACCEPTED
+                and self.items
+                and len(self.items) - 1 not in self.sent
+            ):
+                return []  # not ours: a repeat of the previous upload's ACK, before we sent our last item
             self.done = True
             if msg.type != mavlink.MAV_MISSION_ACCEPTED:
                 self.error = f"the vehicle refused the mission: {result_name(msg.type)}"
@@ -99,7 +110,7 @@ class MissionDownload(_Transfer):
 
     def start(self, now_s: float) -> list:
         self.last = [mavlink.MAVLink_mission_request_list_message(*self.target, MISSION)]
-        self.deadline_s = now_s + FIRST_TIMEOUT_S
+        self.deadline_s = now_s + TIMEOUT_S
         return list(self.last)
 
     def _request_next(self, now_s: float) -> list:
@@ -107,7 +118,8 @@ class MissionDownload(_Transfer):
             self.done = True
             return [mavlink.MAVLink_mission_ack_message(*self.target, mavlink.MAV_MISSION_ACCEPTED, MISSION)]
         self.last = [mavlink.MAVLink_mission_request_int_message(*self.target, len(self.items), MISSION)]
-        self.deadline_s, self.retries = now_s + ITEM_TIMEOUT_S, 0
+        self.timeout_s, self.retries = ITEM_TIMEOUT_S, 0
+        self.deadline_s = now_s + ITEM_TIMEOUT_S
         return list(self.last)
 
     def handle(self, msg, now_s: float) -> list:
