@@ -1,7 +1,8 @@
-"""How ppf's frames travel: MAVLink links over pymavlink's transports (UDP, TCP, serial) and a
-virtual null-modem cable for serial tests (``ppf serial-pair``). I/O only: what the frames mean
-is :mod:`ppf.protocol`'s."""
+"""How ppf's frames travel: MAVLink links over pymavlink's transports (UDP, TCP, serial), a
+virtual null-modem cable for serial tests (``ppf serial-pair``) and a seeded lossy UDP relay (a
+bad radio, for tests and benchmarks). I/O only: what the frames mean is :mod:`ppf.protocol`'s."""
 
 from .link import Link, LinkError, check_url, free_udp_port
+from .relay import Direction, LossDecider, LossyRelay
 
-__all__ = ["Link", "LinkError", "check_url", "free_udp_port"]
+__all__ = ["Direction", "Link", "LinkError", "LossDecider", "LossyRelay", "check_url", "free_udp_port"]
