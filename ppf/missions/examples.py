@@ -1,6 +1,9 @@
 """The example missions shipped with ppf: the paper's circle and S-path (§4) as MAVLink items about
 :data:`DEFAULT_HOME`, and the ``.plan`` / ``.waypoints`` files in this package built from them.
 
+:func:`random_mission` makes long, valid line/arc missions from a seeded generator, for the
+transfer tests and benchmarks (a mission of any length that a vehicle accepts).
+
 The geometry repeats :mod:`experiments.scenarios` on purpose: this package stays free of the
 simulator, and a test checks that both describe the same paths. Latitudes and longitudes are
 rounded to the 1e-7° grid of MISSION_ITEM_INT, so a file holds exactly what goes over the wire.
@@ -11,12 +14,20 @@ rounded to the 1e-7° grid of MISSION_ITEM_INT, so a file holds exactly what goe
 from __future__ import annotations
 
 import argparse
+import math
+import random
 from collections.abc import Sequence
 from pathlib import Path
 
 from .formats import dump_plan, dump_wpl
 from .geo import DEFAULT_HOME, Home
-from .model import FRAME_GLOBAL_RELATIVE_ALT_INT, NAV_LOITER_UNLIM, NAV_WAYPOINT, MissionItem
+from .model import (
+    FRAME_GLOBAL_RELATIVE_ALT_INT,
+    NAV_ARC_WAYPOINT,
+    NAV_LOITER_UNLIM,
+    NAV_WAYPOINT,
+    MissionItem,
+)
 
 REFERENCE_ALT_M = 160.0  # above home
 CIRCLE_RADIUS_M = 120.0
@@ -54,6 +65,35 @@ def s_path_mission(home: Home = DEFAULT_HOME) -> list[MissionItem]:
         MissionItem(NAV_WAYPOINT, *_global(home, n, e), REFERENCE_ALT_M, FRAME_GLOBAL_RELATIVE_ALT_INT)
         for n, e in S_PATH_WAYPOINTS_NE
     ]
+
+
+def random_mission(count: int, rng: random.Random, home: Home = DEFAULT_HOME) -> list[MissionItem]:
+    """``count`` items from ``rng``: a wander of lines and arcs (each item either, at random)
+    about ``home``, legs of 80–300 m, arcs of 20–150° either way, 60–300 m above home. Every
+    value is exact on the wire (1e-7° grid, whole metres and degrees in float32), so an item
+    reads back equal to what was sent, and the mission converts to a path (``mission_path``)."""
+    if count < 1:
+        raise ValueError(f"random mission: count must be at least 1, got {count}")
+    items: list[MissionItem] = []
+    n, e = 0.0, 0.0
+    for _ in range(count):
+        bearing = rng.uniform(0.0, 2.0 * math.pi)
+        if math.hypot(n, e) > 1500.0:  # turn back towards home: the mission stays within ~2 km
+            bearing = math.atan2(-e, -n) + rng.uniform(-1.0, 1.0)
+        leg_m = rng.uniform(80.0, 300.0)
+        n, e = n + leg_m * math.cos(bearing), e + leg_m * math.sin(bearing)
+        lat, lon = _global(home, n, e)
+        alt_m = float(rng.randint(60, 300))
+        if rng.random() < 0.5:
+            items.append(MissionItem(NAV_WAYPOINT, lat, lon, alt_m, FRAME_GLOBAL_RELATIVE_ALT_INT))
+        else:
+            angle_deg = float(rng.randint(20, 150) * rng.choice((-1, 1)))
+            items.append(
+                MissionItem(
+                    NAV_ARC_WAYPOINT, lat, lon, alt_m, FRAME_GLOBAL_RELATIVE_ALT_INT, param1=angle_deg
+                )
+            )
+    return items
 
 
 EXAMPLES: dict[str, list[MissionItem]] = {"circle": circle_mission(), "s-path": s_path_mission()}
