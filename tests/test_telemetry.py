@@ -330,6 +330,26 @@ def test_any_bytes_a_link_delivers_are_logged_and_never_replayed_as_frames(tmp_p
     assert len(decoded) == 2  # the MAVLink 1 heartbeat is decoded too
 
 
+def test_messages_of_unknown_ids_share_one_topic(tmp_path):
+    """Hostile frames carry any of 2^24 message ids: one channel each would grow the log
+    writer without end (the fuzz campaign saw 80 MB in 10^6 frames). They share one topic,
+    and the record keeps the id."""
+    reader = mavlink.MAVLink(None, 1, 1)
+    reader.robust_parsing = True
+    path = tmp_path / "unknown.mcap"
+    with TelemetryLog(path, source="unknown ids") as log:
+        for i, msgid in enumerate(range(60000, 60300)):
+            header = bytes([0xFD, 1, 0, 0, i % 256, 255, 190]) + msgid.to_bytes(3, "little") + b"\x07"
+            frame = header + b"\0\0"  # pymavlink cannot check the CRC of an id it lacks
+            msg = reader.parse_buffer(frame)[0]
+            assert msg.get_type() == f"UNKNOWN_{msgid}"
+            log.frame("gcs", "in", i + 1, frame, msg)
+        channels = len(log._channels)
+    assert channels == 2  # the frames' topic and one for every unknown id
+    records = [r for r in read_log(path).records if r.topic == "/mavlink/gcs/in/UNKNOWN"]
+    assert [r.decoded["mavpackettype"] for r in records] == [f"UNKNOWN_{i}" for i in range(60000, 60300)]
+
+
 def test_close_is_idempotent_and_writing_after_close_is_refused(tmp_path):
     path = tmp_path / "closed.mcap"
     mav = new_mav()

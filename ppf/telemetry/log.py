@@ -73,6 +73,7 @@ JSON_ENCODING = "json"
 LOCATION_FIX_SCHEMA_NAME = "foxglove.LocationFix"
 METADATA_NAME = "ppf"
 RAW = "raw"  # the sub-topic of bytes that are not a MAVLink 2 frame
+UNKNOWN = "UNKNOWN"  # the sub-topic of decoded messages of ids the dialect does not define
 
 # Small chunks bound both the memory a chunk holds and what one torn chunk costs; at the rates
 # ppf logs (a few hundred records/s) the flush interval, not this size, closes the chunks.
@@ -227,7 +228,8 @@ class TelemetryLog:
         if msg is not None:
             decoded = _decoded(msg)
             if decoded is not None:
-                records.append((mavlink_topic(link, direction, msg.get_type()), JSON_ENCODING, "", decoded))
+                name = _decoded_topic_name(msg.get_type())
+                records.append((mavlink_topic(link, direction, name), JSON_ENCODING, "", decoded))
         # Resolve every channel before writing, so a refused one leaves no half-logged frame.
         channel_ids = [self._channel(topic_, encoding, schema) for topic_, encoding, schema, _ in records]
         for channel_id, (_, _, _, data) in zip(channel_ids, records, strict=True):
@@ -560,6 +562,13 @@ def _frame_problem(raw: object) -> str | None:
 def _raw_record(data: object, reason: str) -> bytes:
     raw = bytes(data) if isinstance(data, (bytes, bytearray, memoryview)) else repr(data).encode()
     return _encode_json({"length": len(raw), "hex": raw.hex(), "reason": reason})
+
+
+def _decoded_topic_name(kind: str) -> str:
+    """The decoded record's topic name: the message's, but one ``UNKNOWN`` for every id the
+    dialect lacks (its record keeps the id). A channel per unknown id would let a stream of
+    hostile ids (24 bits of them) grow the writer's channel table without end."""
+    return UNKNOWN if kind.startswith("UNKNOWN_") else kind
 
 
 def _decoded(msg: Any) -> bytes | None:
