@@ -37,16 +37,24 @@ def _register_gcs(sub: argparse._SubParsersAction) -> None:
         "--baud", type=int, default=57600, help="serial baud rate (default %(default)s, a radio's)"
     )
     p.add_argument("--mission", metavar="FILE", help="open this .plan or WPL 110 file at start")
+    p.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="sign the link with this key file (ppf signing-key FILE) and drop unsigned frames",
+    )
     p.add_argument("--headless", action="store_true", help=argparse.SUPPRESS)  # benchmarks: no terminal
     p.set_defaults(handler=run_gcs)
 
 
 def run_gcs(args: argparse.Namespace) -> int:
+    from ppf.transport.signing import load_key
+
     from .app import GcsApp
     from .sources import LinkSource
 
     check_url(args.url)
-    source = LinkSource(args.url, baud=args.baud)
+    key = load_key(args.signing_key) if args.signing_key else None
+    source = LinkSource(args.url, baud=args.baud, signing_key=key)
     source.open()  # a port in use or a bad device: one line, before the screen takes over
     if source.error:
         raise ValueError(source.error)

@@ -92,6 +92,7 @@ class VehicleModel:
         self.gcs_ids = gcs_ids
         self.target: tuple[int, int] | None = None  # (sysid, compid) of the vehicle, from its heartbeat
         self.link = LinkStats()
+        self.drops = inbound.Drops()  # refused frames and impossible telemetry, per kind
         self.last_heartbeat_s: float | None = None
         self.vehicle_type = ""
         self.autopilot = mavlink.MAV_AUTOPILOT_INVALID  # from the heartbeat: whose mode numbers apply
@@ -144,10 +145,23 @@ class VehicleModel:
             return
         self.link.count(sender, seq)  # a message we cannot name still has its place in the sequence
         handler = getattr(self, f"_on_{kind.lower()}", None)
-        if handler is None or inbound.check(msg) is not None:  # unknown, or telemetry that cannot be true
+        if handler is None:
+            return
+        problem = inbound.check(msg)
+        if problem is not None:  # telemetry that cannot be true: dropped, said once a second
+            self._dropped(now_s, kind, f"{kind} ({problem})")
             return
         if self.target is None or sender == self.target or kind == "HEARTBEAT":
             handler(msg, now_s)
+
+    def refused(self, now_s: float, kind: str, length: int) -> None:
+        """A frame the link refused (bad CRC, unsigned, a replay, MAVLink 1 on a signed link)."""
+        self._dropped(now_s, kind, f"a {length}-byte frame: {kind}")
+
+    def _dropped(self, now_s: float, kind: str, reason: str) -> None:
+        line = self.drops.drop("vehicle", kind, reason, now_s)
+        if line is not None:
+            self.event(now_s, line, mavlink.MAV_SEVERITY_WARNING)
 
     def event(self, now_s: float, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         """The GCS's own event (an upload finished, a command refused), for the message list."""

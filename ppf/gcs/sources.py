@@ -27,7 +27,7 @@ from ppf.protocol.dialect import mavlink, parser
 from ppf.protocol.ids import GCS
 from ppf.protocol.missions import item_from_message
 from ppf.telemetry import LogContents
-from ppf.transport import Link, LinkError
+from ppf.transport import Link, LinkError, reject_kind
 
 from .model import VehicleModel
 from .session import GcsSession
@@ -39,8 +39,14 @@ TICK_S = 0.02  # the loop's longest sleep: 50 Hz
 class LinkSource:
     live = True
 
-    def __init__(self, url: str, clock: Callable[[], float] = time.monotonic, baud: int = 57600) -> None:
-        self.url, self.clock, self.baud = url, clock, baud
+    def __init__(
+        self,
+        url: str,
+        clock: Callable[[], float] = time.monotonic,
+        baud: int = 57600,
+        signing_key: bytes | None = None,
+    ) -> None:
+        self.url, self.clock, self.baud, self.signing_key = url, clock, baud, signing_key
         self.session = GcsSession()
         self.lock = threading.Lock()
         self.actions: list[Action] = []
@@ -60,6 +66,8 @@ class LinkSource:
         if self.link is None and self.error is None:
             try:
                 self.link = Link(self.url, *GCS, baud=self.baud)
+                if self.signing_key is not None:
+                    self.link.enable_signing(self.signing_key)
             except LinkError as exc:
                 self.error = str(exc)
                 self.session.model.event(self.now(), self.error, mavlink.MAV_SEVERITY_ERROR)
@@ -96,6 +104,8 @@ class LinkSource:
                 with self.lock:
                     model = self.session.model
                     model.link.bad = link.bad_frames
+                    for data, reason in link.pop_rejects():
+                        model.refused(now, reject_kind(reason), len(data))
                     if idle_reads == 3:
                         model.event(
                             now, f"link: nothing to read ({link.last_error or 'the peer closed?'})", 4

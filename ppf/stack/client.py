@@ -63,8 +63,11 @@ class GcsClient:
         url: str | Link,
         ids: tuple[int, int] = GCS,
         alive: Callable[[], None] = lambda: None,
+        signing_key: bytes | None = None,
     ) -> None:
         self.link = url if isinstance(url, Link) else Link(url, *ids)
+        if signing_key is not None:  # sign what we send, drop what is not signed with this key
+            self.link.enable_signing(signing_key)
         self.session = GcsSession()
         self.alive = alive  # raises if a process of the stack has died
         self.texts: list[str] = []  # every STATUSTEXT the vehicle sent, joined

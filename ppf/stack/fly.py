@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import secrets
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,6 +28,7 @@ from ppf.missions.geo import DEFAULT_HOME, Home
 from ppf.protocol.actuators import BACKENDS
 from ppf.protocol.modes import Mode
 from ppf.sitl.wind import parse_wind
+from ppf.transport.signing import KEY_BYTES, write_key
 
 from .client import CommandRefused, MissionRefused, Timeout
 from .launcher import Stack, StackError, StackSpec
@@ -49,6 +51,7 @@ class FlyOptions:
     backend: str = "sitl"  # the autopilot's actuator backend (lockstep whichever it is)
     serial_baud: int | None = None  # vehicle link over a baud-paced pty pair instead of UDP
     hil: bool = False  # the paper's semi-physical rig: 1 Hz control, GPS as 1 Hz NMEA over a pty
+    signing: bool = False  # every link MAVLink 2 signed with a fresh key (out/signing.key)
 
 
 @dataclass
@@ -99,6 +102,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="the paper's semi-physical configuration: 1 Hz control, GPS as 1 Hz NMEA over a 115200-baud pty",
     )
+    p.add_argument(
+        "--signing",
+        action="store_true",
+        help="sign every link (MAVLink 2 signing) with a fresh key for the run, kept as signing.key in its "
+        "log directory",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=run)
 
@@ -118,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
         out = Path(args.out) / f"{stamp}-{controller}"
         options = FlyOptions(
             mission, controller, args.duration, args.speedup, args.realtime, wind, out, args.json,
-            args.backend, args.serial, args.hil,
+            args.backend, args.serial, args.hil, args.signing,
         )  # fmt: skip
         result = fly(options)
         summary[controller] = result.metrics
@@ -139,9 +148,14 @@ def fly(o: FlyOptions) -> FlightResult:
     """Fly one mission with one controller on the full stack; raises FlyError with one line."""
     items, file_home = load_mission(o.mission)
     home = DEFAULT_HOME if file_home is None else file_home
+    key_file = None
+    if o.signing:  # a fresh key per run, for the run's processes and ground station only
+        o.out.mkdir(parents=True, exist_ok=True)
+        key_file = o.out / "signing.key"
+        write_key(key_file, secrets.token_bytes(KEY_BYTES))
     spec = StackSpec(
         o.out, _sitl_args(o, home), _autopilot_args(o), serial_baud=o.serial_baud,
-        nmea_baud=NMEA_BAUD if o.hil else None,
+        nmea_baud=NMEA_BAUD if o.hil else None, signing_key=key_file,
     )  # fmt: skip
     t_start = time.monotonic()
     try:

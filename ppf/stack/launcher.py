@@ -25,6 +25,7 @@ from typing import IO
 from ppf.protocol.ids import GCS
 from ppf.transport import free_udp_port
 from ppf.transport.ptypair import PtyPair
+from ppf.transport.signing import load_key
 
 from .client import GcsClient
 
@@ -57,6 +58,7 @@ class StackSpec:
     sitl_log: Path | None = None
     autopilot_log: Path | None = None
     state_dir: Path | None = None
+    signing_key: Path | None = None  # a key file (ppf signing-key): every link signed with it
 
 
 class Stack:
@@ -115,6 +117,8 @@ class Stack:
         )
         if self.nmea is not None:
             cmd += ["--nmea", self.nmea.paths[0], "--nmea-baud", str(self.spec.nmea_baud)]
+        if self.spec.signing_key is not None:
+            cmd += ["--signing-key", str(self.spec.signing_key)]
         return [*cmd, *self.spec.sitl_args, *extra]
 
     def autopilot_command(self, *extra: str) -> list[str]:
@@ -125,6 +129,9 @@ class Stack:
         )  # fmt: skip
         if self.nmea is not None:
             cmd += ["--gps-nmea", self.nmea.paths[1], "--gps-nmea-baud", str(self.spec.nmea_baud)]
+        if self.spec.signing_key is not None:
+            key = str(self.spec.signing_key)
+            cmd += ["--signing-key", key, "--vehicle-signing-key", key]
         return [*cmd, *self.spec.autopilot_args, *extra]
 
     def start(self, name: str, command: list[str]) -> subprocess.Popen:
@@ -173,5 +180,7 @@ class Stack:
     # ---- talking to it -----------------------------------------------------------------------
 
     def client(self, ids: tuple[int, int] = GCS) -> GcsClient:
-        """A ground station on the GCS link that stops waiting the moment a process dies."""
-        return GcsClient(self.gcs_url, ids, alive=self.check)
+        """A ground station on the GCS link that stops waiting the moment a process dies (signing
+        with the stack's key, if it has one)."""
+        key = load_key(self.spec.signing_key) if self.spec.signing_key is not None else None
+        return GcsClient(self.gcs_url, ids, alive=self.check, signing_key=key)

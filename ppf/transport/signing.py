@@ -115,8 +115,12 @@ class SigningMAVLink(mavlink.MAVLink):
         s.stream_timestamps = {}
         s.allow_unsigned_callback = self._unsigned
 
+    def decode(self, msgbuf: bytearray):
+        self.refusal = ""  # each frame's own reason: pymavlink asks _unsigned after a bad signature too
+        return super().decode(msgbuf)
+
     def _unsigned(self, mav, msg_id: int) -> bool:
-        self.refusal = "unsigned"
+        self.refusal = self.refusal or "unsigned"
         return False
 
     def check_signature(self, msgbuf: bytearray, srcSystem: int, srcComponent: int) -> bool:
