@@ -26,11 +26,14 @@ import pytest
 from fullstack import CIRCLE, TARGET, running_stack
 
 from ppf.missions.examples import example_path
+from ppf.protocol import topics
 from ppf.protocol.dialect import mavlink
 from ppf.protocol.ids import GCS
 from ppf.protocol.modes import Mode, custom_mode, set_mode_params
 from ppf.protocol.parameters import param_name
 from ppf.stack.client import GcsClient
+from ppf.stack.fly import FlyOptions, fly
+from ppf.telemetry import read_log
 from ppf.transport import Link
 from ppf.transport.signing import (
     KeyFileError,
@@ -364,3 +367,17 @@ def test_mavproxy_with_the_same_passphrase_flies_the_vehicle(tmp_path):
             mavproxy.wait_line("waypoint 1", after=mark)  # MISSION_CURRENT: on to the circle
         finally:
             mavproxy.close()
+
+
+def test_ppf_fly_signing_flies_bit_for_bit_as_unsigned(tmp_path):
+    """Signing changes who is heard, never what is flown: the same truth, tick for tick."""
+    truths = []
+    for signing in (False, True):
+        out = tmp_path / ("signed" if signing else "plain")
+        options = FlyOptions(example_path("circle"), duration_s=30.0, out=out, quiet=True, signing=signing)
+        result = fly(options)
+        sitl_log = next(p for p in result.logs if p.endswith("sitl.mcap"))
+        truths.append([r.data for r in read_log(sitl_log).records if r.topic == topics.SITL_TRUTH])
+    assert len(truths[0]) == 1500 and truths[0] == truths[1]  # 30 s at 50 Hz
+    key = tmp_path / "signed" / "signing.key"
+    assert load_key(key) and oct(os.stat(key).st_mode & 0o777) == "0o600"

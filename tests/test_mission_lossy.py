@@ -277,8 +277,8 @@ def test_the_gcs_ignores_an_acceptance_before_it_has_sent_its_last_item():
 
 def test_uploads_through_a_lossy_relay_to_a_real_autopilot(tmp_path):
     """A real ``ppf autopilot`` (no SITL: missions need none), its GCS link through a seeded
-    relay losing 30 % each way, ppf's own ground station uploading; then a loss-free download
-    reads back the last mission exactly."""
+    relay losing 30 % each way, ppf's own ground station uploading twice; then a loss-free
+    download reads back the last mission exactly."""
     rng = random.Random(2024)
     gcs_port = free_udp_port()
     decider = LossDecider(random.Random(2025), LOSS, LOSS)
@@ -289,12 +289,13 @@ def test_uploads_through_a_lossy_relay_to_a_real_autopilot(tmp_path):
         stack.start("autopilot", stack.autopilot_command())
         with GcsClient(f"udpin:127.0.0.1:{gcs_port}", alive=stack.check) as gcs:
             gcs.connect()
+            # 20-item uploads (~7 s each at this loss); the 200-item ones are the in-process
+            # tests' and the benchmark's (python -m ppf.benchmarks.lossy), a minute each here.
             for _ in range(2):
-                gcs.upload(random_mission(20, rng), timeout_s=60.0)
-            long = random_mission(200, rng)
-            gcs.upload(long, timeout_s=300.0)
+                last = random_mission(20, rng)
+                gcs.upload(last, timeout_s=60.0)
             relay.set_loss(0.0, 0.0)
-            assert gcs.download() == long
+            assert gcs.download() == last
         counts = relay.counts()
         assert relay.error is None
-    assert counts["up_dropped"] > 50 and counts["down_dropped"] > 50  # the loss was real
+    assert counts["up_dropped"] > 5 and counts["down_dropped"] > 5  # the loss was real

@@ -4,6 +4,10 @@ the processes' start-up, and the autopilot's latency in real-time mode.
 Targets: circle real-time factor ≥ 100 (wall from upload to the end), start-up (command
 to first heartbeat) ≤ 2 s, latency p99 (vehicle datagram read → actuator command sent,
 measured inside the autopilot and logged per step) ≤ 2 ms.
+
+Signing (issue 12): the same circle with every link signed (``ppf fly --signing``), and what
+signing costs one lockstep tick in-process: the SITL's bundle packed and parsed, the actuator
+command packed and parsed, signed and checked, beside the same unsigned (the anchor).
 """
 
 from __future__ import annotations
@@ -55,11 +59,42 @@ def udp_round_trip_us(n: int = 3000) -> float:
     return float(np.median(times) * 1e6)
 
 
+def signing_us_per_tick(ticks: int = 2000) -> tuple[float, float]:
+    """(unsigned, signed) µs for one tick's vehicle-link traffic, both ways, packed and parsed."""
+    from ppf.missions.geo import DEFAULT_HOME
+    from ppf.protocol import actuators
+    from ppf.protocol.ids import COMPANION, VEHICLE
+    from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
+    from ppf.sitl.vehicle import SitlVehicle
+    from ppf.transport.signing import SigningMAVLink, key_from_passphrase, timestamp_now
+
+    vehicle = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    bundle = vehicle.bundle()
+    command = actuators.encode("sitl", (0.1, 0.2, 0.5), lockstep=True)
+    results = []
+    for signed in (False, True):
+        ends = [SigningMAVLink(None, *ids) for ids in (VEHICLE, COMPANION, COMPANION, VEHICLE)]
+        if signed:
+            key, t0 = key_from_passphrase("bench"), timestamp_now(time.time())
+            for end in ends:
+                end.enable_signing(key, t0)
+        sitl_out, ap_in, ap_out, sitl_in = ends
+        t_start = time.perf_counter()
+        for _ in range(ticks):
+            ap_in.parse_buffer(b"".join(bytes(m.pack(sitl_out)) for m in bundle))
+            sitl_in.parse_buffer(b"".join(bytes(m.pack(ap_out)) for m in command))
+        results.append((time.perf_counter() - t_start) / ticks * 1e6)
+    return results[0], results[1]
+
+
 def run(quick: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         duration = 40.0 if quick else 400.0
         lockstep = fly(FlyOptions(example_path("circle"), duration_s=duration, wind=["1,2,0@200"],
                                   out=Path(tmp) / "lockstep", quiet=True))  # fmt: skip
+        signed_s = 10.0 if quick else duration
+        signed = fly(FlyOptions(example_path("circle"), duration_s=signed_s, wind=["1,2,0@200"],
+                                out=Path(tmp) / "signed", quiet=True, signing=True))  # fmt: skip
         realtime = fly(FlyOptions(example_path("circle"), duration_s=6.0 if quick else 30.0, realtime=True,
                                   out=Path(tmp) / "realtime", quiet=True))  # fmt: skip
         log = next(p for p in realtime.logs if p.endswith("autopilot.mcap"))
@@ -68,8 +103,12 @@ def run(quick: bool = False) -> dict:
         ]
         latency = np.array([x for x in latency if x is not None])
     rtt_us = udp_round_trip_us(500 if quick else 3000)
+    unsigned_us, signed_us = signing_us_per_tick(200 if quick else 2000)
     return {
         "circle_realtime_factor": duration / lockstep.wall_s,
+        "circle_signed_realtime_factor": signed_s / signed.wall_s,
+        "tick_link_unsigned_us": unsigned_us,  # the anchor for the next
+        "tick_link_signed_us": signed_us,
         # 50 Hz lockstep can go no faster than one round trip per tick, even with no work at all.
         "udp_round_trip_us": rtt_us,
         "lockstep_ceiling_realtime_factor": 0.02 / (rtt_us * 1e-6),
