@@ -8,8 +8,9 @@ log. What the messages mean is the caller's business.
 
 What a receiver gets is bounded and tagged:
 
-- at most ``max_batch`` datagrams (UDP) or messages (serial, TCP) per :meth:`Link.receive`, so
-  a flooded link cannot hold a loop away from its other links; the rest waits in the socket;
+- at most ``max_batch`` frames per :meth:`Link.receive`, messages and refused frames alike, so a
+  flooded link cannot hold a loop away from its other links; the rest waits in the socket (the
+  rest of a datagram over the budget is refused);
 - every message carries ``link_source``: the UDP address it came from (None on a serial line);
 - bytes that are not a usable frame (garbage, a failed CRC, a torn frame) are kept with their
   reason in :attr:`Link.rejects` for the caller to log and count (:meth:`Link.pop_rejects`);
@@ -33,7 +34,8 @@ from pymavlink import mavutil
 from .signing import SigningMAVLink, timestamp_now
 
 _MIN_FRAME = 8  # pymavlink's initial expected length: a MAVLink 1 header + CRC
-MAX_BATCH = 64  # datagrams or messages per receive(): a 50 Hz tick's bundle is one datagram
+MAX_BATCH = 64  # frames per receive(), usable or not: a 50 Hz tick's bundle is about six
+MAX_PEERS = 8  # a UDP server writes to at most this many senders (the latest)
 _URL = re.compile(r"^(udpin|udpout|udp|udpbcast|tcp|tcpin):([^:]*):(\d+)$")
 
 
@@ -52,6 +54,8 @@ def reject_kind(reason: str) -> str:
         return reason
     if reason == "Bad prefix":
         return "not a frame"
+    if reason == "over the frame budget":
+        return "flood"
     if reason.startswith("a torn frame"):
         return "torn frame"
     return "unparsable"
@@ -178,62 +182,94 @@ class Link:
             self.rejects.append((bytes(data), reason))
 
     def receive(self, max_batch: int = MAX_BATCH) -> list:
-        """The complete messages that have arrived, up to ``max_batch`` datagrams or messages
-        (never blocks). Unusable bytes go to :attr:`rejects`."""
+        """The complete messages that have arrived, at most ``max_batch`` frames (messages and
+        refused frames alike; never blocks). Unusable bytes go to :attr:`rejects`."""
         if isinstance(self.conn, mavutil.mavudp):
             return self._receive_datagrams(max_batch)
-        out = []
-        while len(out) < max_batch:
+        return self._receive_stream(max_batch)
+
+    def _receive_stream(self, budget: int) -> list:
+        """Serial and TCP: pymavlink's read loop without its ``post_message``, which keeps a copy
+        of every message per sender, type and instance (unbounded under hostile input)."""
+        conn, mav, out = self.conn, self.mav, []
+        while budget > 0:
             try:
-                msg = self.conn.recv_msg()
+                data = conn.recv(mav.bytes_needed())
+                msg = mav.parse_char(data)
             except (OSError, ValueError) as exc:  # a transport hiccup or a frame pymavlink chokes on
                 self.bad_frames += 1
                 self.last_error = str(exc)
                 break
             if msg is None:
-                break
-            if msg.get_type() == "BAD_DATA":
-                self._reject(msg.data, self.mav.refusal_of(msg.data, msg.reason))
+                if not data:
+                    break
                 continue
-            msg.link_source = None
-            out.append(msg)
+            budget -= 1
+            self._take(msg, None, out)
         return out
 
-    def _receive_datagrams(self, max_batch: int) -> list:
-        """UDP fast path: parse each whole datagram at once (a lockstep bundle is one), and keep
-        pymavlink's peer bookkeeping so its writes still reach the peers it has heard from."""
-        conn, out = self.conn, []
-        for _ in range(max_batch):
+    def _receive_datagrams(self, budget: int) -> list:
+        """UDP: parse each whole datagram on its own (a lockstep bundle is one). A sender becomes
+        one of pymavlink's peers (whom its writes reach) only once it has sent a usable frame."""
+        conn, mav, out = self.conn, self.mav, []
+        while budget > 0:
             try:
                 data, addr = conn.port.recvfrom(65535)
             except (BlockingIOError, InterruptedError):
                 break
             except ConnectionRefusedError:  # an ICMP error from an earlier send: the peer is not there yet
                 continue
-            if self.peer is not None and addr != self.peer:
+            foreign = self.peer is not None and addr != self.peer
+            if foreign:
                 self.foreign_datagrams += 1
-            elif conn.udp_server:
-                conn.clients.add(addr)
-                conn.clients_last_alive[addr] = time.time()
-            elif conn.broadcast:
-                conn.last_address = addr
-            mav = self.mav
             mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, _MIN_FRAME
+            taken = len(out)
             try:
-                msgs = mav.parse_buffer(data) or []
+                msg = mav.parse_char(data)
+                while msg is not None:
+                    budget -= 1
+                    self._take(msg, addr, out)
+                    if budget <= 0:
+                        break
+                    msg = mav.parse_char(b"")
             except Exception as exc:  # whatever pymavlink raises on a hostile datagram
                 self.last_error = str(exc)
                 self._reject(data, f"{type(exc).__name__}: {exc}")
+                budget -= 1
                 continue
-            if mav.buf_len() > 0:  # a frame never spans datagrams: a leftover is a torn frame
-                self._reject(mav.buf[mav.buf_index :], "a torn frame at the end of a datagram")
-            for msg in msgs:
-                if msg.get_type() == "BAD_DATA":
-                    self._reject(msg.data, mav.refusal_of(msg.data, msg.reason))
-                else:
-                    msg.link_source = addr
-                    out.append(msg)
+            if mav.buf_len() > 0:  # a frame never spans datagrams: a leftover is torn or unread
+                why = "over the frame budget" if budget <= 0 else "a torn frame at the end of a datagram"
+                self._reject(mav.buf[mav.buf_index :], why)
+            if len(out) > taken and not foreign:
+                self._heard_from(addr)
         return out
+
+    def _take(self, msg, addr, out: list) -> None:
+        """One parsed frame: a message for the caller, or a refusal. On a signed link a message of
+        an id the dialect lacks is refused too: pymavlink returns those before it checks a
+        signature (or a CRC: it cannot without the id's CRC_EXTRA)."""
+        if msg.get_type() == "BAD_DATA":
+            self._reject(msg.data, self.mav.refusal_of(msg.data, msg.reason))
+        elif self.signed and msg.get_msgId() < 0:
+            self._reject(msg.get_msgbuf(), "unsigned")
+        else:
+            msg.link_source = addr
+            out.append(msg)
+
+    def _heard_from(self, addr) -> None:
+        """pymavlink's peer bookkeeping for a sender of usable frames: a UDP server writes to every
+        peer it has (at most MAX_PEERS, the latest), a broadcast link to the last."""
+        conn = self.conn
+        if conn.udp_server:
+            conn.clients.discard(addr)
+            conn.clients.add(addr)
+            while len(conn.clients) > MAX_PEERS:
+                oldest = min(conn.clients, key=lambda a: conn.clients_last_alive.get(a, 0.0))
+                conn.clients.discard(oldest)
+                conn.clients_last_alive.pop(oldest, None)
+            conn.clients_last_alive[addr] = time.time()
+        elif conn.broadcast:
+            conn.last_address = addr
 
     def close(self) -> None:
         with contextlib.suppress(OSError):
