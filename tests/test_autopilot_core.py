@@ -325,15 +325,17 @@ def test_a_flight_controller_that_reboots_is_seen_on_its_own_clock_too():
     def attitude(t_ms: int):
         return _from_vehicle(mavlink.MAVLink_attitude_message(t_ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
 
-    assert ap.on_vehicle(attitude(60_000))  # a minute on: stepped
+    # A minute on (a link outage): believed once three samples say so, then stepped.
+    assert ap.on_vehicle(attitude(60_000)) == [] and ap.on_vehicle(attitude(60_020)) == []
+    assert ap.on_vehicle(attitude(60_040))
     # Back to 0.12 s and staying there: a reboot after three samples (60 ms at 50 Hz), not a
     # minute later; the first two are dropped.
     assert ap.on_vehicle(attitude(120)) == [] and ap.on_vehicle(attitude(140)) == []
     assert ap.on_vehicle(attitude(160))
     assert ap.vehicle.last_step_ms == 160
     texts = [text for _, text in ap.gcs.status]
-    assert any("vehicle time went back (60000 -> 120 ms)" in text for text in texts)
-    assert any("vehicle rebooted: its time went back (60000 -> 160 ms)" in text for text in texts)
+    assert any("vehicle time went back (60040 -> 120 ms)" in text for text in texts)
+    assert any("vehicle rebooted: its time went back (60040 -> 160 ms)" in text for text in texts)
 
 
 def test_one_stray_sample_from_the_past_changes_nothing():
@@ -350,6 +352,25 @@ def test_one_stray_sample_from_the_past_changes_nothing():
     assert ap.fc is fc and fc.internals() == state and ap.vehicle.last_step_ms == last
     assert _tick(ap, v) and ap.vehicle.last_step_ms == last + 20  # the old clock goes on
     assert not any("rebooted" in text for _, text in ap.gcs.status)
+
+
+def test_one_stray_sample_from_the_future_changes_nothing():
+    """A time far ahead (a forged or corrupted stamp) is not believed from one frame: the next
+    genuine ticks step as before, the position does not age into a GPS failsafe, no reboot."""
+    ap = Autopilot(options=AutopilotOptions(lockstep=True))
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    for _ in range(50):
+        _tick(ap, v)
+        v.advance()
+    last = ap.vehicle.last_step_ms
+    assert ap.on_vehicle(_from_vehicle(mavlink.MAVLink_system_time_message(0, 2**32 - 1))) == []
+    assert ap.state.time_ms == last
+    for k in range(1, 4):
+        assert _tick(ap, v) and ap.vehicle.last_step_ms == last + 20 * k
+        v.advance()
+    texts = " ".join(text for _, text in ap.gcs.status)
+    assert "rebooted" not in texts and "went back" not in texts and "GPS lost" not in texts
+    assert ap.drops.counts[("vehicle", "time jump")] == 1
 
 
 def test_the_vehicle_link_locks_onto_its_flight_controller():

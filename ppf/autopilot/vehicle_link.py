@@ -48,6 +48,11 @@ Say = Callable[[int, str], None]
 # Samples on a clock that went back before it is a reboot: a lockstep SITL re-sends its first
 # bundle every second, a Pixhawk sends ATTITUDE at the control rate, so this is 2 s or 60 ms.
 REBOOT_SAMPLES = 3
+# A vehicle time this far ahead of the last step is believed only once REBOOT_SAMPLES samples
+# agree (a link outage of a free-running vehicle); one stray far-future stamp would otherwise
+# make every genuine sample after it look like a reboot, and age the position into a failsafe.
+JUMP_MS = 10_000
+TIMED = ("SYSTEM_TIME", "ATTITUDE", "GLOBAL_POSITION_INT")  # the messages whose time_boot_ms steps
 
 
 @dataclass
@@ -81,6 +86,7 @@ class VehicleLink:
         self.peer: tuple[int, int] | None = None  # the flight controller's (sysid, compid)
         self.peer_source: object = None  # the address it speaks from (None on a serial line)
         self.behind: list[int] = []  # samples on a clock behind the last step (a reboot?)
+        self.ahead: list[int] = []  # samples more than JUMP_MS ahead of it (an outage, or a stray)
         self.options = options or AutopilotOptions()
         self.after_step = after_step  # the autopilot's bookkeeping after each control step
         self.command: Command = NEUTRAL  # the last command sent
@@ -147,6 +153,8 @@ class VehicleLink:
         if kind == "COMMAND_ACK":
             self._ack(msg)
             return []
+        if kind in TIMED and not self._believable(msg.time_boot_ms, now_s):
+            return []
         self.state.update(msg)
         if kind == "SYSTEM_TIME" and self.options.lockstep:
             return self._tick(msg.time_boot_ms)
@@ -174,6 +182,21 @@ class VehicleLink:
             self.say(ERROR, f"vehicle refused command {msg.command} (MAV_RESULT {msg.result}), {n} times")
 
     # ---- ticks and holds ---------------------------------------------------------------------------
+
+    def _believable(self, t_ms: int, now_s: float | None) -> bool:
+        """Whether a sample's time may be used: not more than JUMP_MS ahead of the last step,
+        unless REBOOT_SAMPLES samples (each at or after the one before) say the clock is there."""
+        if self.last_step_ms < 0 or t_ms <= self.last_step_ms + JUMP_MS:
+            self.ahead = []
+            return True
+        if self.ahead and t_ms < self.ahead[-1]:
+            self.ahead = []
+        self.ahead.append(t_ms)
+        if len(self.ahead) >= REBOOT_SAMPLES:
+            self.ahead = []
+            return True
+        self.drop("time jump", f"a sample {t_ms - self.last_step_ms} ms ahead of the last step", now_s)
+        return False
 
     def _rebooted(self, t_ms: int) -> bool:
         """A sample at ``t_ms``, behind the last step: True once the clock has stayed back for

@@ -20,15 +20,19 @@ the track as foxglove.LocationFix, both at 1/5 of the tick rate.
 The link has one autopilot. With ``udpout`` (the default) it is whoever speaks from the address
 the SITL sends to; on a listening or serial link, the first to send an actuator command. From
 then on only its frames are used; anyone else's are dropped and counted, so a stranger can
-neither steer the model nor change its streams. Every received frame is handled under one
-guard, and each kind of warning (a clamped command, a dropped frame) is printed at most once a
-second with its count. ``--signing-key`` signs the link and drops every unsigned frame.
+neither steer the model nor change its streams. An autopilot silent for 2 s that comes back
+from another address with the same ids (restarted) is taken there once it commands. A held
+lockstep tick is re-sent each second with a HEARTBEAT, by which a restarted autopilot locks on.
+Every received frame is handled under one guard, and each kind of warning (a clamped command,
+a dropped frame) is printed at most once a second with its count. ``--signing-key`` signs the
+link and drops every unsigned frame.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import re
 import selectors
 import signal
 import sys
@@ -53,6 +57,7 @@ from .sensors import SensorConfig
 from .vehicle import SitlVehicle, VehicleConfig
 
 RESEND_S = 1.0
+AUTOPILOT_LOST_S = 2.0  # silent this long, the autopilot may come back from another address
 ACTUATOR_MESSAGES = ("HIL_ACTUATOR_CONTROLS", "RC_CHANNELS_OVERRIDE", "SET_ACTUATOR_CONTROL_TARGET")
 ACTUATOR_COMMANDS = (mavlink.MAV_CMD_DO_SET_SERVO, mavlink.MAV_CMD_DO_SET_ACTUATOR)
 
@@ -262,6 +267,7 @@ class Loop:
         # The autopilot: (sysid, compid, address). With udpout, whoever speaks from the address
         # we send to; otherwise the first to command an actuator.
         self.autopilot: tuple | None = None
+        self.autopilot_heard_s = -math.inf  # wall time of its latest frame
 
     def request_stop(self, signum=None, frame=None) -> None:
         self.stopping = True
@@ -292,9 +298,9 @@ class Loop:
         self.report()
 
     def _drop(self, kind: str, reason: str) -> None:
-        line = self.drops.drop(topics.VEHICLE_LINK, kind, reason, time.monotonic())
+        line = self.drops.drop(topics.VEHICLE_LINK, kind, reason, time.monotonic())  # once a second per kind
         if line is not None:
-            self.vehicle.warnings.append(line)
+            self._say(line)
 
     def _from_autopilot(self, msg) -> bool:
         """Whether ``msg`` is the autopilot's; locks onto it (module docstring)."""
@@ -308,12 +314,19 @@ class Loop:
                     return False
             elif not _actuator(msg):
                 return True  # no autopilot yet: anyone may look (and set the wind)
-            self.autopilot = who
-            self.vehicle.warnings.append(f"autopilot: sysid {who[0]}, compid {who[1]}")
+            self.autopilot, self.autopilot_heard_s = who, time.monotonic()
+            self._say(f"autopilot: sysid {who[0]}, compid {who[1]}")
             return True
+        now = time.monotonic()
         if who != self.autopilot:
-            self._drop("stranger's", f"{msg.get_type()} from {who[0]}/{who[1]}, not the autopilot")
-            return False
+            silent = now - self.autopilot_heard_s > AUTOPILOT_LOST_S
+            if silent and who[:2] == self.autopilot[:2] and _actuator(msg):  # restarted elsewhere
+                self.autopilot = who
+                self._say(f"autopilot: sysid {who[0]}, compid {who[1]}, now at {who[2]}")
+            else:
+                self._drop("stranger's", f"{msg.get_type()} from {who[0]}/{who[1]}, not the autopilot")
+                return False
+        self.autopilot_heard_s = now
         return True
 
     def _handle(self, msg) -> None:
@@ -340,16 +353,21 @@ class Loop:
             self.answered = True  # a hardware backend's command set (ppf autopilot --lockstep)
 
     def report(self) -> None:
-        """The vehicle's warnings on stderr and in the log: each kind (the text before its first
-        colon) at most once a second, with how many there were."""
+        """The vehicle's warnings on stderr and in the log: each kind (its first word: PARAM_SET,
+        HIL_ACTUATOR_CONTROLS, ground, ...) at most once a second, with how many there were."""
         now = time.monotonic()
         for text in self.vehicle.warnings:
-            n = self.said.count(("sitl", text.split(":", 1)[0]), now)
-            if self.log is not None:
+            if self.log is not None:  # the log keeps every one
                 self.log.json(topics.SITL_EVENTS, self.t_ns(), {"text": text})
+            n = self.said.count(("sitl", re.split(r"[\s:]", text, maxsplit=1)[0][:32]), now)
             if n is not None:
                 print(f"ppf sitl: {text}" + (f" ({n} like it so far)" if n > 1 else ""), file=sys.stderr)
         self.vehicle.warnings.clear()
+
+    def _say(self, text: str) -> None:
+        if self.log is not None:
+            self.log.json(topics.SITL_EVENTS, self.t_ns(), {"text": text})
+        print(f"ppf sitl: {text}", file=sys.stderr)
 
     def send_nmea(self) -> None:
         nmea, v = self.options.nmea, self.vehicle
@@ -410,7 +428,10 @@ class Loop:
                 if not self.answered and time.monotonic() >= resend_at:
                     if self.options.nmea is not None and self.options.nmea.last_text:
                         self.options.nmea.repeat()  # a reader that opened late gets this tick's fix
-                    self.send(bundle)
+                    # With a HEARTBEAT each time: an autopilot that started meanwhile locks on
+                    # to its flight controller by the heartbeat (a held tick has at most one).
+                    beat = [] if bundle[0].get_type() == "HEARTBEAT" else [v.heartbeat()]
+                    self.send([*beat, *bundle])
                     resend_at = time.monotonic() + RESEND_S
             if self.stopping:
                 break
