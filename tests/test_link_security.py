@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+import select
 import shutil
+import socket
 import subprocess
 import sys
 import threading
@@ -25,16 +27,18 @@ from pathlib import Path
 import pytest
 from fullstack import CIRCLE, TARGET, running_stack
 
+from ppf.gcs.transfer import MissionUpload
 from ppf.missions.examples import example_path
 from ppf.protocol import topics
-from ppf.protocol.dialect import mavlink
+from ppf.protocol.dialect import mavlink, parser
 from ppf.protocol.ids import GCS
 from ppf.protocol.modes import Mode, custom_mode, set_mode_params
 from ppf.protocol.parameters import param_name
 from ppf.stack.client import GcsClient
 from ppf.stack.fly import FlyOptions, fly
 from ppf.telemetry import read_log
-from ppf.transport import Link
+from ppf.transport import Link, free_udp_port, reject_kind
+from ppf.transport.link import MAX_BATCH
 from ppf.transport.signing import (
     KeyFileError,
     SigningMAVLink,
@@ -228,6 +232,14 @@ def test_a_key_file_others_can_read_is_refused_in_one_line(tmp_path):
         )
         lines = run.stderr.strip().splitlines()
         assert run.returncode != 0 and len(lines) == 1 and "chmod 600" in lines[0], run.stderr
+    # One file for both of the autopilot's links would have SETUP_SIGNING change both: refused.
+    os.chmod(key_file, 0o600)
+    both = ["--signing-key", str(key_file), "--vehicle-signing-key", str(key_file)]
+    run = subprocess.run(
+        [sys.executable, "-m", "ppf", "autopilot", *both], capture_output=True, text=True, timeout=60
+    )
+    lines = run.stderr.strip().splitlines()
+    assert run.returncode != 0 and len(lines) == 1 and "a file of its own" in lines[0], run.stderr
 
 
 def test_the_key_from_a_passphrase_is_mavproxys():
@@ -379,5 +391,103 @@ def test_ppf_fly_signing_flies_bit_for_bit_as_unsigned(tmp_path):
         sitl_log = next(p for p in result.logs if p.endswith("sitl.mcap"))
         truths.append([r.data for r in read_log(sitl_log).records if r.topic == topics.SITL_TRUTH])
     assert len(truths[0]) == 1500 and truths[0] == truths[1]  # 30 s at 50 Hz
-    key = tmp_path / "signed" / "signing.key"
-    assert load_key(key) and oct(os.stat(key).st_mode & 0o777) == "0o600"
+    for name in ("signing.key", "vehicle-signing.key"):  # one key per link, owner-only
+        key = tmp_path / "signed" / name
+        assert load_key(key) and oct(os.stat(key).st_mode & 0o777) == "0o600"
+    assert load_key(tmp_path / "signed" / "signing.key") != load_key(
+        tmp_path / "signed" / "vehicle-signing.key"
+    )
+
+
+def test_a_restarted_autopilot_locks_onto_the_waiting_sitl_again(tmp_path):
+    """A lockstep SITL holds its tick when the autopilot dies and re-sends it each second, with a
+    HEARTBEAT: the new autopilot locks onto its flight controller by it, and the flight goes on."""
+    with running_stack(tmp_path, ("--speedup", "1")) as s, s.client() as gcs:
+        gcs.connect()
+        gcs.wait_sim_time(2.0)
+        s.kill("autopilot")
+        held_ms = gcs.sim_time_ms
+        s.start("autopilot", s.autopilot_command())
+        said = len(gcs.texts)
+        gcs.wait_text("vehicle link: flight controller 1/1", after=said)
+        gcs.wait_sim_time(held_ms / 1000.0 + 3.0)  # lockstep goes on
+
+
+def _udp_pair() -> tuple[Link, socket.socket, tuple[str, int]]:
+    port = free_udp_port()
+    link = Link(f"udpin:127.0.0.1:{port}", *TARGET)
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sender.bind(("127.0.0.1", 0))
+    return link, sender, ("127.0.0.1", port)
+
+
+def _drain(link: Link, expect: int) -> list:
+    """Receive until ``expect`` messages or refusals have come (or nothing more does)."""
+    got: list = []
+    for _ in range(1000):
+        batch = link.receive()
+        got += batch + link.pop_rejects()
+        if len(got) >= expect:
+            break
+        select.select([link.fileno()], [], [], 0.05)
+    return got
+
+
+def test_a_link_reads_at_most_a_budget_of_frames_a_turn():
+    """A datagram packed with frames (a flood in one) is read up to MAX_BATCH frames; the rest
+    of it is refused as a flood, and a sender of nothing usable is not made a peer."""
+    link, sender, address = _udp_pair()
+    try:
+        mav = parser(*GCS)
+        beat = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_GCS, 8, 0, 0, 4, 3)
+        packed = b"".join(bytes(beat.pack(mav)) for _ in range(60_000 // 21))
+        sender.sendto(b"\xff" * 100, address)  # garbage first: no frame, no peer
+        sender.sendto(packed, address)
+        select.select([link.fileno()], [], [], 5.0)
+        got: list = []
+        for _ in range(100):
+            got += link.receive()
+            if got:
+                break
+            select.select([link.fileno()], [], [], 0.05)
+        rejects = link.pop_rejects()
+        assert len(got) + len(rejects) - 1 == MAX_BATCH  # frames and refusals share the budget
+        assert len(got) >= MAX_BATCH - 2
+        assert [reject_kind(r) for _, r in rejects][-1] == "flood"
+        assert link.conn.clients == {sender.getsockname()}  # the heartbeats' sender only
+    finally:
+        link.close()
+        sender.close()
+
+
+def test_on_a_signed_link_a_message_of_an_unknown_id_is_refused():
+    """pymavlink returns a message of an id it lacks before it checks a signature or a CRC: on a
+    signed link that is a frame nobody can vouch for."""
+    link, sender, address = _udp_pair()
+    try:
+        link.enable_signing(key_from_passphrase("k"))
+        unknown = bytes([0xFD, 1, 0, 0, 0, 255, 190]) + (703710).to_bytes(3, "little") + b"\x07\0\0"
+        sender.sendto(unknown, address)
+        got = _drain(link, 1)
+        assert [type(g) for g in got] == [tuple] and got[0][1] == "unsigned"
+    finally:
+        link.close()
+        sender.close()
+
+
+def test_a_strangers_refusal_does_not_end_our_upload():
+    """The vehicle answers a stranger's MISSION_COUNT with DENIED to the stranger; on a shared
+    radio our ground station hears it, and must not take it for the end of its own upload."""
+    up = MissionUpload(CIRCLE, TARGET)
+    vehicle = parser(*TARGET)
+    reader = parser()
+
+    def heard(msg):
+        return reader.parse_buffer(bytes(msg.pack(vehicle)))[0]
+
+    up.start(0.0)
+    denied = mavlink.MAVLink_mission_ack_message(*STRANGER, mavlink.MAV_MISSION_DENIED, 0)
+    assert up.handle(heard(denied), 0.1) == [] and not up.done
+    request = mavlink.MAVLink_mission_request_int_message(*GCS, 0, 0)
+    assert up.handle(heard(request), 0.2)  # our own request is answered
+    assert not up.done

@@ -173,6 +173,15 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--gps-nmea-rate: must be > 0 and at most 50 Hz, got {args.gps_nmea_rate!r}")
     if args.vehicle_sysid is not None and not 1 <= args.vehicle_sysid <= 255:
         raise ValueError(f"--vehicle-sysid: 1..255, got {args.vehicle_sysid}")
+    if (
+        args.signing_key
+        and args.vehicle_signing_key
+        and Path(args.signing_key).resolve() == Path(args.vehicle_signing_key).resolve()
+    ):
+        raise ValueError(
+            "--vehicle-signing-key: give it a file of its own (a SETUP_SIGNING from the ground "
+            "station rewrites the --signing-key file, which would change the vehicle link's key too)"
+        )
     gcs_key = load_key(args.signing_key) if args.signing_key else None
     vehicle_key = load_key(args.vehicle_signing_key) if args.vehicle_signing_key else None
     missions = MissionServer(state / "mission.json")
@@ -344,6 +353,9 @@ class Loop:
         if now >= self.next_param_save_s:
             self.next_param_save_s = now + 1.0
             ap.params.flush()
+            for note in ap.params.warnings:  # a save that failed: said now, tried again next second
+                ap.gcs.say(WARNING, note)
+            ap.params.warnings.clear()
         while ap.gcs.new_keys:
             key, timestamp = ap.gcs.new_keys.pop(0)
             self.links.gcs.enable_signing(key, timestamp)

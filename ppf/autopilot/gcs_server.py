@@ -153,7 +153,10 @@ class GcsServer:
             return []
         kind = msg.get_type()
         own = self.fc.config.is_own_gcs(msg.get_srcSystem())
-        if own and self.watch.heard_gcs(now_s) and self.held_for_gcs:  # back: the mode it left
+        # The GCS-loss failsafe counts the own ground station's heartbeats only (as ArduPilot's
+        # and PX4's): a stream of anything else is no sign that an operator is there.
+        heard = own and kind == "HEARTBEAT" and self.watch.heard_gcs(now_s)
+        if heard and self.held_for_gcs:  # back: the mode it left
             self.held_for_gcs = False
             self._try(self.set_mode, Mode.AUTO)
         self._link_events()
@@ -193,6 +196,8 @@ class GcsServer:
         self.drop("stranger's write", f"{kind} from sysid {src[0]} (GCS_SYSID {allowed})", now_s)
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             return [mavlink.MAVLink_command_ack_message(msg.command, mavlink.MAV_RESULT_DENIED, 0, 0, *src)]
+        if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            return []  # no transfer of theirs to answer (their MISSION_COUNT was refused)
         if kind in MISSION_WRITES:
             mission_type = getattr(msg, "mission_type", 0)
             return [mavlink.MAVLink_mission_ack_message(*src, mavlink.MAV_MISSION_DENIED, mission_type)]

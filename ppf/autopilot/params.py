@@ -128,6 +128,7 @@ class Parameters:
         self.path = path
         self.warnings: list[str] = []
         self.unsaved = False  # values set since the file was written
+        self.save_failed = False  # the last save failed (said once until one succeeds)
         if path is not None and path.exists():
             self._load(path)
 
@@ -152,8 +153,8 @@ class Parameters:
         """Save the values if any changed since the last save (the process calls this at most
         once a second, and on the way out: a PARAM_SET flood must not become a disk flood)."""
         if self.unsaved:
-            self.unsaved = False
-            self.save()
+            failing = self.save_failed
+            self.unsaved = not self.save(quiet=failing)  # tried again at the next flush
 
     def _checked(self, name: str, value: float) -> FlightConfig:
         schema = SCHEMA_BY_NAME.get(name)
@@ -173,16 +174,23 @@ class Parameters:
         self.config = self._checked(name, value)
         return self.config
 
-    def save(self) -> None:
+    def save(self, quiet: bool = False) -> bool:
+        """Write the values (atomically); whether they are on disk. A failure is a warning, once
+        for a run of failures (``quiet``: already said)."""
         if self.path is None:
-            return
+            return True
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             tmp = self.path.with_suffix(".tmp")
             tmp.write_text(json.dumps({n: self.value(n) for n in self.names}, indent=1), encoding="utf-8")
             os.replace(tmp, self.path)  # atomic: a crash leaves the old file or the new one
         except OSError as exc:  # the value is in force; only the copy on disk is stale
-            self.warnings.append(f"parameters not saved to {self.path}: {exc}")
+            if not quiet:
+                self.warnings.append(f"parameters not saved to {self.path}: {exc} (trying again each second)")
+            self.save_failed = True
+            return False
+        self.save_failed = False
+        return True
 
     def _load(self, path: Path) -> None:
         try:

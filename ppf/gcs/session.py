@@ -140,7 +140,7 @@ class GcsSession:
     def _command_ack(self, msg, now_s: float) -> None:
         pending = self.commands.get(msg.command)
         target = (getattr(msg, "target_system", 0), getattr(msg, "target_component", 0))
-        if pending is None or target not in ((0, 0), GCS):
+        if pending is None or target not in ((0, 0), self.model.gcs_ids):
             return  # not for us, or not something we are waiting for
         if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
             pending.sent_s = now_s  # still working on it: a final answer follows
@@ -304,7 +304,7 @@ class GcsSession:
             return self._fail(now_s, "upload: no mission open")
         if self.transfer_progress is not None:
             return self._fail(now_s, "upload: wait for the transfer in progress")
-        self.upload = MissionUpload(self.items, self.target)
+        self.upload = MissionUpload(self.items, self.target, self.model.gcs_ids)
         self._unreported["upload"] = True
         self.status = f"uploading {len(self.items)} items…"
         return self.upload.start(now_s)
@@ -312,7 +312,7 @@ class GcsSession:
     def start_download(self, now_s: float) -> list:
         if self.transfer_progress is not None:
             return self._fail(now_s, "download: wait for the transfer in progress")
-        self.download = MissionDownload(self.target)
+        self.download = MissionDownload(self.target, self.model.gcs_ids)
         self._unreported["download"] = True
         self.status = "downloading…"
         return self.download.start(now_s)

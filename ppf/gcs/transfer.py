@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 from ppf.missions.model import MissionItem
 from ppf.protocol.dialect import mavlink
-from ppf.protocol.ids import VEHICLE
+from ppf.protocol.ids import GCS, VEHICLE
 from ppf.protocol.missions import MISSION, item_from_message, item_message, result_name
 
 TIMEOUT_S = 1.5  # a wait for an answer, before the last message goes again
@@ -28,8 +28,8 @@ RETRIES = 5
 
 
 class _Transfer:
-    def __init__(self, target: tuple[int, int]) -> None:
-        self.target = target
+    def __init__(self, target: tuple[int, int], me: tuple[int, int] = GCS) -> None:
+        self.target, self.me = target, me
         self.done = False
         self.error: str | None = None
         self.deadline_s = 0.0
@@ -38,7 +38,12 @@ class _Transfer:
         self.last: list = []
 
     def _from_target(self, msg) -> bool:
-        return (msg.get_srcSystem(), msg.get_srcComponent()) == self.target
+        """From the vehicle, and for us: an answer the vehicle sends another ground station (a
+        stranger's refused write, heard on a shared radio) is not an answer to ours."""
+        if (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
+            return False
+        to = (getattr(msg, "target_system", 0), getattr(msg, "target_component", 0))
+        return to[0] in (0, self.me[0]) and to[1] in (0, self.me[1])
 
     def _fail(self, text: str) -> list:
         self.done, self.error = True, text
@@ -58,8 +63,10 @@ class _Transfer:
 class MissionUpload(_Transfer):
     """Upload ``items`` to ``target`` = (sysid, compid). Check :attr:`done` and :attr:`error`."""
 
-    def __init__(self, items: Sequence[MissionItem], target: tuple[int, int] = VEHICLE) -> None:
-        super().__init__(target)
+    def __init__(
+        self, items: Sequence[MissionItem], target: tuple[int, int] = VEHICLE, me: tuple[int, int] = GCS
+    ) -> None:
+        super().__init__(target, me)
         self.items = list(items)
         self.sent: set[int] = set()
 
@@ -102,8 +109,8 @@ class MissionUpload(_Transfer):
 class MissionDownload(_Transfer):
     """Download the mission from ``target``; :attr:`items` when :attr:`done` without error."""
 
-    def __init__(self, target: tuple[int, int] = VEHICLE) -> None:
-        super().__init__(target)
+    def __init__(self, target: tuple[int, int] = VEHICLE, me: tuple[int, int] = GCS) -> None:
+        super().__init__(target, me)
         self.count: int | None = None
         self.items: list[MissionItem] = []
         self.current = 0

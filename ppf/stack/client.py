@@ -23,6 +23,7 @@ import select
 import time
 from collections.abc import Callable, Sequence
 
+from ppf.gcs.model import VehicleModel
 from ppf.gcs.session import GcsSession
 from ppf.missions.model import MissionItem
 from ppf.protocol.dialect import enum_name, mavlink
@@ -68,7 +69,7 @@ class GcsClient:
         self.link = url if isinstance(url, Link) else Link(url, *ids)
         if signing_key is not None:  # sign what we send, drop what is not signed with this key
             self.link.enable_signing(signing_key)
-        self.session = GcsSession()
+        self.session = GcsSession(VehicleModel(ids))
         self.alive = alive  # raises if a process of the stack has died
         self.texts: list[str] = []  # every STATUSTEXT the vehicle sent, joined
         self.sim_time_ms = -1  # the vehicle's clock in its latest SYSTEM_TIME

@@ -51,7 +51,7 @@ class FlyOptions:
     backend: str = "sitl"  # the autopilot's actuator backend (lockstep whichever it is)
     serial_baud: int | None = None  # vehicle link over a baud-paced pty pair instead of UDP
     hil: bool = False  # the paper's semi-physical rig: 1 Hz control, GPS as 1 Hz NMEA over a pty
-    signing: bool = False  # every link MAVLink 2 signed with a fresh key (out/signing.key)
+    signing: bool = False  # every link MAVLink 2 signed: fresh keys, out/signing.key for the GCS link
 
 
 @dataclass
@@ -105,8 +105,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--signing",
         action="store_true",
-        help="sign every link (MAVLink 2 signing) with a fresh key for the run, kept as signing.key in its "
-        "log directory",
+        help="sign every link (MAVLink 2 signing) with fresh keys for the run: signing.key (the GCS link) "
+        "and vehicle-signing.key in its log directory",
     )
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(handler=run)

@@ -15,6 +15,7 @@ Used by ``ppf fly``, the tests that run the stack, and the benchmarks.
 from __future__ import annotations
 
 import contextlib
+import secrets
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -25,7 +26,7 @@ from typing import IO
 from ppf.protocol.ids import GCS
 from ppf.transport import free_udp_port
 from ppf.transport.ptypair import PtyPair
-from ppf.transport.signing import load_key
+from ppf.transport.signing import KEY_BYTES, load_key, write_key
 
 from .client import GcsClient
 
@@ -58,7 +59,8 @@ class StackSpec:
     sitl_log: Path | None = None
     autopilot_log: Path | None = None
     state_dir: Path | None = None
-    signing_key: Path | None = None  # a key file (ppf signing-key): every link signed with it
+    signing_key: Path | None = None  # the GCS link's key file (ppf signing-key); the vehicle link
+    # then gets a fresh key of its own (vehicle-signing.key in ``out``), the SITL's too
 
 
 class Stack:
@@ -73,6 +75,7 @@ class Stack:
         self.output = out / "processes.log"
         self.gcs_port = spec.gcs_port or free_udp_port()
         self.procs: dict[str, subprocess.Popen] = {}
+        self.vehicle_key: Path | None = None  # the vehicle link's key file, when signing
         self.cable: PtyPair | None = None  # the vehicle link's pty pair (unplug/plug), if serial
         self.nmea: PtyPair | None = None
         self._exit = contextlib.ExitStack()
@@ -100,6 +103,9 @@ class Stack:
             if spec.nmea_baud is not None:
                 self.nmea = self._exit.enter_context(PtyPair(spec.nmea_baud))
             self._out = self._exit.enter_context(open(self.output, "ab"))
+            if spec.signing_key is not None:
+                self.vehicle_key = spec.out / "vehicle-signing.key"
+                write_key(self.vehicle_key, secrets.token_bytes(KEY_BYTES))
         except BaseException:
             self._exit.close()
             raise
@@ -117,8 +123,8 @@ class Stack:
         )
         if self.nmea is not None:
             cmd += ["--nmea", self.nmea.paths[0], "--nmea-baud", str(self.spec.nmea_baud)]
-        if self.spec.signing_key is not None:
-            cmd += ["--signing-key", str(self.spec.signing_key)]
+        if self.vehicle_key is not None:
+            cmd += ["--signing-key", str(self.vehicle_key)]
         return [*cmd, *self.spec.sitl_args, *extra]
 
     def autopilot_command(self, *extra: str) -> list[str]:
@@ -129,9 +135,13 @@ class Stack:
         )  # fmt: skip
         if self.nmea is not None:
             cmd += ["--gps-nmea", self.nmea.paths[1], "--gps-nmea-baud", str(self.spec.nmea_baud)]
-        if self.spec.signing_key is not None:
-            key = str(self.spec.signing_key)
-            cmd += ["--signing-key", key, "--vehicle-signing-key", key]
+        if self.spec.signing_key is not None and self.vehicle_key is not None:
+            cmd += [
+                "--signing-key",
+                str(self.spec.signing_key),
+                "--vehicle-signing-key",
+                str(self.vehicle_key),
+            ]
         return [*cmd, *self.spec.autopilot_args, *extra]
 
     def start(self, name: str, command: list[str]) -> subprocess.Popen:
