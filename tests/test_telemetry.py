@@ -20,7 +20,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from ppf.protocol.dialect import mavlink
-from ppf.telemetry.log import TelemetryLog, mavlink_frames, read_log
+from ppf.telemetry.log import _CHUNK_SIZE_BYTES, TelemetryLog, mavlink_frames, read_log
 
 ROOT = Path(__file__).resolve().parents[1]
 NS = 1_000_000_000
@@ -391,16 +391,17 @@ def test_flush_happens_after_the_interval_of_wall_time(tmp_path):
         clock.t_s = 0.9
         log.json("/tick", 11, {"i": 11})
         assert len(read_log(path).records) == 11
-        # A frozen clock still cannot build a big chunk: chunks close at 64 KiB, so only the
+        # A frozen clock still cannot build a big chunk: chunks close at 1 MiB, so only the
         # open chunk and the file object's 8 KiB buffer are missing from the file. (Random
-        # padding, or zstd would shrink the closed chunks to nothing.)
-        for i in range(12, 400):
+        # padding, or zstd would shrink the closed chunks to nothing.) Each record is ~420 B.
+        n = 4000
+        for i in range(12, n):
             log.json("/tick", i, {"i": i, "pad": os.urandom(200).hex()})
-        missing = 400 - len(read_log(path).records)
-        assert 0 < missing <= (64 + 8) * 1024 // 400 + 1
+        missing = n - len(read_log(path).records)
+        assert 0 < missing <= (_CHUNK_SIZE_BYTES + 8 * 1024) // 400 + 1
     finally:
         log.close()
-    assert [r.decoded["i"] for r in read_log(path).records] == list(range(400))
+    assert [r.decoded["i"] for r in read_log(path).records] == list(range(n))
 
 
 def test_a_log_cut_at_any_byte_reads_as_a_prefix_without_raising(tmp_path):

@@ -75,9 +75,12 @@ METADATA_NAME = "ppf"
 RAW = "raw"  # the sub-topic of bytes that are not a MAVLink 2 frame
 UNKNOWN = "UNKNOWN"  # the sub-topic of decoded messages of ids the dialect does not define
 
-# Small chunks bound both the memory a chunk holds and what one torn chunk costs; at the rates
-# ppf logs (a few hundred records/s) the flush interval, not this size, closes the chunks.
-_CHUNK_SIZE_BYTES = 64 * 1024
+# At the rates ppf logs in flight (a few hundred records/s) the flush interval, not this size,
+# closes the chunks. Under a flood (10^5 records/s from a fuzzed link) the size does: the writer
+# keeps every chunk's index, with a message index offset per channel, until the file is closed,
+# and 64 KiB chunks grew a fuzzed autopilot by ~40 MB in 10^6 frames. 1 MiB keeps that to the
+# flush interval's count; a torn chunk still costs at most 0.5 s.
+_CHUNK_SIZE_BYTES = 1024 * 1024
 # A corrupt length field must not make the recovery scan allocate gigabytes (mcap issue #1220).
 _RECORD_SIZE_LIMIT_BYTES = 256 * 1024 * 1024
 _MAX_STAMP_NS = 2**64 - 1
