@@ -1332,6 +1332,14 @@ def run_campaign(
         )
 
 
+# A UDP server answers a sender once it has sent a usable frame: a GCS-type heartbeat from a
+# third system makes the harness a peer of ppf gcs's udpin socket without posing as anyone real.
+_HELLO = bytes(
+    mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE, 3
+    ).pack(parser(254, 190))
+)
+
 _PEERS = {"autopilot-gcs": GCS, "autopilot-vehicle": VEHICLE, "sitl": COMPANION, "gcs": VEHICLE}
 
 
@@ -1361,8 +1369,8 @@ def _campaign(target, n_frames, seed, rate, kinds, out, mission, speedup, keep_g
         segments.append(_Segment(seg_out, rig))
         progress(f"{target}: starting the stack in {seg_out}")
         rig.start()
-        if target == "gcs":  # be a peer of its udpin socket (it answers every peer), then hear it
-            sock.sendto(b"\0", rig.address)
+        if target == "gcs":  # be a peer of its udpin socket (_HELLO), then hear it
+            sock.sendto(_HELLO, rig.address)
             _until(lambda: listener.gcs_heartbeats, 60, "ppf gcs's heartbeat", rig._alive)
         segments[-1].started_s = time.monotonic()
         return segments[-1]
@@ -1585,7 +1593,7 @@ def replay_frames(
         rigs.append(rig)
         rig.start()
         if target == "gcs":
-            sock.sendto(b"\0", rig.address)
+            sock.sendto(_HELLO, rig.address)
         return rig
 
     def settle(rig: Rig) -> list[tuple[str, int]]:
