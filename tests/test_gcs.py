@@ -14,7 +14,7 @@ import pytest
 
 from ppf.autopilot.core import Autopilot
 from ppf.gcs.canvas import BrailleCanvas
-from ppf.gcs.model import VehicleModel
+from ppf.gcs.model import MAX_SENDERS, VehicleModel
 from ppf.gcs.paramfile import read_params
 from ppf.gcs.session import GcsSession
 from ppf.missions.examples import example_path
@@ -86,6 +86,18 @@ def test_chunked_statustext_is_joined_as_utf8():
     for msg in (lost[0], lost[2]):  # the middle chunk lost: both parts shown, marked
         model.handle(_wire(msg, VEHICLE), 1.0)
     assert [m.text.count("[...]") for m in list(model.messages)[1:]] == [1, 1]
+
+
+def test_made_up_senders_do_not_grow_the_loss_bookkeeping():
+    """Every frame of a hostile stream may claim another (sysid, compid): the loss figure follows
+    at most MAX_SENDERS of them, and still counts every frame."""
+    model = VehicleModel()
+    for sysid in range(1, 200):
+        for compid in (1, 2, 3):
+            sender = mavlink.MAVLink(None, sysid, compid)
+            raw = bytes(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(sender))
+            model.handle(mavlink.MAVLink(None, 0, 0).parse_buffer(raw)[0], 0.0)
+    assert len(model.link.last_seq) == MAX_SENDERS and model.link.received == 199 * 3
 
 
 def test_unnamed_messages_keep_their_place_in_the_sequence_and_nan_is_not_plotted():

@@ -63,6 +63,9 @@ class Param:
     type: int
 
 
+MAX_SENDERS = 32  # senders whose sequence numbers are followed for the loss figure
+
+
 @dataclass
 class LinkStats:
     received: int = 0
@@ -71,13 +74,15 @@ class LinkStats:
     last_seq: dict[tuple[int, int], int] = field(default_factory=dict)
 
     def count(self, sender: tuple[int, int], seq: int) -> None:
+        self.received += 1
         last = self.last_seq.get(sender)
         if last is not None:
             gap = (seq - last - 1) % 256
             if gap < 128:  # a larger jump is a restart or reordering, not 128+ lost frames
                 self.lost += gap
+        elif len(self.last_seq) >= MAX_SENDERS:
+            return  # a stream of made-up sender ids must not grow this without end
         self.last_seq[sender] = seq
-        self.received += 1
 
     @property
     def loss_percent(self) -> float:
