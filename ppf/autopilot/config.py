@@ -127,9 +127,13 @@ class FlightConfig:
     def dt_s(self) -> float:
         return 1.0 / self.control_rate_hz
 
+    @property
+    def gcs_sysids(self) -> range:
+        """The ground stations the vehicle obeys: GCS_SYSID..GCS_SYSID_HI (a HI below it: just it)."""
+        return range(self.gcs_sysid_min, max(self.gcs_sysid_min, self.gcs_sysid_max) + 1)
+
     def is_own_gcs(self, sysid: int) -> bool:
-        """A ground station the vehicle obeys (GCS_SYSID..GCS_SYSID_HI; a HI below it: just it)."""
-        return self.gcs_sysid_min <= sysid <= max(self.gcs_sysid_min, self.gcs_sysid_max)
+        return sysid in self.gcs_sysids
 
     @classmethod
     def as_printed(cls) -> FlightConfig:

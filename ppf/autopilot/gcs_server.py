@@ -191,8 +191,8 @@ class GcsServer:
     def _refuse_stranger(self, msg, now_s: float) -> list:
         """A write from a system that is not the vehicle's GCS: DENIED, and reported."""
         kind, src = msg.get_type(), (msg.get_srcSystem(), msg.get_srcComponent())
-        cfg = self.fc.config
-        allowed = f"{cfg.gcs_sysid_min}..{max(cfg.gcs_sysid_min, cfg.gcs_sysid_max)}"
+        ids = self.fc.config.gcs_sysids
+        allowed = f"{ids[0]}..{ids[-1]}"
         self.drop("stranger's write", f"{kind} from sysid {src[0]} (GCS_SYSID {allowed})", now_s)
         if kind in ("COMMAND_LONG", "COMMAND_INT"):
             return [mavlink.MAVLink_command_ack_message(msg.command, mavlink.MAV_RESULT_DENIED, 0, 0, *src)]

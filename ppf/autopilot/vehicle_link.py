@@ -43,7 +43,6 @@ from .failsafe import LinkWatch
 from .flight import NEUTRAL, Command, FlightComputer
 from .vehicle_state import VehicleState
 
-ACTUATOR_COMMANDS = (mavlink.MAV_CMD_DO_SET_SERVO, mavlink.MAV_CMD_DO_SET_ACTUATOR)
 Say = Callable[[int, str], None]
 # Samples on a clock that went back before it is a reboot: a lockstep SITL re-sends its first
 # bundle every second, a Pixhawk sends ATTITUDE at the control rate, so this is 2 s or 60 ms.
@@ -171,7 +170,7 @@ class VehicleLink:
         """A refused actuator command is reported (first, then every 100th), never dropped silently."""
         if msg.result in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
             return
-        if msg.command not in ACTUATOR_COMMANDS:  # a stream or home request: worth a note, once
+        if msg.command not in actuators.COMMANDS:  # a stream or home request: worth a note, once
             if msg.command not in self.command_failures:
                 self.command_failures[msg.command] = 1
                 self.say(INFO, f"vehicle declined request {msg.command} (MAV_RESULT {msg.result})")
@@ -189,10 +188,7 @@ class VehicleLink:
         if self.last_step_ms < 0 or t_ms <= self.last_step_ms + JUMP_MS:
             self.ahead = []
             return True
-        if self.ahead and t_ms < self.ahead[-1]:
-            self.ahead = []
-        self.ahead.append(t_ms)
-        if len(self.ahead) >= REBOOT_SAMPLES:
+        if _confirmed(self.ahead, t_ms):
             self.ahead = []
             return True
         self.drop("time jump", f"a sample {t_ms - self.last_step_ms} ms ahead of the last step", now_s)
@@ -201,12 +197,10 @@ class VehicleLink:
     def _rebooted(self, t_ms: int) -> bool:
         """A sample at ``t_ms``, behind the last step: True once the clock has stayed back for
         :data:`REBOOT_SAMPLES` samples (each at or after the one before)."""
-        if self.behind and t_ms < self.behind[-1]:
-            self.behind = []  # back again: the evidence starts over
-        self.behind.append(t_ms)
+        confirmed = _confirmed(self.behind, t_ms)
         if len(self.behind) == 1:
             self.say(WARNING, f"vehicle time went back ({self.last_step_ms} -> {t_ms} ms): a reboot?")
-        return len(self.behind) >= REBOOT_SAMPLES
+        return confirmed
 
     def _tick(self, t_ms: int) -> list:
         if t_ms == self.last_step_ms:  # a re-sent bundle: answer again, do not step twice
@@ -302,6 +296,15 @@ class VehicleLink:
         controls = (c.delta_left, c.delta_right, c.thrust_N / self.fc.config.thrust_max_N)
         self.reply = actuators.encode(o.backend, controls, o.outputs, t_ms * 1000, o.lockstep, VEHICLE)
         return self.reply
+
+
+def _confirmed(evidence: list[int], t_ms: int) -> bool:
+    """Add the sample ``t_ms`` to ``evidence`` (samples on a new clock, each at or after the one
+    before; one that goes back starts the evidence over): True once there are REBOOT_SAMPLES."""
+    if evidence and t_ms < evidence[-1]:
+        evidence.clear()
+    evidence.append(t_ms)
+    return len(evidence) >= REBOOT_SAMPLES
 
 
 def _flight_controller(msg) -> bool:

@@ -877,14 +877,8 @@ class FuzzStack(Stack):
     """ppf's launcher, each process's output in a file of its own (``out/NAME.log``), so that a
     traceback is counted against the process that printed it."""
 
-    def start(self, name: str, command: list[str]) -> subprocess.Popen:
-        old = self.procs.get(name)
-        if old is not None and old.poll() is None:
-            raise RuntimeError(f"ppf {name} is already running")
-        out: IO[bytes] = self._exit.enter_context(open(self.spec.out / f"{name}.log", "ab"))  # noqa: SIM115 (closed by the ExitStack)
-        proc = subprocess.Popen(command, stdout=out, stderr=out)
-        self.procs[name] = proc
-        return proc
+    def _output(self, name: str) -> IO[bytes]:
+        return self._exit.enter_context(open(self.spec.out / f"{name}.log", "ab"))
 
     def process_output(self, name: str) -> str:
         path = self.spec.out / f"{name}.log"

@@ -144,6 +144,18 @@ class ActuatorSetting:
     commanded: tuple[int, ...]
 
 
+# What commands a flight controller's outputs, whichever the backend (SET_ACTUATOR_CONTROL_TARGET
+# too, which ppf does not send): only the vehicle's own autopilot may send these.
+COMMANDS = (mavlink.MAV_CMD_DO_SET_SERVO, mavlink.MAV_CMD_DO_SET_ACTUATOR)
+MESSAGES = ("HIL_ACTUATOR_CONTROLS", "RC_CHANNELS_OVERRIDE", "SET_ACTUATOR_CONTROL_TARGET")
+
+
+def is_command(msg) -> bool:
+    """Whether ``msg`` commands actuators (any backend's message or COMMAND_LONG)."""
+    kind = msg.get_type()
+    return kind in MESSAGES or (kind == "COMMAND_LONG" and msg.command in COMMANDS)
+
+
 def decode(msg, outputs: OutputMap | None = None) -> ActuatorSetting | None:
     """The outputs ``msg`` sets, or None if it is not an actuator command; ActuatorError for
     one a flight controller would deny."""

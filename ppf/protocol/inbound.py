@@ -124,6 +124,3 @@ class Drops(RateLimited):
     def drop(self, link: str, kind: str, reason: str, now_s: float) -> str | None:
         n = self.count((link, kind), now_s)
         return None if n is None else f"{link} link: dropped {reason} ({n} {kind} so far)"
-
-    def total(self, link: str | None = None) -> int:
-        return sum(n for (lk, _), n in self.counts.items() if link is None or lk == link)

@@ -43,8 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from ppf.missions.geo import DEFAULT_HOME, Home
-from ppf.protocol import inbound, topics
-from ppf.protocol.dialect import mavlink
+from ppf.protocol import actuators, inbound, topics
 from ppf.protocol.ids import VEHICLE
 from ppf.protocol.nmea import sentences
 from ppf.sitl.model import PAPER_INITIAL_STATE, default_params, load_params
@@ -58,8 +57,6 @@ from .vehicle import SitlVehicle, VehicleConfig
 
 RESEND_S = 1.0
 AUTOPILOT_LOST_S = 2.0  # silent this long, the autopilot may come back from another address
-ACTUATOR_MESSAGES = ("HIL_ACTUATOR_CONTROLS", "RC_CHANNELS_OVERRIDE", "SET_ACTUATOR_CONTROL_TARGET")
-ACTUATOR_COMMANDS = (mavlink.MAV_CMD_DO_SET_SERVO, mavlink.MAV_CMD_DO_SET_ACTUATOR)
 
 
 @dataclass
@@ -312,7 +309,7 @@ class Loop:
                 if who[2] != conn.destination_addr:
                     self._drop("stranger's", f"{msg.get_type()} from {who[2]}, not the autopilot's address")
                     return False
-            elif not _actuator(msg):
+            elif not actuators.is_command(msg):
                 return True  # no autopilot yet: anyone may look (and set the wind)
             self.autopilot, self.autopilot_heard_s = who, time.monotonic()
             self._say(f"autopilot: sysid {who[0]}, compid {who[1]}")
@@ -320,7 +317,7 @@ class Loop:
         now = time.monotonic()
         if who != self.autopilot:
             silent = now - self.autopilot_heard_s > AUTOPILOT_LOST_S
-            if silent and who[:2] == self.autopilot[:2] and _actuator(msg):  # restarted elsewhere
+            if silent and who[:2] == self.autopilot[:2] and actuators.is_command(msg):  # restarted elsewhere
                 self.autopilot = who
                 self._say(f"autopilot: sysid {who[0]}, compid {who[1]}, now at {who[2]}")
             else:
@@ -453,9 +450,3 @@ class Loop:
             self.log_truth()
             self.wait(wall0 + (v.t_s + period - sim0) - time.monotonic())
             v.advance()
-
-
-def _actuator(msg) -> bool:
-    """An actuator command (any backend's): only the autopilot may send these."""
-    kind = msg.get_type()
-    return kind in ACTUATOR_MESSAGES or (kind == "COMMAND_LONG" and msg.command in ACTUATOR_COMMANDS)

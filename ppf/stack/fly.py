@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import secrets
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,7 +27,7 @@ from ppf.missions.geo import DEFAULT_HOME, Home
 from ppf.protocol.actuators import BACKENDS
 from ppf.protocol.modes import Mode
 from ppf.sitl.wind import parse_wind
-from ppf.transport.signing import KEY_BYTES, write_key
+from ppf.transport.signing import new_key, write_key
 
 from .client import CommandRefused, MissionRefused, Timeout
 from .launcher import Stack, StackError, StackSpec
@@ -152,7 +151,7 @@ def fly(o: FlyOptions) -> FlightResult:
     if o.signing:  # a fresh key per run, for the run's processes and ground station only
         o.out.mkdir(parents=True, exist_ok=True)
         key_file = o.out / "signing.key"
-        write_key(key_file, secrets.token_bytes(KEY_BYTES))
+        write_key(key_file, new_key())
     spec = StackSpec(
         o.out, _sitl_args(o, home), _autopilot_args(o), serial_baud=o.serial_baud,
         nmea_baud=NMEA_BAUD if o.hil else None, signing_key=key_file,

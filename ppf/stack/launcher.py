@@ -15,7 +15,6 @@ Used by ``ppf fly``, the tests that run the stack, and the benchmarks.
 from __future__ import annotations
 
 import contextlib
-import secrets
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -26,7 +25,7 @@ from typing import IO
 from ppf.protocol.ids import GCS
 from ppf.transport import free_udp_port
 from ppf.transport.ptypair import PtyPair
-from ppf.transport.signing import KEY_BYTES, load_key, write_key
+from ppf.transport.signing import load_key, new_key, write_key
 
 from .client import GcsClient
 
@@ -105,7 +104,7 @@ class Stack:
             self._out = self._exit.enter_context(open(self.output, "ab"))
             if spec.signing_key is not None:
                 self.vehicle_key = spec.out / "vehicle-signing.key"
-                write_key(self.vehicle_key, secrets.token_bytes(KEY_BYTES))
+                write_key(self.vehicle_key, new_key())
         except BaseException:
             self._exit.close()
             raise
@@ -149,9 +148,14 @@ class Stack:
         old = self.procs.get(name)
         if old is not None and old.poll() is None:
             raise StackError(f"ppf {name} is already running")
-        proc = subprocess.Popen(command, stdout=self._out, stderr=self._out)
+        out = self._output(name)
+        proc = subprocess.Popen(command, stdout=out, stderr=out)
         self.procs[name] = proc
         return proc
+
+    def _output(self, name: str) -> IO[bytes] | None:
+        """Where process ``name`` writes its stdout and stderr: processes.log."""
+        return self._out
 
     def start_all(self) -> Stack:
         """The autopilot first (it listens on the vehicle link), then the SITL."""

@@ -129,7 +129,6 @@ class Link:
         self.last_error = ""  # the latest transport error, for a reader that finds nothing to read
         self.rejects: list[tuple[bytes, str]] = []  # (bytes, why) not usable as frames, for the log
         self.peer: tuple | None = None  # a UDP server's one peer once locked (lock_peer)
-        self.foreign_datagrams = 0  # datagrams from others than the locked peer
 
     def fileno(self) -> int:
         return self.conn.fd if getattr(self.conn, "fd", None) is not None else self.conn.port.fileno()
@@ -219,9 +218,7 @@ class Link:
                 break
             except ConnectionRefusedError:  # an ICMP error from an earlier send: the peer is not there yet
                 continue
-            foreign = self.peer is not None and addr != self.peer
-            if foreign:
-                self.foreign_datagrams += 1
+            foreign = self.peer is not None and addr != self.peer  # read, tagged, never answered
             mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, _MIN_FRAME
             taken = len(out)
             try:

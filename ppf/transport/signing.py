@@ -78,6 +78,11 @@ def load_key(path: str | os.PathLike[str]) -> bytes:
     return key_from_passphrase(line)
 
 
+def new_key() -> bytes:
+    """A fresh random key."""
+    return secrets.token_bytes(KEY_BYTES)
+
+
 def write_key(path: str | os.PathLike[str], key: bytes) -> None:
     """Write ``key`` as 64 hex digits to ``path``, atomically, mode 600."""
     if len(key) != KEY_BYTES:
@@ -167,7 +172,7 @@ def _make_key(args: argparse.Namespace) -> int:
     path = Path(args.file)
     if path.exists():
         raise KeyFileError(f"signing key {path}: already exists (remove it first to make a new one)")
-    key = key_from_passphrase(args.passphrase) if args.passphrase else secrets.token_bytes(KEY_BYTES)
+    key = key_from_passphrase(args.passphrase) if args.passphrase else new_key()
     try:
         write_key(path, key)
     except OSError as exc:
