@@ -35,14 +35,17 @@ class Channel:
         self.e1 = self.u_raw = 0.0
         self.started = False
 
-    def observe(self, y: float) -> None:
+    def observe(self, y: float, fresh: bool = True) -> None:
+        """One tick of the observer; ``y`` corrects it only if it is a new sample (``fresh``)."""
         if not self.started:
+            if not fresh:
+                return  # no sample yet to start from
             self.leso.reset(y)
             self.started = True
         else:
             # The observer's input is the applied input through the plant's modelled response lag.
             self.u_effective += self.lag_alpha * (self.u_applied - self.u_effective)
-            self.leso.step(y, self.u_effective)
+            self.leso.step(y, self.u_effective, fresh)
 
     def control(self, y: float, e1: float, ref_rate: float, ref_accel: float) -> float:
         eps2 = self.leso.z2 - ref_rate

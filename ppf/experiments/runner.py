@@ -104,6 +104,9 @@ def fly(setup: FlightSetup) -> FlightLog:
             m = Measurement(t, sample.position_ned_m, sample.velocity_ned_m_s, sample.attitude_rad)
         else:
             m = nmea_measurement(sample, home) if setup.nmea else mavlink_measurement(sample, home)
+        if math.isfinite(sample.gps_t_s):  # a GPS slower than the attitude: its sample's age
+            age_s = (time_boot_ms(t) - time_boot_ms(sample.gps_t_s)) / 1000.0 if home else t - sample.gps_t_s
+            m = m._replace(position_age_s=age_s)
         if not (outages and any(start <= t < end for start, end in outages)):
             last_fix = m
         elif last_fix is not None:  # no fix: the position and velocity stop where they were
@@ -111,7 +114,7 @@ def fly(setup: FlightSetup) -> FlightLog:
                 position_ned_m=last_fix.position_ned_m,
                 velocity_ned_m_s=last_fix.velocity_ned_m_s,
                 gps_fix=GPS_NO_FIX,
-                position_age_s=m.t_s - last_fix.t_s,
+                position_age_s=m.t_s - (last_fix.t_s - last_fix.position_age_s),
             )
         else:  # no fix yet at all: no measurement, as the autopilot has none (neutral, no step)
             m = None
