@@ -2,9 +2,11 @@
 
 Owns :class:`FlightConfig` (rates, the controller choice, both channels' observer and law
 gains, guidance, crab compensation, actuator rate limits, prefilter, hold/RTL geometry and the
-failsafes' settings) and :class:`ChannelConfig` (one channel's LESO and laws). The MAVLink
-parameters map onto these fields (:mod:`ppf.autopilot.params`); why the defaults are what they
-are is ``docs/control.md``.
+failsafes' settings), :class:`ChannelConfig` (one channel's LESO and laws) and the gain sets,
+:data:`GAIN_SETS`: both channels' gains for each pair of control and GPS rates the vehicle
+flies, each chosen by the tuning protocol at those rates (``ppf experiment tune --gains NAME``).
+The MAVLink parameters map onto these fields (:mod:`ppf.autopilot.params`; ``GAIN_SET`` loads a
+set); why the defaults are what they are is ``docs/control.md``.
 """
 
 from __future__ import annotations
@@ -29,24 +31,102 @@ class ChannelConfig:
 
 
 @dataclass(frozen=True)
+class GainSet:
+    """Both channels' gains (and the crab source) for one pair of rates."""
+
+    control_rate_hz: float
+    gps_rate_hz: float  # the rate position and velocity arrive at
+    lateral: ChannelConfig
+    longitudinal: ChannelConfig
+    crab_source: str = "measured"
+
+
+#: The gain sets, by name; the index of a name is its GAIN_SET parameter value. Observer
+#: settings, the SMC's law gains where the protocol searches them, and LADRC's ω_c are the tuning
+#: protocol's choice at the set's rates (docs/control.md §13); at 50 Hz the SMC's law gains are
+#: the paper's Table 2.
+GAIN_SETS: dict[str, GainSet] = {
+    "50hz": GainSet(
+        50.0,
+        50.0,
+        lateral=ChannelConfig(
+            omega_o=2.5,
+            b0=0.8,
+            smc=SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer_e1=0.1),
+            ladrc=LadrcGains(omega_c=1.0),
+            input_lag_s=0.0,
+        ),
+        longitudinal=ChannelConfig(
+            omega_o=20.0,
+            b0=0.12,
+            smc=SmcGains(c0=0.05, k1=0.45, k2=0.1, ks=0.1, boundary_layer_e1=10.0),
+            ladrc=LadrcGains(omega_c=0.3),
+            input_lag_s=1.0,
+        ),
+    ),
+    "1hz": GainSet(
+        1.0,
+        1.0,
+        lateral=ChannelConfig(
+            omega_o=2.5,
+            b0=0.8,
+            smc=SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer_e1=0.1),
+            ladrc=LadrcGains(omega_c=1.0),
+            input_lag_s=0.0,
+        ),
+        longitudinal=ChannelConfig(
+            omega_o=5.0,
+            b0=0.5,
+            smc=SmcGains(c0=0.25, k1=0.45, k2=0.1, ks=0.05, boundary_layer_e1=10.0),
+            ladrc=LadrcGains(omega_c=0.3),
+            input_lag_s=1.0,
+        ),
+    ),
+    "50hz-gps1hz": GainSet(
+        50.0,
+        1.0,
+        lateral=ChannelConfig(
+            omega_o=2.5,
+            b0=0.8,
+            smc=SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer_e1=0.1),
+            ladrc=LadrcGains(omega_c=1.0),
+            input_lag_s=0.0,
+        ),
+        longitudinal=ChannelConfig(
+            omega_o=5.0,
+            b0=0.5,
+            smc=SmcGains(c0=0.25, k1=0.45, k2=0.1, ks=0.05, boundary_layer_e1=10.0),
+            ladrc=LadrcGains(omega_c=0.3),
+            input_lag_s=1.0,
+        ),
+    ),
+}
+GAIN_SET_NAMES = tuple(GAIN_SETS)
+
+
+def gain_set_for(control_rate_hz: float, gps_rate_hz: float | None = None) -> str:
+    """The set made for the rates nearest these (on a log scale; the GPS at the control rate
+    unless given)."""
+    gps = control_rate_hz if gps_rate_hz is None else min(gps_rate_hz, control_rate_hz)
+
+    def distance(name: str) -> float:
+        g = GAIN_SETS[name]
+        return abs(math.log(g.control_rate_hz / control_rate_hz)) + abs(math.log(g.gps_rate_hz / gps))
+
+    return min(GAIN_SET_NAMES, key=distance)
+
+
+@dataclass(frozen=True)
 class FlightConfig:
     """Every tunable of the flight computer (the MAVLink parameters map onto these)."""
 
     control_rate_hz: float = 50.0
     startup_delay_s: float = 20.0  # the paper: zero inputs for the first 20 s
     controller: str = "smc"
+    # The gain set both channels' gains came from (GAIN_SETS; with_gains loads one).
+    gain_set: str = "50hz"
     # Lateral channel: ξ1 = payload heading (attitude) or course over ground (GPS velocity).
-    # Observer settings and LADRC's ω_c in both channels: the choice of the tuning protocol
-    # (`ppf experiment tune`, experiments/tuning.py); the SMC gains are Table 2, unchanged.
-    lateral: ChannelConfig = field(
-        default_factory=lambda: ChannelConfig(
-            omega_o=2.5,
-            b0=0.8,
-            smc=SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer_e1=0.1),
-            ladrc=LadrcGains(omega_c=1.0),
-            input_lag_s=0.0,
-        )
-    )
+    lateral: ChannelConfig = GAIN_SETS["50hz"].lateral
     lateral_feedback: str = "heading"
     crab_compensation: bool = True
     # "measured": the crab is course − heading as measured (filtered by crab_filter_s);
@@ -59,15 +139,7 @@ class FlightConfig:
     crab_rate_filter_s: float = 2.0  # time constant of the crab-rate estimate
     k_e_m: float = 20.0
     # Longitudinal channel: ξ1 = altitude above home, u = thrust / thrust_unit_N.
-    longitudinal: ChannelConfig = field(
-        default_factory=lambda: ChannelConfig(
-            omega_o=20.0,
-            b0=0.12,
-            smc=SmcGains(c0=0.05, k1=0.45, k2=0.1, ks=0.1, boundary_layer_e1=10.0),
-            ladrc=LadrcGains(omega_c=0.3),
-            input_lag_s=1.0,
-        )
-    )
+    longitudinal: ChannelConfig = GAIN_SETS["50hz"].longitudinal
     thrust_unit_N: float = 10.0
     thrust_max_N: float = 272.7
     # Actuator rate limits the commands respect (docs/model.md §9: brake 1/s, thrust 300 N/s).
@@ -95,6 +167,8 @@ class FlightConfig:
             raise ValueError(f"controller: must be smc or ladrc, got {self.controller!r}")
         if self.lateral_feedback not in LATERAL_FEEDBACKS:
             raise ValueError(f"lateral_feedback: must be course or heading, got {self.lateral_feedback!r}")
+        if self.gain_set not in GAIN_SETS:
+            raise ValueError(f"gain_set: one of {', '.join(GAIN_SET_NAMES)}, got {self.gain_set!r}")
         if self.crab_source not in CRAB_SOURCES:
             raise ValueError(f"crab_source: must be measured or wind, got {self.crab_source!r}")
         positive = (
@@ -147,6 +221,20 @@ class FlightConfig:
             ),
             crab_compensation=False,
         )
+
+    def with_gains(self, name: str) -> FlightConfig:
+        """Both channels' gains and the crab source from the gain set ``name`` (the rates stay)."""
+        if name not in GAIN_SETS:
+            raise ValueError(f"gain set: one of {', '.join(GAIN_SET_NAMES)}, got {name!r}")
+        g = GAIN_SETS[name]
+        return replace(
+            self, gain_set=name, lateral=g.lateral, longitudinal=g.longitudinal, crab_source=g.crab_source
+        )
+
+    def for_rates(self, control_rate_hz: float, gps_rate_hz: float | None = None) -> FlightConfig:
+        """At these rates, with the gain set made for them."""
+        rated = replace(self, control_rate_hz=control_rate_hz)
+        return rated.with_gains(gain_set_for(control_rate_hz, gps_rate_hz))
 
     def with_law(self, law: str) -> FlightConfig:
         """Both channels' SMC switched to another law variant."""

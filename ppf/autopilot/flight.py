@@ -116,6 +116,8 @@ class FlightComputer:
         self._crab = 0.0
         self._crab_rate = 0.0
         self.wind_ne_m_s = (0.0, 0.0)  # low-passed v_ground − V_a·(cos ψ, sin ψ)
+        self._gps_time_ms: int | None = None  # when the position used last was sampled
+        self._gps_ticks = 0  # control ticks since then
         self.alt_ref = (math.nan, 0.0, 0.0)
         self._own_guidance: Guidance | None = None  # HOLD's or RTL's path, made as the mode began
         self.command = NEUTRAL  # the last command given
@@ -280,11 +282,14 @@ class FlightComputer:
         if self.t0_s is None:
             self.t0_s = m.t_s
         vn, ve, _ = m.velocity_ned_m_s
-        h = -m.position_ned_m[2]
-        xi_lat = self._lateral_measurement(m)
-        self._estimate_wind(m)
+        fresh = self._position_fresh(m)
+        xi_lat = self._lateral_measurement(m, fresh)
+        if fresh:
+            self._estimate_wind(m)
         self.lateral.observe(xi_lat)
-        self.longitudinal.observe(h)
+        self.longitudinal.observe(-m.position_ned_m[2], fresh)
+        # Between GPS samples the altitude is the observer's prediction (a new sample: measured).
+        h = -m.position_ned_m[2] if fresh else self.longitudinal.leso.z1
 
         active = self.mode is not Mode.IDLE and m.t_s - self.t0_s >= c.startup_delay_s - 1e-9
         if not active:
@@ -298,7 +303,11 @@ class FlightComputer:
             self.lateral.idle()
             self.longitudinal.idle()
             return NEUTRAL
-        g = guidance.step(m.position_ned_m[0], m.position_ned_m[1], vn, ve)
+        n, e = m.position_ned_m[0], m.position_ned_m[1]
+        age_s = m.position_age_s
+        if 0.0 < age_s < math.inf:  # a position from an earlier GPS sample: dead-reckoned to now
+            n, e = n + vn * age_s, e + ve * age_s
+        g = guidance.step(n, e, vn, ve)
         self.last_guidance = g
         if g.switched:
             self.events.append((m.t_s, INFO, f"segment {g.segment} started"))
@@ -345,24 +354,44 @@ class FlightComputer:
         crab = math.asin(max(-0.9, min(0.9, w_right / va)))  # |crab| ≤ 64°: beyond, no course is held
         return crab, -w_along * g.course_cmd_rate_rad_s / (va * math.cos(crab))
 
+    def _position_fresh(self, m: Measurement) -> bool:
+        """Whether the measurement's position and velocity are a new GPS sample (the first one
+        is; with a GPS as fast as the control loop, every one is)."""
+        self._gps_ticks += 1
+        age_s = m.position_age_s
+        if not math.isfinite(age_s):
+            return True
+        sampled_ms = round((m.t_s - age_s) * 1000.0)
+        if sampled_ms == self._gps_time_ms:
+            return False
+        self._gps_time_ms = sampled_ms
+        return True
+
     def _estimate_wind(self, m: Measurement) -> None:
+        """Low-pass the wind triangle's wind with a new GPS velocity (over the ticks since the
+        last one)."""
         vn, ve, _ = m.velocity_ned_m_s
         yaw = m.attitude_rad[2]
         va = self.config.airspeed_m_s
-        a = min(1.0, self.config.dt_s / self.config.wind_filter_s)
+        interval_s, self._gps_ticks = self._gps_ticks * self.config.dt_s, 0
+        a = min(1.0, interval_s / self.config.wind_filter_s)
         wn, we = self.wind_ne_m_s
         self.wind_ne_m_s = (
             wn + a * (vn - va * math.cos(yaw) - wn),
             we + a * (ve - va * math.sin(yaw) - we),
         )
 
-    def _lateral_measurement(self, m: Measurement) -> float:
-        """ξ1 of the lateral channel, unwrapped so the observer sees a continuous angle."""
+    def _lateral_measurement(self, m: Measurement, fresh: bool = True) -> float:
+        """ξ1 of the lateral channel, unwrapped so the observer sees a continuous angle. The
+        measured crab (course − heading) is taken only from a new GPS sample, when course and
+        heading are of the same instant; it is held in between."""
         vn, ve, _ = m.velocity_ned_m_s
         course = math.atan2(ve, vn)
         yaw = m.attitude_rad[2]
         if self.config.lateral_feedback == "course":
             raw = course
+        elif not fresh:
+            raw = yaw
         else:
             raw = yaw
             alpha = (

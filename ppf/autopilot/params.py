@@ -24,7 +24,7 @@ from pathlib import Path
 from ppf.protocol.parameters import BY_NAME as SCHEMA_BY_NAME
 from ppf.protocol.parameters import NAMES
 
-from .config import CONTROLLERS, CRAB_SOURCES, ChannelConfig, FlightConfig
+from .config import CONTROLLERS, CRAB_SOURCES, GAIN_SET_NAMES, ChannelConfig, FlightConfig
 from .control import LadrcGains
 
 Getter = Callable[[FlightConfig], float]
@@ -93,6 +93,12 @@ def _accessors() -> dict[str, tuple[Getter, Setter]]:
         "PREF_VMAX": _top("prefilter_rate_max_m_s"),
         "GCS_SYSID": _top("gcs_sysid_min", int),
         "GCS_SYSID_HI": _top("gcs_sysid_max", int),
+        # Loads a whole set into the LAT_* and ALT_* values below (which come after it, so a
+        # parameters file restores the set and then the edits made to it).
+        "GAIN_SET": (
+            lambda c: float(GAIN_SET_NAMES.index(c.gain_set)),
+            lambda c, v: c.with_gains(GAIN_SET_NAMES[int(v)]),
+        ),
     }
     for prefix, channel in (("LAT", "lateral"), ("ALT", "longitudinal")):
         field, smc, ladrc = _channel(channel)

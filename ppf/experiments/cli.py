@@ -9,6 +9,8 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from ppf.autopilot.config import GAIN_SET_NAMES
+
 from .report import json_safe, short
 
 NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune", "wind-bound")
@@ -33,6 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--wind-time", type=float, metavar="S", help="time of the wind step (default 200 s)")
     p.add_argument("--payload-mass", type=float, metavar="KG", help="payload mass (default 76.5 kg)")
     p.add_argument("--control-rate", type=float, metavar="HZ", help="controller rate (default 50, hil 1)")
+    p.add_argument(
+        "--gps-rate", type=float, metavar="HZ", help="GPS rate, up to the control rate (default: the control rate)"
+    )
+    p.add_argument(
+        "--gains", choices=GAIN_SET_NAMES, help="gain set (default: the one made for the control and GPS rates)"
+    )
     p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="1-σ GPS position noise")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--law", choices=("paper", "no_beta2"), help="SMC law variant")
@@ -67,7 +75,7 @@ def build(name: str, args: argparse.Namespace):
 
     from .scenarios import BUILDERS
 
-    for option in ("duration", "radius", "payload-mass", "control-rate", "k-e", "wind-time"):
+    for option in ("duration", "radius", "payload-mass", "control-rate", "gps-rate", "k-e", "wind-time"):
         _positive(args, option)
     kw: dict = {}
     if args.radius is not None:
@@ -77,6 +85,12 @@ def build(name: str, args: argparse.Namespace):
         kw["center_ne"] = (0.0, args.radius)
     scenario = BUILDERS["circle" if name == "monte-carlo" else name](**kw)  # monte-carlo varies the circle
     flight = FlightConfig.as_printed() if args.as_printed else scenario.flight
+    rate = args.control_rate or scenario.control_rate_hz
+    gps_rate = min(args.gps_rate or rate, rate)
+    if args.gains:
+        flight = flight.with_gains(args.gains)
+    elif not args.as_printed and (args.control_rate or args.gps_rate):
+        flight = flight.for_rates(rate, gps_rate)
     if args.law:
         flight = flight.with_law(args.law)
     if args.lateral_feedback:
@@ -96,7 +110,11 @@ def build(name: str, args: argparse.Namespace):
     if args.payload_mass is not None:
         changes["payload_mass_kg"] = args.payload_mass
     if args.control_rate is not None:
-        changes["control_rate_hz"] = args.control_rate
+        changes["control_rate_hz"] = changes["sensor_rate_hz"] = args.control_rate
+    if args.gps_rate is not None:
+        if args.gps_rate > rate:
+            raise ValueError(f"--gps-rate: at most the control rate ({rate:g} Hz), got {args.gps_rate:g}")
+        changes["gps_rate_hz"] = args.gps_rate
     if args.gps_noise:
         if not (math.isfinite(args.gps_noise) and args.gps_noise >= 0):
             raise ValueError(f"--gps-noise: must be >= 0, got {args.gps_noise!r}")
@@ -188,16 +206,18 @@ def _wind_bound(args: argparse.Namespace, controllers: tuple[str, ...]) -> int:
 def _tune(args: argparse.Namespace) -> int:
     from .tuning import defaults_match, tune
 
-    result = tune(args.workers)
-    match = defaults_match(result["choice"])
+    gains = args.gains or "50hz"
+    result = tune(args.workers, gains=gains)
+    match = defaults_match(result["choice"], gains)
     if args.json:
-        print(json.dumps({"choice": result["choice"], "defaults_match": match}, indent=2))
+        print(json.dumps({"gains": gains, "choice": result["choice"], "defaults_match": match}, indent=2))
         return 0
     for channel, c in result["choice"].items():
-        verdict = "matches the defaults" if match[channel] else "DIFFERS from FlightConfig's defaults"
+        verdict = f"matches the {gains} set" if match[channel] else f"DIFFERS from the {gains} set"
+        smc = ", ".join(f"{k} = {v}" for k, v in c["smc"].items()) or "Table 2"
         print(
-            f"{channel}: observer ω_o = {c['omega_o']} rad/s, input lag {c['input_lag_s']} s, "
-            f"LADRC ω_c = {c['ladrc_omega_c']} rad/s "
+            f"{gains} {channel}: observer ω_o = {c['omega_o']} rad/s, b0 = {c['b0']}, input lag "
+            f"{c['input_lag_s']} s; SMC {smc}; LADRC ω_c = {c['ladrc_omega_c']} rad/s "
             f"(cost SMC {c['cost_smc']:.3f}, LADRC {c['cost_ladrc']:.3f}); {verdict}"
         )
     return 0

@@ -55,6 +55,7 @@ class Scenario:
     payload_mass_kg: float = 76.5
     control_rate_hz: float = 50.0
     sensor_rate_hz: float = 50.0
+    gps_rate_hz: float | None = None  # None: with the other sensors
     gps_noise_m: float = 0.0
     seed: int = 0
     flight: FlightConfig = field(default_factory=FlightConfig)
@@ -65,7 +66,9 @@ class Scenario:
         if self.wind_ned_m_s is not None:
             wind = StepWind([(self.wind_time_s, self.wind_ned_m_s)])
         params = default_params(payload_mass_kg=self.payload_mass_kg)
-        sensors = SensorConfig(rate_hz=self.sensor_rate_hz, gps_noise_m=self.gps_noise_m, seed=self.seed)
+        sensors = SensorConfig(
+            rate_hz=self.sensor_rate_hz, gps_rate_hz=self.gps_rate_hz, gps_noise_m=self.gps_noise_m, seed=self.seed
+        )
         return FlightSetup(self.path, PAPER_INITIAL_STATE, self.duration_s, flight, params, sensors, wind)
 
     def run(self, controller: str) -> tuple[dict, dict]:
@@ -93,8 +96,9 @@ def s_path(waypoints=S_PATH_WAYPOINTS, **kw) -> Scenario:
 def hil(gps_noise_m: float = 0.0, **kw) -> Scenario:
     base = circle(**kw)
     return replace(
-        base, name="hil", control_rate_hz=HIL_RATE_HZ, sensor_rate_hz=HIL_RATE_HZ, gps_noise_m=gps_noise_m
-    )
+        base, name="hil", control_rate_hz=HIL_RATE_HZ, sensor_rate_hz=HIL_RATE_HZ, gps_noise_m=gps_noise_m,
+        flight=base.flight.for_rates(HIL_RATE_HZ),
+    )  # fmt: skip
 
 
 BUILDERS = {"circle": circle, "s-path": s_path, "hil": hil}
@@ -116,7 +120,7 @@ def in_process_reference(
     first = Sensors(sensors).sample(0.0, np.array(PAPER_INITIAL_STATE))
     measure = nmea_measurement if hil else mavlink_measurement
     path, _ = mission_path(items, home, start_ne=measure(first, home).position_ned_m[:2])
-    flight = FlightConfig(control_rate_hz=rate, controller=controller)
+    flight = FlightConfig(controller=controller).for_rates(rate)  # as `ppf autopilot --rate` chooses
     wind_field = parse_wind(wind) if wind else None
     setup = FlightSetup(
         path, PAPER_INITIAL_STATE, duration_s, flight, default_params(), sensors, wind_field,

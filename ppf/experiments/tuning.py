@@ -1,22 +1,27 @@
-"""The tuning protocol, as code: ``ppf experiment tune``.
+"""The tuning protocol, as code: ``ppf experiment tune [--gains NAME]``.
 
-Rules (the same for both controllers, so the comparison is fair):
-1. Only the law differs. Both controllers share each channel's observer (bandwidth ω_o and
-   modelled input lag), guidance, prefilter and actuator limits; the SMC's law gains are the
-   paper's Table 2 and are never searched.
-2. The tuning flights are not acceptance scenarios: a straight line 40 m east of the start,
+One protocol for every gain set (:data:`ppf.autopilot.config.GAIN_SETS`), flown at that set's
+control and GPS rates. Rules (the same for both controllers, so the comparison is fair):
+1. Only the law differs. Both controllers share each channel's observer (bandwidth ω_o,
+   nominal gain b0 and modelled input lag), guidance, prefilter and actuator limits.
+2. Each law's own gains are searched on a grid of the same kind: LADRC's ω_c, and the SMC's
+   law gains where the set's grid lists them. At 50 Hz the SMC's are the paper's Table 2 and
+   are not searched (a single point); at 1 Hz the manifold gain c0 and the integral gain k_s
+   are, k1 and k2 stay Table 2's.
+3. The tuning flights are not acceptance scenarios: a straight line 40 m east of the start,
    flown north, and a 200 m circle centred 200 m west of it, flown counter-clockwise; both at
    160 m with a wind step of (−1.5, 1, 0) m/s at 150 s, 300 s long — so no gain is fitted to
    the paper's circle, the S-path or their numbers.
-3. Per channel, on a grid: for every shared setting (observer ω_o and input lag; laterally also
-   the crab compensation: measured course − heading, or the wind triangle from a wind estimate,
-   with or without its rate in the heading-rate reference), fly the SMC and LADRC at each ω_c;
-   the setting chosen minimises SMC cost + best LADRC cost (neither law gets the observer
-   that suits only it); LADRC's ω_c is then its best on that setting. Each channel is tuned
-   with the other at its defaults; the shipped defaults are a fixed point (re-running the
-   protocol returns them: ``ppf experiment tune`` on the full grid; the test on the star of
-   grid values next to the defaults, :func:`local_grid`).
-4. Costs (from each flight's metrics, summed over the two flights): lateral = RMS e_p +
+4. Per channel, on the set's grid: for every shared setting (ω_o, input lag, b0; laterally also
+   the crab compensation: measured course − heading, or the wind triangle from a wind
+   estimate, with or without its rate in the heading-rate reference), fly the SMC at each of
+   its grid points and LADRC at each ω_c; the setting chosen minimises best SMC cost + best
+   LADRC cost (neither law gets the observer that suits only it); each law's gains are then
+   its best on that setting. Each channel is tuned with the other at the set's values; the
+   shipped sets are fixed points (re-running the protocol returns them: ``ppf experiment
+   tune`` on the full grid; the tests on the star of grid values next to the set,
+   :func:`local_grid`).
+5. Costs (from each flight's metrics, summed over the two flights): lateral = RMS e_p +
    ½ max|e_p| after the wind + max|e_p| over the last 100 s + 20 × saturation fraction +
    50 × brake chattering + 100 if that last-100 s max exceeds 1 m (not converged); longitudinal =
    RMS altitude error + settling/100 + 20 × saturation fraction + chattering (N)/10 + 100 if
@@ -31,8 +36,8 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 
+from ppf.autopilot.config import GAIN_SETS, FlightConfig
 from ppf.autopilot.control import LadrcGains
-from ppf.autopilot.flight import FlightConfig
 from ppf.missions.geometry import Line, Path, circle_entry
 
 from .scenarios import REFERENCE_ALT_M, Scenario
@@ -54,18 +59,71 @@ TUNING = (
 #: Lateral crab-compensation settings: (crab_source, crab_rate_compensation).
 CRAB = {"measured": ("measured", False), "wind": ("wind", False), "wind+rate": ("wind", True)}
 
-GRID = {
-    "lateral": {
-        "omega_o": (2.5, 4.0, 6.0),
-        "input_lag_s": (0.0, 0.5),
-        "omega_c": (0.3, 0.5, 0.7, 1.0, 1.5),
-        "crab": tuple(CRAB),
+TABLE_2 = ({},)  # the SMC's law gains as the set has them: not searched
+
+
+def _smc_grid(**axes: tuple[float, ...]) -> tuple[dict, ...]:
+    """Every combination of the given SMC gains, as changes to the set's SmcGains."""
+    names = tuple(axes)
+    return tuple(dict(zip(names, values, strict=True)) for values in itertools.product(*axes.values()))
+
+
+#: The protocol's grid per gain set and channel. Shared axes: omega_o, input_lag_s, b0, crab;
+#: the laws' own: smc (changes to the set's SmcGains), omega_c (LADRC).
+GRID: dict[str, dict[str, dict]] = {
+    "50hz": {
+        "lateral": {
+            "omega_o": (2.5, 4.0, 6.0),
+            "input_lag_s": (0.0, 0.5),
+            "b0": (0.8,),
+            "crab": tuple(CRAB),
+            "smc": _smc_grid(boundary_layer=(0.0, 0.05, 0.1, 0.2)),  # Table 2; only φ_σ searched
+            "omega_c": (0.3, 0.5, 0.7, 1.0, 1.5),
+        },
+        "longitudinal": {
+            "omega_o": (5.0, 10.0, 20.0),
+            "input_lag_s": (0.5, 1.0),
+            "b0": (0.12,),
+            "crab": (None,),  # the lateral setting of the set
+            "smc": TABLE_2,
+            "omega_c": (0.1, 0.2, 0.3, 0.5),
+        },
     },
-    "longitudinal": {
-        "omega_o": (5.0, 10.0, 20.0),
-        "input_lag_s": (0.5, 1.0),
-        "omega_c": (0.1, 0.2, 0.3, 0.5),
-        "crab": (None,),  # the lateral defaults
+    "1hz": {
+        "lateral": {
+            "omega_o": (1.0, 2.5, 5.0),
+            "input_lag_s": (0.0, 0.5),
+            "b0": (0.8, 1.6),
+            "crab": ("measured", "wind"),
+            "smc": _smc_grid(c0=(1.0, 1.9)),
+            "omega_c": (0.3, 0.5, 0.7, 1.0),
+        },
+        "longitudinal": {
+            "omega_o": (2.5, 5.0, 10.0),
+            "input_lag_s": (0.5, 1.0),
+            "b0": (0.5, 1.0, 2.0),
+            "crab": (None,),
+            "smc": _smc_grid(c0=(0.25, 0.4, 0.6, 0.9, 1.3), ks=(0.01, 0.02, 0.05)),
+            "omega_c": (0.3, 0.5, 0.7, 1.0, 1.4),
+        },
+    },
+    "50hz-gps1hz": {
+        "lateral": {  # the heading comes at 50 Hz: the 50 Hz observer, crab source searched
+            "omega_o": (2.5,),
+            "input_lag_s": (0.0,),
+            "b0": (0.8,),
+            "crab": ("measured", "wind"),
+            "smc": TABLE_2,
+            "omega_c": (0.5, 0.7, 1.0, 1.5),
+        },
+        "longitudinal": {
+            "omega_o": (2.0, 5.0, 10.0),
+            "input_lag_s": (1.0,),
+            "b0": (0.25, 0.5, 1.0),
+            "crab": (None,),
+            "smc": _smc_grid(c0=(0.15, 0.25, 0.4), ks=(0.05, 0.1)),
+            "omega_c": (0.1, 0.2, 0.3),
+        },
     },
 }
 
@@ -90,42 +148,69 @@ def cost(channel: str, m: dict) -> float:
     return c + (100.0 if m["final_altitude_error_m"] > 1.4 else 0.0)
 
 
-def _config(
-    base: FlightConfig, channel: str, omega_o: float, lag: float, crab: str | None, omega_c: float | None
-) -> FlightConfig:
+Setting = tuple[float, float, float, str | None]  # (ω_o, input lag, b0, crab) shared by both laws
+SmcKey = tuple[tuple[str, float], ...]  # an SMC grid point, hashable
+
+
+def _key(changes: dict) -> SmcKey:
+    return tuple(sorted(changes.items()))
+
+
+def base_config(gains: str) -> FlightConfig:
+    """The configuration a set's protocol starts from: the set, at its rates."""
+    g = GAIN_SETS[gains]
+    return replace(FlightConfig(), control_rate_hz=g.control_rate_hz).with_gains(gains)
+
+
+def _scenarios(gains: str) -> tuple[Scenario, ...]:
+    """The tuning flights at the set's control and GPS rates."""
+    g = GAIN_SETS[gains]
+    gps = None if g.gps_rate_hz == g.control_rate_hz else g.gps_rate_hz
+    return tuple(
+        replace(s, control_rate_hz=g.control_rate_hz, sensor_rate_hz=g.control_rate_hz, gps_rate_hz=gps)
+        for s in TUNING
+    )
+
+
+def _config(gains: str, channel: str, setting: Setting, controller: str, law) -> FlightConfig:
+    omega_o, lag, b0, crab = setting
+    base = base_config(gains)
     ch = base.lateral if channel == "lateral" else base.longitudinal
-    ch = replace(ch, omega_o=omega_o, input_lag_s=lag)
-    if omega_c is not None:
-        ch = replace(ch, ladrc=LadrcGains(omega_c))
+    ch = replace(ch, omega_o=omega_o, input_lag_s=lag, b0=b0)
+    if controller == "ladrc":
+        ch = replace(ch, ladrc=LadrcGains(law))
+    else:
+        ch = replace(ch, smc=replace(ch.smc, **dict(law)))
     changes: dict = {channel: ch}
     if crab is not None:
         changes["crab_source"], changes["crab_rate_compensation"] = CRAB[crab]
     return replace(base, **changes)
 
 
-def _flight(job: tuple) -> tuple[FlightConfig, str]:
-    """The configuration and controller a job flies."""
-    channel, omega_o, lag, crab, controller, omega_c = job
-    return _config(FlightConfig(), channel, omega_o, lag, crab, omega_c), controller
+Job = tuple[str, str, Setting, str, object]  # (gain set, channel, setting, controller, law gains)
 
 
-def _metrics(flight: tuple[FlightConfig, str]) -> list[dict]:
+def _flight(job: Job) -> tuple[str, FlightConfig, str]:
+    """The set, configuration and controller a job flies."""
+    gains, channel, setting, controller, law = job
+    return gains, _config(gains, channel, setting, controller, law), controller
+
+
+def _metrics(flight: tuple[str, FlightConfig, str]) -> list[dict]:
     """Both tuning flights' metrics for one configuration and controller."""
-    config, controller = flight
-    return [replace(s, flight=config).run(controller)[0] for s in TUNING]
+    gains, config, controller = flight
+    return [replace(s, flight=config).run(controller)[0] for s in _scenarios(gains)]
 
 
-Setting = tuple[float, float, str | None]  # (ω_o, input lag, crab) shared by both laws
-
-
-def full_grid() -> dict[str, dict]:
-    """The protocol's grid: every shared setting of :data:`GRID`, and every LADRC ω_c."""
+def full_grid(gains: str = "50hz") -> dict[str, dict]:
+    """The protocol's grid for a set: every shared setting, every SMC point, every LADRC ω_c."""
     return {
         channel: {
-            "settings": list(itertools.product(g["omega_o"], g["input_lag_s"], g["crab"])),
+            "settings": list(itertools.product(g["omega_o"], g["input_lag_s"], g["b0"], g["crab"])),
+            "smc": [_key(c) for c in g["smc"]],
             "omega_c": g["omega_c"],
         }
-        for channel, g in GRID.items()
+        for channel, g in GRID[gains].items()
     }
 
 
@@ -137,80 +222,118 @@ def _neighbours(values: tuple, value) -> tuple:
     return values[max(0, k - 1) : k + 2]
 
 
-def local_grid() -> dict[str, dict]:
-    """The defaults and, one axis at a time, each grid value next to them: re-running the
-    protocol's choice on this star returns the defaults exactly when no single step on the grid
-    improves the protocol's cost, which is what a fixed point of the full grid needs locally.
-    A tenth of the full grid's flights (the full protocol stays ``ppf experiment tune``)."""
-    d = FlightConfig()
-    crab = next(name for name, v in CRAB.items() if v == (d.crab_source, d.crab_rate_compensation))
+def _crab_name(config: FlightConfig) -> str:
+    return next(n for n, v in CRAB.items() if v == (config.crab_source, config.crab_rate_compensation))
+
+
+def local_grid(gains: str = "50hz") -> dict[str, dict]:
+    """The set and, one axis at a time, each grid value next to it: re-running the protocol's
+    choice on this star returns the set exactly when no single step on the grid improves the
+    protocol's cost, which is what a fixed point of the full grid needs locally. A fraction of
+    the full grid's flights (the full protocol stays ``ppf experiment tune``)."""
+    d = base_config(gains)
     out = {}
-    for channel, g in GRID.items():
+    for channel, g in GRID[gains].items():
         ch = d.lateral if channel == "lateral" else d.longitudinal
-        center = (ch.omega_o, ch.input_lag_s, crab if channel == "lateral" else None)
-        axes = (g["omega_o"], g["input_lag_s"], g["crab"])
+        crab = _crab_name(d) if channel == "lateral" else None
+        center = (ch.omega_o, ch.input_lag_s, ch.b0, crab)
+        axes = (g["omega_o"], g["input_lag_s"], g["b0"], g["crab"])
         settings = [center]
         for axis, values in enumerate(axes):
             for v in _neighbours(values, center[axis]):
                 s = tuple(v if i == axis else c for i, c in enumerate(center))
                 if s not in settings:
                     settings.append(s)
-        out[channel] = {"settings": settings, "omega_c": _neighbours(g["omega_c"], ch.ladrc.omega_c)}
+        out[channel] = {
+            "settings": settings,
+            "smc": _smc_star(g["smc"], ch.smc),
+            "omega_c": _neighbours(g["omega_c"], ch.ladrc.omega_c),
+        }
     return out
 
 
-def tune(workers: int | None = None, grid: dict[str, dict] | None = None) -> dict:
-    """Run the protocol on ``grid`` (default: :func:`full_grid`); returns the choice per channel
-    and every evaluated cost."""
-    grid = grid or full_grid()
-    jobs = []
+def _smc_star(grid: tuple[dict, ...], own) -> list[SmcKey]:
+    """The SMC grid points that differ from the set's gains ``own`` in at most one gain, by at
+    most one step along that gain's axis."""
+    star = []
+    for point in grid:
+        changed = [n for n, v in point.items() if v != getattr(own, n)]
+        if len(changed) > 1:
+            continue
+        if changed:
+            name = changed[0]
+            axis = tuple(sorted({c[name] for c in grid}))
+            if point[name] not in _neighbours(axis, getattr(own, name)):
+                continue
+        star.append(_key(point))
+    return star
+
+
+def tune(workers: int | None = None, grid: dict[str, dict] | None = None, gains: str = "50hz") -> dict:
+    """Run the protocol for the gain set ``gains`` on ``grid`` (default: :func:`full_grid`);
+    returns the choice per channel and every evaluated cost."""
+    grid = grid or full_grid(gains)
+    jobs: list[Job] = []
     for channel, g in grid.items():
-        for omega_o, lag, crab in g["settings"]:
-            jobs.append((channel, omega_o, lag, crab, "smc", None))
-            jobs += [(channel, omega_o, lag, crab, "ladrc", wc) for wc in g["omega_c"]]
-    # A job whose configuration another job flies too (each channel's defaults, say) is flown
+        for setting in g["settings"]:
+            jobs += [(gains, channel, tuple(setting), "smc", p) for p in g["smc"]]
+            jobs += [(gains, channel, tuple(setting), "ladrc", wc) for wc in g["omega_c"]]
+    # A job whose configuration another job flies too (each channel's set values, say) is flown
     # once: the flights are deterministic, and each channel's cost comes from the same metrics.
     flights = list(dict.fromkeys(_flight(job) for job in jobs))
     workers = workers or os.cpu_count() or 1
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            flown = dict(zip(flights, pool.map(_metrics, flights), strict=True))
+            flown = dict(zip(flights, pool.map(_metrics, flights, chunksize=4), strict=True))
     else:
         flown = {f: _metrics(f) for f in flights}
-    results = [(job, sum(cost(job[0], m) for m in flown[_flight(job)])) for job in jobs]
-    costs = {job: c for job, c in results}
+    results = [(job, sum(cost(job[1], m) for m in flown[_flight(job)])) for job in jobs]
+    costs = dict(results)
     choice = {}
     for channel, g in grid.items():
         best = None
-        for omega_o, lag, crab in g["settings"]:
-            smc = costs[(channel, omega_o, lag, crab, "smc", None)]
-            ladrc = [(wc, costs[(channel, omega_o, lag, crab, "ladrc", wc)]) for wc in g["omega_c"]]
-            wc, lad = min(ladrc, key=lambda p: p[1])
+        for setting in g["settings"]:
+            setting = tuple(setting)
+            p, smc = min(
+                ((p, costs[(gains, channel, setting, "smc", p)]) for p in g["smc"]), key=lambda r: r[1]
+            )
+            wc, lad = min(
+                ((wc, costs[(gains, channel, setting, "ladrc", wc)]) for wc in g["omega_c"]),
+                key=lambda r: r[1],
+            )
             if best is None or smc + lad < best[0]:
-                best = (smc + lad, omega_o, lag, crab, wc, smc, lad)
-        _, omega_o, lag, crab, wc, smc, lad = best
+                best = (smc + lad, setting, p, wc, smc, lad)
+        _, (omega_o, lag, b0, crab), p, wc, smc, lad = best
         choice[channel] = {
             "omega_o": omega_o,
             "input_lag_s": lag,
+            "b0": b0,
             "crab": crab,
+            "smc": dict(p),
             "ladrc_omega_c": wc,
             "cost_smc": smc,
             "cost_ladrc": lad,
         }
-    return {"choice": choice, "evaluated": [{"job": list(j), "cost": c} for j, c in results]}
+    return {
+        "gains": gains,
+        "choice": choice,
+        "evaluated": [{"job": [j[1], *j[2], j[3], j[4]], "cost": c} for j, c in results],
+    }
 
 
-def defaults_match(choice: dict) -> dict[str, bool]:
-    """Whether FlightConfig's defaults are the protocol's choice, per channel."""
-    d = FlightConfig()
+def defaults_match(choice: dict, gains: str = "50hz") -> dict[str, bool]:
+    """Whether the gain set ``gains`` is the protocol's choice, per channel."""
+    d = base_config(gains)
     out = {}
     for channel, c in choice.items():
         ch = d.lateral if channel == "lateral" else d.longitudinal
-        same = (ch.omega_o, ch.input_lag_s, ch.ladrc.omega_c) == (
+        same = (ch.omega_o, ch.input_lag_s, ch.b0, ch.ladrc.omega_c) == (
             c["omega_o"],
             c["input_lag_s"],
+            c["b0"],
             c["ladrc_omega_c"],
         )
+        same = same and all(getattr(ch.smc, n) == v for n, v in c["smc"].items())
         if c["crab"] is not None:
             same = same and (d.crab_source, d.crab_rate_compensation) == CRAB[c["crab"]]
         out[channel] = same
