@@ -1,7 +1,9 @@
-"""Linearisation against docs/model.md §7.6 and against the nonlinear model; closed-loop stability."""
+"""Linearisation against docs/model.md §7.6 and against the nonlinear model; closed-loop stability
+and how it handles the relays and checks its finite-difference step."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -9,7 +11,7 @@ import pytest
 import scipy.linalg
 
 from ppf.autopilot.flight import FlightConfig
-from ppf.experiments.stability import spectral_radius
+from ppf.experiments.stability import RELAY_E1, RELAY_SIGMA, analyse, spectral_radius
 from ppf.sitl.model import simulate
 from ppf.sitl.model.linear import linearize, modes
 from ppf.sitl.model.trim import glide_trim
@@ -61,6 +63,42 @@ def test_root_causes_are_linear_instabilities():
     # Without the input-lag model the altitude loop is unstable (the z3 positive feedback).
     no_lag = replace(d, longitudinal=replace(d.longitudinal, input_lag_s=0.0))
     assert spectral_radius("longitudinal", no_lag)[0] > 1.0
-    # Eq. 12 as printed: the −β2 ε1 term is a huge gain on the innovation; it diverges at Nyquist.
-    rho, freq = spectral_radius("lateral", FlightConfig.as_printed())
-    assert rho > 10.0 and freq == pytest.approx(np.pi / d.dt_s, rel=1e-3)
+    # The law as printed, its relays left out: the altitude loop (no lag model) is unstable too.
+    assert spectral_radius("longitudinal", FlightConfig.as_printed())[0] > 1.0
+
+
+def _with_smc(flight: FlightConfig, channel: str, **changes) -> FlightConfig:
+    cfg = getattr(flight, channel)
+    return replace(flight, **{channel: replace(cfg, smc=replace(cfg.smc, **changes))})
+
+
+def test_a_boundary_layer_relay_is_in_the_map_a_true_relay_is_not():
+    d = FlightConfig()
+    for channel in ("lateral", "longitudinal"):
+        layered = _with_smc(d, channel, boundary_layer=0.1)
+        rho = analyse(channel, layered).rho
+        k2 = getattr(layered, channel).smc.k2
+        # Slope k2/φ_σ from 0.5 or 1 to four times that: far more than the map's rounding (1e-15).
+        assert abs(analyse(channel, _with_smc(layered, channel, k2=4 * k2)).rho - rho) > 1e-6
+        assert RELAY_SIGMA not in analyse(channel, layered).relays_excluded
+        # φ_σ = 0 (the default): k2 sgn σ is a true relay, outside the map, and said to be.
+        bare = analyse(channel, d)
+        assert bare.relays_excluded == (RELAY_SIGMA,)
+        assert analyse(channel, _with_smc(d, channel, k2=4.0)).rho == bare.rho
+
+
+def test_the_law_as_printed_is_a_number_not_a_differentiated_jump():
+    """As printed both relays have no boundary layer: left out, the row is a loop's ρ (it was
+    2.5·10⁵ and 8.4·10⁶ when sgn(e1) was differentiated across its jump)."""
+    for channel in ("lateral", "longitudinal"):
+        s = analyse(channel, FlightConfig.as_printed())
+        assert s.relays_excluded == (RELAY_SIGMA, RELAY_E1)
+        assert math.isfinite(s.rho) and 0.9 < s.rho < 1.1, (channel, s)
+
+
+def test_the_map_is_checked_linear_at_its_step():
+    s = analyse("lateral", FlightConfig())
+    assert s.nonlinearity < 1e-12  # rounding only: the step is inside φ_e = 0.1 rad
+    # A unit step in heading moves e1 by ~1 rad, ten times φ_e: not linear, and refused.
+    with pytest.raises(ArithmeticError, match="boundary layer"):
+        analyse("lateral", FlightConfig(), eps=1.0)

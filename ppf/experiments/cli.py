@@ -229,9 +229,10 @@ def _variants(scenario) -> list[tuple[str, dict]]:
 
 
 def _stability() -> list:
+    """The report's table: (label, lateral, longitudinal :class:`stability.Stability`) per case."""
     from ppf.autopilot.flight import FlightConfig
 
-    from .stability import spectral_radius
+    from .stability import analyse
 
     d = FlightConfig()
     cases = [
@@ -245,7 +246,7 @@ def _stability() -> list:
         ("ppf defaults, LADRC, 1 Hz", replace(d, controller="ladrc", control_rate_hz=1.0)),
         ("LADRC, 1 Hz, altitude ω_o = 0.3, ω_c = 0.2", _slow_altitude(d)),
     ]
-    return [(label, spectral_radius("lateral", c), spectral_radius("longitudinal", c)) for label, c in cases]
+    return [(label, analyse("lateral", c), analyse("longitudinal", c)) for label, c in cases]
 
 
 def _slow_altitude(cfg):

@@ -108,18 +108,27 @@ def scenario_table(name: str, results: dict[str, dict]) -> str:
     return "\n".join(rows)
 
 
-def stability_table(rows: list[tuple[str, tuple[float, float], tuple[float, float]]]) -> str:
+def stability_table(rows: list) -> str:
+    """The linear-stability rows: (label, lateral, longitudinal :class:`stability.Stability`)."""
     out = [
         "## Linear closed-loop stability (experiments.stability)",
         "",
         "Spectral radius of the discrete closed loop, model linearised at level flight (< 1 is stable),",
-        "and the frequency of its dominant mode. The k2·sgn(σ) relay is left out of the linear analysis.",
+        "and the frequency of its dominant mode. A relay with a boundary layer φ > 0 is linear inside",
+        "it (slope gain/φ) and is in the map; a true relay (φ = 0) has no linearisation and is left",
+        "out, named in the last column (what it does is a describing-function question).",
         "",
-        "| configuration | lateral ρ | at rad/s | longitudinal ρ | at rad/s |",
-        "|---|---|---|---|---|",
+        "| configuration | lateral ρ | at rad/s | longitudinal ρ | at rad/s | relays excluded |",
+        "|---|---|---|---|---|---|",
     ]
-    for label, (r_lat, f_lat), (r_lon, f_lon) in rows:
-        out.append(f"| {label} | {r_lat:.4g} | {f_lat:.3g} | {r_lon:.4g} | {f_lon:.3g} |")
+    for label, lat, lon in rows:
+        if lat.relays_excluded == lon.relays_excluded:
+            relays = ", ".join(lat.relays_excluded) or "none"
+        else:
+            per = (("lat", lat), ("lon", lon))
+            relays = "; ".join(f"{name}: {', '.join(s.relays_excluded) or 'none'}" for name, s in per)
+        modes = " | ".join(f"{s.rho:.4g} | {s.freq_rad_s:.3g}" for s in (lat, lon))
+        out.append(f"| {label} | {modes} | {relays} |")
     return "\n".join(out) + "\n"
 
 

@@ -1,30 +1,78 @@
 """Linear closed-loop stability of each control channel, at any control rate.
 
+Owns the one-tick map of a channel's closed loop about level flight and what is read from it:
+its spectral radius and dominant mode (:func:`analyse`, :func:`spectral_radius`).
+
 The 8-DOF model is linearised at level flight (:func:`sitl.model.linear.linearize`) and
-discretised exactly (zero-order hold) at the controller's sample time; the controller is the
-real :class:`autopilot.flight` channel (LESO, input-lag model, law), stepped once per sample.
-The one-tick map of the joint state (plant deviations, observer, lag state, last input, SMC
-integral) is taken by finite differences about the equilibrium, where the loop is linear
-apart from the k2·sgn(σ) relay, which is set to zero here (a relay is analysed by its describing
-function, not by eigenvalues). Its spectral radius decides stability: < 1 stable.
+discretised exactly (zero-order hold) at the controller's sample time ``flight.dt_s``; the
+controller is the real :class:`autopilot.channel.Channel` (LESO, input-lag model, law), stepped
+once per sample. The one-tick map of the joint state (plant deviations, observer, lag state,
+last input, SMC integral) is taken by finite differences about the equilibrium. Its spectral
+radius decides stability: < 1 stable.
+
+The SMC's relays, k2·sgn(σ) and k_s·sgn(e1) (the latter also in the integral ∫k_s sgn(e1)):
+- with a boundary layer φ > 0 the relay is sat(x/φ), linear for |x| < φ with slope gain/φ: it
+  is in the map like any other gain (the finite-difference step keeps every argument inside
+  its layer, and :func:`analyse` checks that the map is linear at that step);
+- with φ = 0 it is a true relay, which has no linearisation at its switching point (its
+  describing function 4k/(πa) grows without bound as the amplitude a → 0). It is left out of
+  the map (its gain set to 0), and the result names it in ``relays_excluded``: what it does
+  about the equilibrium (a limit cycle, or sliding) is a describing-function question.
 
 Lateral: a straight path north, ψ_d = ψ_r + atan(e_p/k_e) linearised, with the crab
-compensation (e1 = course − ψ_d). Longitudinal: altitude hold, thrust through the engine lag.
+compensation (e1 = course − ψ_d; the crab is the measured one, unfiltered: ``crab_source``,
+``crab_filter_s`` and the crab-rate term are not modelled). Longitudinal: altitude hold,
+thrust through the engine lag.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import replace
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg
 
 from ppf.autopilot.channel import Channel
-from ppf.autopilot.config import FlightConfig
+from ppf.autopilot.config import ChannelConfig, FlightConfig
+from ppf.autopilot.control import SlidingMode
 from ppf.sitl.model import Params, default_params
 from ppf.sitl.model.linear import linearize
 from ppf.sitl.model.trim import level_trim
+
+CHANNELS = ("lateral", "longitudinal")
+RELAY_SIGMA, RELAY_E1 = "k2 sgn σ", "k_s sgn e1"
+
+# Finite-difference step, relative to the narrowest boundary layer in the map (or to 1 without
+# one). The tick is homogeneous about the equilibrium (deviations from trim, no constant term),
+# so the central difference of its linear part is exact up to rounding for any step (f(εe) has
+# the same ~1e-16 relative rounding whatever ε, far from under/overflow): the step is bounded
+# only by the boundary layers, each linear for |x| < φ. A unit state perturbation moves σ and e1
+# by the loop's gains from one state to them, at most ~10³ (the LESO's l3 = (1 − β)³/T², with
+# 1 − β ≤ 1 and T ≥ 0.03 s), so 1e-6 φ keeps every argument below 1e-3 φ. Checked each time.
+EPS_PER_LAYER = 1e-6
+# The maps at ε and 10ε, both of the same linear function, differ by rounding only: ~1e-16 times
+# the largest term summed into an entry (gains ≲ 10³), i.e. ≲ 1e-12 of the column. A boundary
+# layer crossed at either step changes the relay's share of its column by a factor up to 10.
+# 1e-8 is four orders above the rounding and far below any crossing that moves an eigenvalue.
+LINEARITY_TOL = 1e-8
+# A state whose row or column of the map is a unit vector is decoupled (see _deflate). Such
+# entries are exact structural zeros and ones, up to the rounding of expm and of the
+# difference quotient (~1e-15).
+STRUCTURAL_TOL = 1e-12
+
+
+@dataclass(frozen=True)
+class Stability:
+    """One channel's linearised closed loop."""
+
+    rho: float  # spectral radius of the one-tick map: < 1 stable
+    freq_rad_s: float  # frequency of the dominant (largest-modulus) mode, |arg λ| / T
+    relays_excluded: tuple[str, ...]  # true relays (φ = 0) left out of the map
+    eps: float  # the finite-difference step
+    nonlinearity: float  # largest relative column change between the maps at ε and 10ε
 
 
 def _zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
@@ -35,13 +83,21 @@ def _zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray
     return E[:n, :n], E[:n, n:]
 
 
+@functools.lru_cache(maxsize=8)
+def _level(params: Params) -> tuple[np.ndarray, np.ndarray, float]:
+    """(A, B, ground speed) at level trim: the trim is the slow part (~0.2 s), shared by all cases."""
+    trim = level_trim(params)
+    A, B = linearize(params, np.array(trim.state), (0.0, 0.0, trim.thrust_N))
+    A.setflags(write=False)
+    B.setflags(write=False)
+    return A, B, trim.horizontal_speed_m_s
+
+
 def _plant(
     channel: str, params: Params, T: float, unit: float
 ) -> tuple[np.ndarray, np.ndarray, float, np.ndarray]:
     """(Φ, Γ, ground speed, continuous A) of the channel's plant at level trim."""
-    trim = level_trim(params)
-    A, B = linearize(params, np.array(trim.state), (0.0, 0.0, trim.thrust_N))
-    speed = trim.horizontal_speed_m_s
+    A, B, speed = _level(params)
     if channel == "lateral":
         Phi, Gam = _zoh(A, B[:, [0]], T)
         return Phi, Gam[:, 0], speed, A
@@ -57,28 +113,40 @@ def _plant(
     return Phi, Gam[:, 0], speed, A
 
 
-def spectral_radius(
-    channel: str, flight: FlightConfig | None = None, params: Params | None = None
-) -> tuple[float, float]:
-    """(spectral radius, frequency of the dominant mode in rad/s) of one channel's closed loop."""
-    if channel not in ("lateral", "longitudinal"):
-        raise ValueError(f"channel: lateral or longitudinal, got {channel!r}")
-    flight = flight or FlightConfig()
-    params = params or default_params()
+def _linear_part(cfg: ChannelConfig, controller: str) -> tuple[ChannelConfig, tuple[str, ...], list[float]]:
+    """(the channel with its true relays zeroed, their names, the boundary layers in the map)."""
+    if controller != "smc":
+        return cfg, (), []
+    smc, excluded, layers = cfg.smc, [], []
+    if smc.k2 > 0:
+        if smc.boundary_layer > 0:
+            layers.append(smc.boundary_layer)
+        else:
+            smc, excluded = replace(smc, k2=0.0), [*excluded, RELAY_SIGMA]
+    if smc.ks > 0:
+        if smc.boundary_layer_e1 > 0:
+            layers.append(smc.boundary_layer_e1)
+        else:  # the term k_s sgn(e1) and the integral ∫k_s sgn(e1) both go
+            smc, excluded = replace(smc, ks=0.0), [*excluded, RELAY_E1]
+    return replace(cfg, smc=smc), tuple(excluded), layers
+
+
+def _tick(channel: str, flight: FlightConfig, cfg: ChannelConfig, params: Params) -> tuple[Callable, int]:
+    """(one control tick of the joint state, the state's size)."""
     T = flight.dt_s
-    cfg = flight.lateral if channel == "lateral" else flight.longitudinal
-    cfg = replace(cfg, smc=replace(cfg.smc, k2=0.0))
     unit = 1.0 if channel == "lateral" else flight.thrust_unit_N
     Phi, Gam, speed, A_lin = _plant(channel, params, T, unit)
     npl = Phi.shape[0]
+    # No saturation and no rate limit: about the equilibrium the loop is inside both.
     ch = Channel(cfg, flight.controller, T, -math.inf, math.inf, math.inf)
     ch.started = True
+    smc = isinstance(ch.law, SlidingMode)
 
     def tick(s: np.ndarray) -> np.ndarray:
         xp = s[:npl]
         ch.leso.z1, ch.leso.z2, ch.leso.z3 = s[npl : npl + 3]
         ch.u_effective, ch.u_applied = s[npl + 3], s[npl + 4]
-        if hasattr(ch.law, "integral"):
+        if smc:
             ch.law.integral = s[npl + 5]
         xp = Phi @ xp + Gam * ch.u_applied
         if channel == "lateral":
@@ -87,22 +155,83 @@ def spectral_radius(
             y = xp[5]
             course = v_east / speed
             e1 = (course if flight.crab_compensation else y) - psi_d
-            ch.observe(y)
+            ch.observe(y)  # positional: later keyword options keep their defaults
             ch.control(y, e1, psi_d_rate, 0.0)
         else:
             y = -xp[2]
             ch.observe(y)
             ch.control(y, y, 0.0, 0.0)
-        integral = getattr(ch.law, "integral", 0.0)
+        integral = ch.law.integral if smc else 0.0
         return np.concatenate(
             [xp, [ch.leso.z1, ch.leso.z2, ch.leso.z3, ch.u_effective, ch.u_applied, integral]]
         )
 
-    n = npl + 6
-    eps = 1e-7
-    M = np.column_stack([(tick(eps * e) - tick(-eps * e)) / (2 * eps) for e in np.eye(n)])
-    ev = np.linalg.eigvals(M)
-    # Positions and heading not fed back in this channel are pure integrators (eigenvalue 1).
-    ev = ev[np.abs(ev - 1.0) > 1e-6]
+    return tick, npl + 6
+
+
+def _jacobian(tick: Callable, n: int, eps: float) -> np.ndarray:
+    return np.column_stack([(tick(eps * e) - tick(-eps * e)) / (2 * eps) for e in np.eye(n)])
+
+
+def _nonlinearity(J1: np.ndarray, J10: np.ndarray) -> float:
+    """Largest change of a column between two steps, relative to the column (0 for 0 = 0)."""
+    change = np.abs(J1 - J10).max(axis=0)
+    scale = np.abs(J1).max(axis=0)
+    return float(np.max(np.where(scale > 0, change / np.where(scale > 0, scale, 1.0), change)))
+
+
+def _deflate(M: np.ndarray) -> np.ndarray:
+    """M without its decoupled states. A state whose column is the unit vector e_j feeds nothing
+    (the positions, and in the longitudinal channel the heading, that the channel does not feed
+    back); one whose row is e_j is fed by nothing (the SMC integral without k_s, LADRC's unused
+    slot). Either way det(M − λI) = (1 − λ) det(minor): an eigenvalue 1 that is not a mode of
+    the loop. Repeated, since removing the east position decouples the heading in altitude."""
+    keep = list(range(M.shape[0]))
+    while True:
+        S = M[np.ix_(keep, keep)]
+        eye = np.eye(len(keep))
+        off_column = np.abs(S - eye).max(axis=0)
+        off_row = np.abs(S - eye).max(axis=1)
+        loose = np.flatnonzero(np.minimum(off_column, off_row) <= STRUCTURAL_TOL)
+        if loose.size == 0:
+            return S
+        del keep[int(loose[0])]
+
+
+def analyse(
+    channel: str, flight: FlightConfig | None = None, params: Params | None = None, eps: float | None = None
+) -> Stability:
+    """One channel's closed loop linearised about level flight, at ``flight``'s control rate.
+
+    ``eps`` overrides the finite-difference step (for tests). Raises ``ArithmeticError`` if the
+    map at ``eps`` and at 10 ``eps`` differ: then the step left a boundary layer's linear range.
+    """
+    if channel not in CHANNELS:
+        raise ValueError(f"channel: lateral or longitudinal, got {channel!r}")
+    flight = flight or FlightConfig()
+    params = params or default_params()
+    cfg = flight.lateral if channel == "lateral" else flight.longitudinal
+    cfg, excluded, layers = _linear_part(cfg, flight.controller)
+    tick, n = _tick(channel, flight, cfg, params)
+    if eps is None:
+        eps = EPS_PER_LAYER * min([1.0, *layers])
+    M = _jacobian(tick, n, eps)
+    nonlinearity = _nonlinearity(M, _jacobian(tick, n, 10 * eps))
+    if not nonlinearity <= LINEARITY_TOL:
+        raise ArithmeticError(
+            f"{channel}: the one-tick map is not linear at the step {eps:g} (its columns change by "
+            f"{nonlinearity:.2g} between ε and 10ε): a boundary layer is crossed"
+        )
+    ev = np.linalg.eigvals(_deflate(M))
     k = int(np.argmax(np.abs(ev)))
-    return float(np.abs(ev[k])), float(abs(np.angle(ev[k])) / T)
+    return Stability(
+        float(np.abs(ev[k])), float(abs(np.angle(ev[k])) / flight.dt_s), excluded, eps, nonlinearity
+    )
+
+
+def spectral_radius(
+    channel: str, flight: FlightConfig | None = None, params: Params | None = None
+) -> tuple[float, float]:
+    """(spectral radius, frequency of the dominant mode in rad/s) of one channel's closed loop."""
+    s = analyse(channel, flight, params)
+    return s.rho, s.freq_rad_s
