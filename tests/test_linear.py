@@ -65,6 +65,10 @@ def test_root_causes_are_linear_instabilities():
     assert spectral_radius("longitudinal", no_lag)[0] > 1.0
     # The law as printed, its relays left out: the altitude loop (no lag model) is unstable too.
     assert spectral_radius("longitudinal", FlightConfig.as_printed())[0] > 1.0
+    # Course over ground as ξ1: the heading loop goes unstable through the payload's lateral
+    # pendulum (docs/control.md §7.5, ≈ 1.1 rad/s); heading feedback is stable.
+    rho, freq = spectral_radius("lateral", replace(d, lateral_feedback="course"))
+    assert rho > 1.0 and 0.8 < freq < 1.6
 
 
 def _with_smc(flight: FlightConfig, channel: str, **changes) -> FlightConfig:

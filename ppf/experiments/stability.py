@@ -20,9 +20,9 @@ The SMC's relays, k2·sgn(σ) and k_s·sgn(e1) (the latter also in the integral 
   about the equilibrium (a limit cycle, or sliding) is a describing-function question.
 
 Lateral: a straight path north, ψ_d = ψ_r + atan(e_p/k_e) linearised, with the crab
-compensation (e1 = course − ψ_d; the crab is the measured one, unfiltered: ``crab_source``,
-``crab_filter_s`` and the crab-rate term are not modelled). Longitudinal: altitude hold,
-thrust through the engine lag.
+compensation (e1 = course − ψ_d) and heading or course feedback as configured (the crab is the
+measured one, unfiltered: ``crab_source``, ``crab_filter_s`` and the crab-rate term are not
+modelled). Longitudinal: altitude hold, thrust through the engine lag.
 """
 
 from __future__ import annotations
@@ -152,9 +152,10 @@ def _tick(channel: str, flight: FlightConfig, cfg: ChannelConfig, params: Params
         if channel == "lateral":
             v_east = A_lin[1, :] @ xp[:16]
             psi_d, psi_d_rate = -xp[1] / flight.k_e_m, -v_east / flight.k_e_m
-            y = xp[5]
             course = v_east / speed
-            e1 = (course if flight.crab_compensation else y) - psi_d
+            course_fed = flight.lateral_feedback == "course"
+            y = course if course_fed else xp[5]
+            e1 = (course if course_fed or flight.crab_compensation else y) - psi_d
             ch.observe(y)  # positional: later keyword options keep their defaults
             ch.control(y, e1, psi_d_rate, 0.0)
         else:
