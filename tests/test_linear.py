@@ -1,9 +1,12 @@
-"""Linearisation against docs/model.md §7.6 and against the nonlinear model; closed-loop stability
-and how it handles the relays and checks its finite-difference step."""
+"""Linearisation against docs/model.md §7.6 and against the nonlinear model; closed-loop stability:
+the relays' handling, the finite-difference step's check, the gain sensitivity and its command."""
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -11,7 +14,7 @@ import pytest
 import scipy.linalg
 
 from ppf.autopilot.flight import FlightConfig
-from ppf.experiments.stability import RELAY_E1, RELAY_SIGMA, analyse, spectral_radius
+from ppf.experiments.stability import RELAY_E1, RELAY_SIGMA, analyse, gains, sensitivity, spectral_radius
 from ppf.sitl.model import simulate
 from ppf.sitl.model.linear import linearize, modes
 from ppf.sitl.model.trim import glide_trim
@@ -106,3 +109,28 @@ def test_the_map_is_checked_linear_at_its_step():
     # A unit step in heading moves e1 by ~1 rad, ten times φ_e: not linear, and refused.
     with pytest.raises(ArithmeticError, match="boundary layer"):
         analyse("lateral", FlightConfig(), eps=1.0)
+
+
+def test_sensitivity_has_one_row_per_gain_and_factor_at_any_rate():
+    for controller, rate in (("smc", 50.0), ("ladrc", 1.0)):
+        flight = replace(FlightConfig(), controller=controller, control_rate_hz=rate)
+        cases = sensitivity(flight, "longitudinal", factors=(0.5, 2.0))
+        assert [(c.gain, c.factor) for c in cases] == [(g, f) for g in gains(controller) for f in (0.5, 2.0)]
+        # Finite, and a discrete mode's frequency is at most Nyquist's, π × the rate.
+        assert all(math.isfinite(c.rho) and 0 <= c.freq_rad_s <= math.pi * rate + 1e-9 for c in cases)
+    notes = {c.gain: c.note for c in sensitivity(FlightConfig(), "lateral")}
+    assert "relay" in notes["k2"] and "0" in notes["input_lag_s"] and notes["omega_o"] == ""
+
+
+def test_stability_command_prints_json():
+    out = subprocess.run(
+        [sys.executable, "-m", "ppf", "experiment", "stability", "--control-rate", "1", "--json"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data["control_rate_hz"] == 1.0
+    for controller in ("smc", "ladrc"):
+        for channel in ("lateral", "longitudinal"):
+            r = data[controller][channel]
+            assert math.isfinite(r["rho"]) and len(r["sensitivity"]) == 2 * len(gains(controller))

@@ -11,13 +11,14 @@ from pathlib import Path
 
 from .report import json_safe, short
 
-NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune", "wind-bound")
+NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune", "wind-bound", "stability")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "experiment",
-        help="the paper's scenarios in-process (circle, s-path, monte-carlo, hil, all; tune, wind-bound)",
+        help="the paper's scenarios in-process (circle, s-path, monte-carlo, hil, all; tune, wind-bound, "
+        "stability)",
         description="Fly the paper's scenarios with the flight computer and the 8-DOF model in one "
         "process, deterministically, and report the tracking metrics.",
     )
@@ -113,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
     controllers = ("smc", "ladrc") if args.controller == "both" else (args.controller,)
     if args.name == "wind-bound":
         return _wind_bound(args, controllers)
+    if args.name == "stability":
+        return _stability_cli(args, controllers)
     names = ("circle", "s-path", "monte-carlo", "hil") if args.name == "all" else (args.name,)
     out = Path(args.out) if args.out else None
     results: dict[str, dict] = {}
@@ -247,6 +250,44 @@ def _stability() -> list:
         ("LADRC, 1 Hz, altitude ω_o = 0.3, ω_c = 0.2", _slow_altitude(d)),
     ]
     return [(label, analyse("lateral", c), analyse("longitudinal", c)) for label, c in cases]
+
+
+def _stability_cli(args: argparse.Namespace, controllers: tuple[str, ...]) -> int:
+    """Each channel's linear stability and its sensitivity to each gain (×0.5, ×2), per controller,
+    for the circle's flight with the options given (--control-rate, --as-printed, --law, ...)."""
+    from dataclasses import asdict
+
+    from .stability import CHANNELS, SYMBOLS, analyse, sensitivity
+
+    scenario = build("circle", args)
+    flight = replace(scenario.flight, control_rate_hz=scenario.control_rate_hz)
+    result: dict = {"control_rate_hz": flight.control_rate_hz}
+    for c in controllers:
+        fc = replace(flight, controller=c)
+        result[c] = {}
+        for channel in CHANNELS:
+            base = asdict(analyse(channel, fc))
+            base["sensitivity"] = [asdict(case) for case in sensitivity(fc, channel)]
+            result[c][channel] = base
+    if args.json:
+        print(json.dumps(json_safe(result), indent=2))
+        return 0
+    print(f"linear stability at {flight.control_rate_hz:g} Hz: spectral radius ρ (< 1 stable) at rad/s")
+    for c in controllers:
+        for channel in CHANNELS:
+            r = result[c][channel]
+            relays = ", ".join(r["relays_excluded"]) or "none"
+            print(f"{c} {channel}: ρ = {r['rho']:.5f} at {r['freq_rad_s']:.3g} rad/s", end="")
+            print(f" (relays excluded: {relays})")
+            by_gain: dict[str, list[dict]] = {}
+            for case in r["sensitivity"]:
+                by_gain.setdefault(case["gain"], []).append(case)
+            for gain, cases in by_gain.items():
+                shown = "; ".join(f"×{k['factor']:g}: {k['rho']:.5f} at {k['freq_rad_s']:.3g}" for k in cases)
+                note = f"  ({cases[0]['note']})" if cases[0]["note"] else ""
+                base_value = cases[0]["value"] / cases[0]["factor"]
+                print(f"  {SYMBOLS[gain]} = {base_value:.4g}  {shown}{note}")
+    return 0
 
 
 def _slow_altitude(cfg):

@@ -1,7 +1,8 @@
 """Linear closed-loop stability of each control channel, at any control rate.
 
 Owns the one-tick map of a channel's closed loop about level flight and what is read from it:
-its spectral radius and dominant mode (:func:`analyse`, :func:`spectral_radius`).
+its spectral radius and dominant mode (:func:`analyse`, :func:`spectral_radius`) and their
+sensitivity to each gain, varied one at a time (:func:`sensitivity`).
 
 The 8-DOF model is linearised at level flight (:func:`sitl.model.linear.linearize`) and
 discretised exactly (zero-order hold) at the controller's sample time ``flight.dt_s``; the
@@ -29,7 +30,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -37,12 +38,18 @@ import scipy.linalg
 
 from ppf.autopilot.channel import Channel
 from ppf.autopilot.config import ChannelConfig, FlightConfig
-from ppf.autopilot.control import SlidingMode
+from ppf.autopilot.control import LadrcGains, SlidingMode
 from ppf.sitl.model import Params, default_params
 from ppf.sitl.model.linear import linearize
 from ppf.sitl.model.trim import level_trim
 
 CHANNELS = ("lateral", "longitudinal")
+# The gains :func:`sensitivity` varies, by their ChannelConfig / SmcGains / LadrcGains field names.
+OBSERVER_GAINS = ("omega_o", "b0", "input_lag_s")
+SMC_GAINS = ("c0", "k1", "k2", "ks", "boundary_layer_e1")
+LADRC_GAINS = ("omega_c",)
+SYMBOLS = {"omega_o": "ω_o", "b0": "b0", "input_lag_s": "τ", "c0": "c0", "k1": "k1", "k2": "k2",
+           "ks": "k_s", "boundary_layer_e1": "φ_e", "omega_c": "ω_c"}  # fmt: skip
 RELAY_SIGMA, RELAY_E1 = "k2 sgn σ", "k_s sgn e1"
 
 # Finite-difference step, relative to the narrowest boundary layer in the map (or to 1 without
@@ -73,6 +80,18 @@ class Stability:
     relays_excluded: tuple[str, ...]  # true relays (φ = 0) left out of the map
     eps: float  # the finite-difference step
     nonlinearity: float  # largest relative column change between the maps at ε and 10ε
+
+
+@dataclass(frozen=True)
+class Case:
+    """One gain of one channel scaled by one factor, the others at their values."""
+
+    gain: str  # field name: omega_o, b0, input_lag_s, c0, k1, k2, ks, boundary_layer_e1, omega_c
+    factor: float
+    value: float  # the gain's value in this case
+    rho: float
+    freq_rad_s: float
+    note: str  # why the case is the base loop again ("" when it is not)
 
 
 def _zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
@@ -236,3 +255,55 @@ def spectral_radius(
     """(spectral radius, frequency of the dominant mode in rad/s) of one channel's closed loop."""
     s = analyse(channel, flight, params)
     return s.rho, s.freq_rad_s
+
+
+def gains(controller: str) -> tuple[str, ...]:
+    """The gains :func:`sensitivity` varies for a controller."""
+    return OBSERVER_GAINS + (SMC_GAINS if controller == "smc" else LADRC_GAINS)
+
+
+def _value(cfg: ChannelConfig, gain: str) -> float:
+    if gain in OBSERVER_GAINS:
+        return getattr(cfg, gain)
+    return getattr(cfg.smc, gain) if gain in SMC_GAINS else cfg.ladrc.omega_c
+
+
+def _scaled(cfg: ChannelConfig, gain: str, value: float) -> ChannelConfig:
+    if gain in OBSERVER_GAINS:
+        return replace(cfg, **{gain: value})
+    if gain in SMC_GAINS:
+        return replace(cfg, smc=replace(cfg.smc, **{gain: value}))
+    return replace(cfg, ladrc=LadrcGains(value))
+
+
+def _unchanged(cfg: ChannelConfig, gain: str) -> str:
+    """Why scaling ``gain`` leaves the linear map as it is ("" if it does not)."""
+    if _value(cfg, gain) == 0:
+        return "0: scaled, still 0"
+    if gain == "k2" and cfg.smc.boundary_layer <= 0:
+        return "relay (φ_σ = 0): not in the linear map"
+    if gain in ("ks", "boundary_layer_e1") and cfg.smc.boundary_layer_e1 <= 0:
+        return "relay (φ_e = 0): not in the linear map"
+    return ""
+
+
+def sensitivity(
+    flight: FlightConfig, channel: str, factors: Sequence[float] = (0.5, 2.0), params: Params | None = None
+) -> list[Case]:
+    """Each of one channel's gains (:func:`gains` of ``flight.controller``) scaled by each factor,
+    one at a time: one :class:`Case` per gain × factor, in that order."""
+    if channel not in CHANNELS:
+        raise ValueError(f"channel: lateral or longitudinal, got {channel!r}")
+    for f in factors:
+        if not (math.isfinite(f) and f > 0):
+            raise ValueError(f"factors: must be > 0, got {f!r}")
+    field = "lateral" if channel == "lateral" else "longitudinal"
+    cfg = getattr(flight, field)
+    cases = []
+    for gain in gains(flight.controller):
+        note = _unchanged(cfg, gain)
+        for f in factors:
+            value = _value(cfg, gain) * f
+            s = analyse(channel, replace(flight, **{field: _scaled(cfg, gain, value)}), params)
+            cases.append(Case(gain, float(f), value, s.rho, s.freq_rad_s, note))
+    return cases
