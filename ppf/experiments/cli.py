@@ -272,22 +272,29 @@ def _stability_cli(args: argparse.Namespace, controllers: tuple[str, ...]) -> in
     if args.json:
         print(json.dumps(json_safe(result), indent=2))
         return 0
-    print(f"linear stability at {flight.control_rate_hz:g} Hz: spectral radius ρ (< 1 stable) at rad/s")
+    print(
+        f"linear stability at {flight.control_rate_hz:g} Hz: spectral radius ρ (< 1 stable), "
+        "the dominant mode's growth rate ln ρ / T in 1/s, its frequency in rad/s"
+    )
     for c in controllers:
         for channel in CHANNELS:
             r = result[c][channel]
             relays = ", ".join(r["relays_excluded"]) or "none"
-            print(f"{c} {channel}: ρ = {r['rho']:.5f} at {r['freq_rad_s']:.3g} rad/s", end="")
+            print(f"{c} {channel}: {_mode(r)}", end="")
             print(f" (relays excluded: {relays})")
             by_gain: dict[str, list[dict]] = {}
             for case in r["sensitivity"]:
                 by_gain.setdefault(case["gain"], []).append(case)
             for gain, cases in by_gain.items():
-                shown = "; ".join(f"×{k['factor']:g}: {k['rho']:.5f} at {k['freq_rad_s']:.3g}" for k in cases)
+                shown = "; ".join(f"×{k['factor']:g}: {_mode(k)}" for k in cases)
                 note = f"  ({cases[0]['note']})" if cases[0]["note"] else ""
                 base_value = cases[0]["value"] / cases[0]["factor"]
                 print(f"  {SYMBOLS[gain]} = {base_value:.4g}  {shown}{note}")
     return 0
+
+
+def _mode(r: dict) -> str:
+    return f"ρ {r['rho']:.6f}, {r['growth_per_s']:+.3g}/s at {r['freq_rad_s']:.3g} rad/s"
 
 
 def _slow_altitude(cfg):

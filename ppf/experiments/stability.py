@@ -77,6 +77,7 @@ class Stability:
 
     rho: float  # spectral radius of the one-tick map: < 1 stable
     freq_rad_s: float  # frequency of the dominant (largest-modulus) mode, |arg λ| / T
+    growth_per_s: float  # its growth rate ln ρ / T (< 0 decays), comparable across control rates
     relays_excluded: tuple[str, ...]  # true relays (φ = 0) left out of the map
     eps: float  # the finite-difference step
     nonlinearity: float  # largest relative column change between the maps at ε and 10ε
@@ -91,6 +92,7 @@ class Case:
     value: float  # the gain's value in this case
     rho: float
     freq_rad_s: float
+    growth_per_s: float
     note: str  # why the case is the base loop again ("" when it is not)
 
 
@@ -244,9 +246,10 @@ def analyse(
         )
     ev = np.linalg.eigvals(_deflate(M))
     k = int(np.argmax(np.abs(ev)))
-    return Stability(
-        float(np.abs(ev[k])), float(abs(np.angle(ev[k])) / flight.dt_s), excluded, eps, nonlinearity
-    )
+    T = flight.dt_s
+    rho = float(np.abs(ev[k]))
+    growth = math.log(rho) / T if rho > 0 else -math.inf
+    return Stability(rho, float(abs(np.angle(ev[k])) / T), growth, excluded, eps, nonlinearity)
 
 
 def spectral_radius(
@@ -305,5 +308,5 @@ def sensitivity(
         for f in factors:
             value = _value(cfg, gain) * f
             s = analyse(channel, replace(flight, **{field: _scaled(cfg, gain, value)}), params)
-            cases.append(Case(gain, float(f), value, s.rho, s.freq_rad_s, note))
+            cases.append(Case(gain, float(f), value, s.rho, s.freq_rad_s, s.growth_per_s, note))
     return cases
