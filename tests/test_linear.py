@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from ppf.autopilot.control import LadrcGains
 from ppf.autopilot.flight import FlightConfig
 from ppf.experiments.stability import RELAY_E1, RELAY_SIGMA, analyse, gains, sensitivity, spectral_radius
 from ppf.sitl.model import simulate
@@ -101,6 +102,18 @@ def test_the_law_as_printed_is_a_number_not_a_differentiated_jump():
         s = analyse(channel, FlightConfig.as_printed())
         assert s.relays_excluded == (RELAY_SIGMA, RELAY_E1)
         assert math.isfinite(s.rho) and 0.9 < s.rho < 1.1, (channel, s)
+
+
+def test_the_loop_is_the_channel_s_not_the_other_subsystem_s_modes():
+    """At symmetric level trim thrust does not move the lateral plant: its open-loop pendulum
+    mode (−0.094 ± 1.15j /s) is in the altitude map, but no altitude gain moves it, and it
+    used to be reported as the LADRC altitude loop's dominant mode (ρ 0.998122 at 1.15 rad/s)."""
+    f = replace(FlightConfig(), controller="ladrc")
+    base = analyse("longitudinal", f)
+    assert abs(base.freq_rad_s - 1.15) > 0.1
+    lon = f.longitudinal
+    faster = replace(f, longitudinal=replace(lon, ladrc=LadrcGains(2 * lon.ladrc.omega_c)))
+    assert abs(analyse("longitudinal", faster).rho - base.rho) > 1e-4  # measured 1e-3
 
 
 def test_the_map_is_checked_linear_at_its_step():

@@ -8,8 +8,9 @@ The 8-DOF model is linearised at level flight (:func:`sitl.model.linear.lineariz
 discretised exactly (zero-order hold) at the controller's sample time ``flight.dt_s``; the
 controller is the real :class:`autopilot.channel.Channel` (LESO, input-lag model, law), stepped
 once per sample. The one-tick map of the joint state (plant deviations, observer, lag state,
-last input, SMC integral) is taken by finite differences about the equilibrium. Its spectral
-radius decides stability: < 1 stable.
+last input, SMC integral) is taken by finite differences about the equilibrium. The spectral
+radius of its loop part (the states the controller both moves and sees; :func:`_loop`) decides
+stability: < 1 stable.
 
 The SMC's relays, k2·sgn(σ) and k_s·sgn(e1) (the latter also in the integral ∫k_s sgn(e1)):
 - with a boundary layer φ > 0 the relay is sat(x/φ), linear for |x| < φ with slope gain/φ: it
@@ -35,6 +36,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg
+from scipy.sparse.csgraph import connected_components
 
 from ppf.autopilot.channel import Channel
 from ppf.autopilot.config import ChannelConfig, FlightConfig
@@ -65,17 +67,13 @@ EPS_PER_LAYER = 1e-6
 # layer crossed at either step changes the relay's share of its column by a factor up to 10.
 # 1e-8 is four orders above the rounding and far below any crossing that moves an eigenvalue.
 LINEARITY_TOL = 1e-8
-# A state whose row or column of the map is a unit vector is decoupled (see _deflate). Such
-# entries are exact structural zeros and ones, up to the rounding of expm and of the
-# difference quotient (~1e-15).
-STRUCTURAL_TOL = 1e-12
 
 
 @dataclass(frozen=True)
 class Stability:
     """One channel's linearised closed loop."""
 
-    rho: float  # spectral radius of the one-tick map: < 1 stable
+    rho: float  # spectral radius of the one-tick map's loop part: < 1 stable
     freq_rad_s: float  # frequency of the dominant (largest-modulus) mode, |arg λ| / T
     growth_per_s: float  # its growth rate ln ρ / T (< 0 decays), comparable across control rates
     relays_excluded: tuple[str, ...]  # true relays (φ = 0) left out of the map
@@ -202,22 +200,18 @@ def _nonlinearity(J1: np.ndarray, J10: np.ndarray) -> float:
     return float(np.max(np.where(scale > 0, change / np.where(scale > 0, scale, 1.0), change)))
 
 
-def _deflate(M: np.ndarray) -> np.ndarray:
-    """M without its decoupled states. A state whose column is the unit vector e_j feeds nothing
-    (the positions, and in the longitudinal channel the heading, that the channel does not feed
-    back); one whose row is e_j is fed by nothing (the SMC integral without k_s, LADRC's unused
-    slot). Either way det(M − λI) = (1 − λ) det(minor): an eigenvalue 1 that is not a mode of
-    the loop. Repeated, since removing the east position decouples the heading in altitude."""
-    keep = list(range(M.shape[0]))
-    while True:
-        S = M[np.ix_(keep, keep)]
-        eye = np.eye(len(keep))
-        off_column = np.abs(S - eye).max(axis=0)
-        off_row = np.abs(S - eye).max(axis=1)
-        loose = np.flatnonzero(np.minimum(off_column, off_row) <= STRUCTURAL_TOL)
-        if loose.size == 0:
-            return S
-        del keep[int(loose[0])]
+def _loop(M: np.ndarray, seed: int) -> np.ndarray:
+    """The states of the closed loop through state ``seed`` (the observer's z1): the strongly
+    connected component of M's influence graph that holds it. Ordered by components, M is block
+    triangular; every other block is made of plant states alone (the controller's gains sit in
+    its own rows), so its eigenvalues are open-loop modes no gain can move: the other channel's
+    subsystem (exactly decoupled at symmetric level trim: its modes, e.g. the lateral pendulum
+    at 1.15 rad/s in the altitude map, would otherwise mask the loop's), pure integrators (the
+    positions and headings not fed back) and the slots left constant. An influence is a nonzero
+    entry: structural zeros are exact (no arithmetic path, and 0·x = 0), while real couplings
+    can be small (2.5e-11 in the altitude map at 50 Hz), so no tolerance is applied."""
+    _, labels = connected_components(M != 0, directed=True, connection="strong")
+    return np.flatnonzero(labels == labels[seed])
 
 
 def analyse(
@@ -244,7 +238,8 @@ def analyse(
             f"{channel}: the one-tick map is not linear at the step {eps:g} (its columns change by "
             f"{nonlinearity:.2g} between ε and 10ε): a boundary layer is crossed"
         )
-    ev = np.linalg.eigvals(_deflate(M))
+    loop = _loop(M, n - 6)  # z1
+    ev = np.linalg.eigvals(M[np.ix_(loop, loop)])
     k = int(np.argmax(np.abs(ev)))
     T = flight.dt_s
     rho = float(np.abs(ev[k]))
