@@ -59,11 +59,12 @@ RELAY_SIGMA, RELAY_E1 = "k2 sgn σ", "k_s sgn e1"
 # so the central difference of its linear part is exact up to rounding for any step (f(εe) has
 # the same ~1e-16 relative rounding whatever ε, far from under/overflow): the step is bounded
 # only by the boundary layers, each linear for |x| < φ. A unit state perturbation moves σ and e1
-# by the loop's gains from one state to them, at most ~10³ (the LESO's l3 = (1 − β)³/T², with
-# 1 − β ≤ 1 and T ≥ 0.03 s), so 1e-6 φ keeps every argument below 1e-3 φ. Checked each time.
+# by at most the map's largest gain, the LESO's l3 = (1 − β)³/T² ≤ 1/T² (2500 at 50 Hz; the
+# largest entry measured is 815), so 1e-6 φ keeps every argument below 3e-3 φ at 50 Hz and
+# below 1e-2 φ up to 100 Hz. Checked each time.
 EPS_PER_LAYER = 1e-6
 # The maps at ε and 10ε, both of the same linear function, differ by rounding only: ~1e-16 times
-# the largest term summed into an entry (gains ≲ 10³), i.e. ≲ 1e-12 of the column. A boundary
+# the largest term summed into an entry (gains ≤ 1/T²), i.e. ≲ 1e-12 of the column. A boundary
 # layer crossed at either step changes the relay's share of its column by a factor up to 10.
 # 1e-8 is four orders above the rounding and far below any crossing that moves an eigenvalue.
 LINEARITY_TOL = 1e-8
