@@ -1,15 +1,21 @@
-"""Linearisation against docs/model.md §7.6 and against the nonlinear model; closed-loop stability."""
+"""Linearisation against docs/model.md §7.6 and against the nonlinear model; closed-loop stability:
+the relays' handling, the finite-difference step's check, the gain sensitivity and its command."""
 
 from __future__ import annotations
 
+import json
+import math
+import subprocess
+import sys
 from dataclasses import replace
 
 import numpy as np
 import pytest
 import scipy.linalg
 
+from ppf.autopilot.control import LadrcGains
 from ppf.autopilot.flight import FlightConfig
-from ppf.experiments.stability import spectral_radius
+from ppf.experiments.stability import RELAY_E1, RELAY_SIGMA, analyse, gains, sensitivity, spectral_radius
 from ppf.sitl.model import simulate
 from ppf.sitl.model.linear import linearize, modes
 from ppf.sitl.model.trim import glide_trim
@@ -61,6 +67,83 @@ def test_root_causes_are_linear_instabilities():
     # Without the input-lag model the altitude loop is unstable (the z3 positive feedback).
     no_lag = replace(d, longitudinal=replace(d.longitudinal, input_lag_s=0.0))
     assert spectral_radius("longitudinal", no_lag)[0] > 1.0
-    # Eq. 12 as printed: the −β2 ε1 term is a huge gain on the innovation; it diverges at Nyquist.
-    rho, freq = spectral_radius("lateral", FlightConfig.as_printed())
-    assert rho > 10.0 and freq == pytest.approx(np.pi / d.dt_s, rel=1e-3)
+    # The law as printed, its relays left out: the altitude loop (no lag model) is unstable too.
+    assert spectral_radius("longitudinal", FlightConfig.as_printed())[0] > 1.0
+    # Course over ground as ξ1: the heading loop goes unstable through the payload's lateral
+    # pendulum (docs/control.md §7.5, ≈ 1.1 rad/s); heading feedback is stable.
+    rho, freq = spectral_radius("lateral", replace(d, lateral_feedback="course"))
+    assert rho > 1.0 and 0.8 < freq < 1.6
+
+
+def _with_smc(flight: FlightConfig, channel: str, **changes) -> FlightConfig:
+    cfg = getattr(flight, channel)
+    return replace(flight, **{channel: replace(cfg, smc=replace(cfg.smc, **changes))})
+
+
+def test_a_boundary_layer_relay_is_in_the_map_a_true_relay_is_not():
+    d = FlightConfig()
+    for channel in ("lateral", "longitudinal"):
+        layered = _with_smc(d, channel, boundary_layer=0.1)
+        rho = analyse(channel, layered).rho
+        k2 = getattr(layered, channel).smc.k2
+        # Slope k2/φ_σ from 0.5 or 1 to four times that: far more than the map's rounding (1e-15).
+        assert abs(analyse(channel, _with_smc(layered, channel, k2=4 * k2)).rho - rho) > 1e-6
+        assert RELAY_SIGMA not in analyse(channel, layered).relays_excluded
+        # φ_σ = 0 (the default): k2 sgn σ is a true relay, outside the map, and said to be.
+        bare = analyse(channel, d)
+        assert bare.relays_excluded == (RELAY_SIGMA,)
+        assert analyse(channel, _with_smc(d, channel, k2=4.0)).rho == bare.rho
+
+
+def test_the_law_as_printed_is_a_number_not_a_differentiated_jump():
+    """As printed both relays have no boundary layer: left out, the row is a loop's ρ (it was
+    2.5·10⁵ and 8.4·10⁶ when sgn(e1) was differentiated across its jump)."""
+    for channel in ("lateral", "longitudinal"):
+        s = analyse(channel, FlightConfig.as_printed())
+        assert s.relays_excluded == (RELAY_SIGMA, RELAY_E1)
+        assert math.isfinite(s.rho) and 0.9 < s.rho < 1.1, (channel, s)
+
+
+def test_the_loop_is_the_channel_s_not_the_other_subsystem_s_modes():
+    """At symmetric level trim thrust does not move the lateral plant: its open-loop pendulum
+    mode (−0.094 ± 1.15j /s) is in the altitude map, but no altitude gain moves it, and it
+    used to be reported as the LADRC altitude loop's dominant mode (ρ 0.998122 at 1.15 rad/s)."""
+    f = replace(FlightConfig(), controller="ladrc")
+    base = analyse("longitudinal", f)
+    assert abs(base.freq_rad_s - 1.15) > 0.1
+    lon = f.longitudinal
+    faster = replace(f, longitudinal=replace(lon, ladrc=LadrcGains(2 * lon.ladrc.omega_c)))
+    assert abs(analyse("longitudinal", faster).rho - base.rho) > 1e-4  # measured 1e-3
+
+
+def test_the_map_is_checked_linear_at_its_step():
+    s = analyse("lateral", FlightConfig())
+    assert s.nonlinearity < 1e-12  # rounding only: the step is inside φ_e = 0.1 rad
+    # A unit step in heading moves e1 by ~1 rad, ten times φ_e: not linear, and refused.
+    with pytest.raises(ArithmeticError, match="boundary layer"):
+        analyse("lateral", FlightConfig(), eps=1.0)
+
+
+def test_sensitivity_has_one_row_per_gain_and_factor_at_any_rate():
+    for controller, rate in (("smc", 50.0), ("ladrc", 1.0)):
+        flight = replace(FlightConfig(), controller=controller, control_rate_hz=rate)
+        cases = sensitivity(flight, "longitudinal", factors=(0.5, 2.0))
+        assert [(c.gain, c.factor) for c in cases] == [(g, f) for g in gains(controller) for f in (0.5, 2.0)]
+        # Finite, and a discrete mode's frequency is at most Nyquist's, π × the rate.
+        assert all(math.isfinite(c.rho) and 0 <= c.freq_rad_s <= math.pi * rate + 1e-9 for c in cases)
+    notes = {c.gain: c.note for c in sensitivity(FlightConfig(), "lateral")}
+    assert "relay" in notes["k2"] and "0" in notes["input_lag_s"] and notes["omega_o"] == ""
+
+
+def test_stability_command_prints_json():
+    out = subprocess.run(
+        [sys.executable, "-m", "ppf", "experiment", "stability", "--control-rate", "1", "--json"],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data["control_rate_hz"] == 1.0
+    for controller in ("smc", "ladrc"):
+        for channel in ("lateral", "longitudinal"):
+            r = data[controller][channel]
+            assert math.isfinite(r["rho"]) and len(r["sensitivity"]) == 2 * len(gains(controller))

@@ -13,13 +13,14 @@ from ppf.autopilot.config import GAIN_SET_NAMES
 
 from .report import json_safe, short
 
-NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune", "wind-bound")
+NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune", "wind-bound", "stability")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "experiment",
-        help="the paper's scenarios in-process (circle, s-path, monte-carlo, hil, all; tune, wind-bound)",
+        help="the paper's scenarios in-process (circle, s-path, monte-carlo, hil, all; tune, wind-bound, "
+        "stability)",
         description="Fly the paper's scenarios with the flight computer and the 8-DOF model in one "
         "process, deterministically, and report the tracking metrics.",
     )
@@ -131,6 +132,8 @@ def run(args: argparse.Namespace) -> int:
     controllers = ("smc", "ladrc") if args.controller == "both" else (args.controller,)
     if args.name == "wind-bound":
         return _wind_bound(args, controllers)
+    if args.name == "stability":
+        return _stability_cli(args, controllers)
     names = ("circle", "s-path", "monte-carlo", "hil") if args.name == "all" else (args.name,)
     out = Path(args.out) if args.out else None
     results: dict[str, dict] = {}
@@ -249,9 +252,10 @@ def _variants(scenario) -> list[tuple[str, dict]]:
 
 
 def _stability() -> list:
+    """The report's table: (label, lateral, longitudinal :class:`stability.Stability`) per case."""
     from ppf.autopilot.flight import FlightConfig
 
-    from .stability import spectral_radius
+    from .stability import analyse
 
     d = FlightConfig()
     cases = [
@@ -265,7 +269,52 @@ def _stability() -> list:
         ("ppf defaults, LADRC, 1 Hz", replace(d, controller="ladrc", control_rate_hz=1.0)),
         ("LADRC, 1 Hz, altitude ω_o = 0.3, ω_c = 0.2", _slow_altitude(d)),
     ]
-    return [(label, spectral_radius("lateral", c), spectral_radius("longitudinal", c)) for label, c in cases]
+    return [(label, analyse("lateral", c), analyse("longitudinal", c)) for label, c in cases]
+
+
+def _stability_cli(args: argparse.Namespace, controllers: tuple[str, ...]) -> int:
+    """Each channel's linear stability and its sensitivity to each gain (×0.5, ×2), per controller,
+    for the circle's flight with the options given (--control-rate, --as-printed, --law, ...)."""
+    from dataclasses import asdict
+
+    from .stability import CHANNELS, SYMBOLS, analyse, sensitivity
+
+    scenario = build("circle", args)
+    flight = replace(scenario.flight, control_rate_hz=scenario.control_rate_hz)
+    result: dict = {"control_rate_hz": flight.control_rate_hz}
+    for c in controllers:
+        fc = replace(flight, controller=c)
+        result[c] = {}
+        for channel in CHANNELS:
+            base = asdict(analyse(channel, fc))
+            base["sensitivity"] = [asdict(case) for case in sensitivity(fc, channel)]
+            result[c][channel] = base
+    if args.json:
+        print(json.dumps(json_safe(result), indent=2))
+        return 0
+    print(
+        f"linear stability at {flight.control_rate_hz:g} Hz: spectral radius ρ (< 1 stable), "
+        "the dominant mode's growth rate ln ρ / T in 1/s, its frequency in rad/s"
+    )
+    for c in controllers:
+        for channel in CHANNELS:
+            r = result[c][channel]
+            relays = ", ".join(r["relays_excluded"]) or "none"
+            print(f"{c} {channel}: {_mode(r)}", end="")
+            print(f" (relays excluded: {relays})")
+            by_gain: dict[str, list[dict]] = {}
+            for case in r["sensitivity"]:
+                by_gain.setdefault(case["gain"], []).append(case)
+            for gain, cases in by_gain.items():
+                shown = "; ".join(f"×{k['factor']:g}: {_mode(k)}" for k in cases)
+                note = f"  ({cases[0]['note']})" if cases[0]["note"] else ""
+                base_value = cases[0]["value"] / cases[0]["factor"]
+                print(f"  {SYMBOLS[gain]} = {base_value:.4g}  {shown}{note}")
+    return 0
+
+
+def _mode(r: dict) -> str:
+    return f"ρ {r['rho']:.6f}, {r['growth_per_s']:+.3g}/s at {r['freq_rad_s']:.3g} rad/s"
 
 
 def _slow_altitude(cfg):
