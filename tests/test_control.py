@@ -51,6 +51,41 @@ def test_leso_ramp_error_shrinks_with_bandwidth():
     assert all(a > 1.5 * b for a, b in itertools.pairwise(residual))
 
 
+def test_multi_rate_leso_predicts_between_samples_and_corrects_at_each():
+    """50 Hz ticks, a sample every 50th (1 Hz GPS). On an exact model (ξ̈ = b0 u + d sampled
+    with the same zero-order hold) the error map over a sample interval is (I − LC)Φ(1 s), all
+    poles at e^(−ω_o · 1 s): after a few samples the error is at rounding level, and the
+    prediction in between is exact too (the model and the plant are the same equations)."""
+    dt, every, b0, d = 0.02, 50, 0.5, -0.3
+    leso = Leso(5.0, b0, dt)
+    leso.reset(0.0)
+    x = v = 0.0
+    errors = []
+    for k in range(1, 50 * every + 1):
+        u = 0.4 * math.sin(0.05 * k)
+        acc = b0 * u + d  # the plant over the tick, with the input held (the LESO's own ZOH model)
+        x, v = x + dt * v + 0.5 * dt * dt * acc, v + dt * acc
+        leso.step(x, u, fresh=k % every == 0)
+        errors.append((k, leso.z1 - x, leso.z2 - v, leso.z3 - d))
+    e = np.array(errors)
+    settled = e[e[:, 0] > 10 * every]  # ten samples in: (e^(−5))^30 ≈ 1e-65 of the start error
+    assert np.max(np.abs(settled[:, 1:])) < 1e-9  # rounding level over 2000 ticks of O(1) states
+    # The stale ticks did not correct: one sample every ``every`` ticks.
+    assert leso.ticks_since_sample == 0
+
+
+def test_multi_rate_leso_with_a_sample_every_tick_is_the_single_rate_one():
+    a, b = Leso(2.5, 0.8, 0.02), Leso(2.5, 0.8, 0.02)
+    for leso in (a, b):
+        leso.reset(0.1)
+    for k in range(200):
+        y, u = math.sin(0.01 * k), 0.1 * math.cos(0.03 * k)
+        a.step(y, u)
+        b.step(y, u, fresh=True)
+    assert (a.z1, a.z2, a.z3) == (b.z1, b.z2, b.z3)
+    assert Leso(5.0, 1.0, 0.02).gains(50) == pytest.approx(Leso(5.0, 1.0, 1.0).gains(1), rel=1e-12)
+
+
 @pytest.mark.parametrize("omega_o", [10.0, 20.0])
 def test_leso_is_stable_and_convergent_at_one_hertz(omega_o):
     """Forward Euler diverges for ω_o·T > ~0.8; the current discrete form does not."""
