@@ -113,6 +113,7 @@ def test_experiment_cli_json_and_report(tmp_path):
         (["experiment", "circle", "--wind", "1,2"], "--wind"),
         (["experiment", "circle", "--duration", "-1"], "--duration"),
         (["experiment", "s-path", "--radius", "50"], "--radius"),
+        (["experiment", "circle", "--actuators", "fast"], "--actuators"),
         (["experiment", "monte-carlo", "--runs", "0"], "--runs"),
         (["experiment", "monte-carlo", "--runs", "1", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
     ],
@@ -137,3 +138,31 @@ def test_wind_step_bound_is_below_what_the_controller_flies():
 
     report = render({"circle": {"smc": {}}}, bound=r)
     assert "wind-bound" in report and f"{r['bound_lateral_max_after_wind_m']:.2f}" in report
+
+
+def test_ideal_actuators_act_at_once():
+    """``actuators="ideal"``: the model's brake and thrust follow the command within one step,
+    and the flight computer no longer rate-limits it (at control start the SMC's brake command
+    jumps by far more than the realistic 1/s × 20 ms = 0.02 per tick)."""
+    from ppf.experiments.runner import fly
+    from ppf.sitl.model import Simulator
+
+    tick_limit = 1.0 * 0.02  # FlightConfig.brake_rate_per_s × the 50 Hz tick
+    short = replace(circle(), duration_s=25.0)  # control starts at 20 s
+    jumps = {}
+    for actuators in ("realistic", "ideal"):
+        setup = replace(short, actuators=actuators).setup("smc")
+        jumps[actuators] = np.abs(np.diff(fly(setup).arrays()["commands"][:, 0])).max()
+        sim = Simulator(setup.params, np.array(setup.x0), actuators0=(0.0, 0.0, 100.0))
+        sim.advance((0.7, 0.0, 200.0), 1)
+        if actuators == "ideal":
+            assert tuple(sim.actuators) == (0.0, 0.7, 200.0)
+        else:  # one 10 ms step of the 1/s slew; the thrust lags
+            assert sim.actuators[1] == pytest.approx(0.01) and sim.actuators[2] < 200.0
+    assert jumps["realistic"] <= tick_limit + 1e-12  # float round-off on the rate limit only
+    assert jumps["ideal"] > 10 * tick_limit
+    with pytest.raises(ValueError, match="actuators"):
+        replace(short, actuators="fast").setup("smc")
+    from ppf.experiments import cli, scenarios
+
+    assert cli.ACTUATORS == scenarios.ACTUATORS  # the CLI's copy (it does not import the model)

@@ -12,6 +12,7 @@ from pathlib import Path
 from .report import json_safe, short
 
 NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune", "wind-bound")
+ACTUATORS = ("realistic", "ideal")  # scenarios.ACTUATORS, not imported: it loads the model
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,6 +34,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--wind-time", type=float, metavar="S", help="time of the wind step (default 200 s)")
     p.add_argument("--payload-mass", type=float, metavar="KG", help="payload mass (default 76.5 kg)")
     p.add_argument("--control-rate", type=float, metavar="HZ", help="controller rate (default 50, hil 1)")
+    p.add_argument(
+        "--actuators",
+        choices=ACTUATORS,
+        default="realistic",
+        help="realistic: the model's brake slew and thrust lag, commands rate-limited to match "
+        "(default); ideal: the paper's idealised plant, no actuator lag, slew or rate limit",
+    )
     p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="1-σ GPS position noise")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--law", choices=("paper", "no_beta2"), help="SMC law variant")
@@ -85,7 +93,7 @@ def build(name: str, args: argparse.Namespace):
         flight = replace(flight, crab_compensation=False)
     if args.k_e is not None:
         flight = replace(flight, k_e_m=args.k_e)
-    changes: dict = {"flight": flight, "seed": args.seed}
+    changes: dict = {"flight": flight, "seed": args.seed, "actuators": args.actuators}
     if args.duration is not None:
         changes["duration_s"] = args.duration
     if args.wind is not None:

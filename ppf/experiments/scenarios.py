@@ -17,6 +17,7 @@ other states zero; controls zero for the first 20 s; reference altitude 160 m; 4
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -35,6 +36,17 @@ from .runner import FlightSetup, SensorConfig, fly, mavlink_measurement, nmea_me
 REFERENCE_ALT_M = 160.0
 HIL_RATE_HZ = 1.0  # the paper's semi-physical rig: GPS and control at 1 Hz
 CONTROLLERS = ("smc", "ladrc")
+#: ``Scenario.actuators``: "realistic" is the model's actuators (docs/model.md §9: brake slew
+#: 1/s, thrust lag 0.3 s and slew 300 N/s) and the flight computer's matching rate limits;
+#: "ideal" is the paper's idealised plant: the commands act at once (no lag, no slew), and the
+#: flight computer limits no command rate.
+ACTUATORS = ("realistic", "ideal")
+IDEAL_ACTUATOR_PARAMS = {
+    "brake_slew_per_s": math.inf,  # Params: inf is no slew limit, 0 no lag
+    "brake_lag_s": 0.0,
+    "thrust_lag_s": 0.0,
+    "thrust_slew_N_s": math.inf,
+}
 
 #: The paper's reported numbers (SMC, LADRC) where it gives them.
 PAPER = {
@@ -58,13 +70,21 @@ class Scenario:
     gps_noise_m: float = 0.0
     seed: int = 0
     flight: FlightConfig = field(default_factory=FlightConfig)
+    actuators: str = "realistic"  # one of ACTUATORS
 
     def setup(self, controller: str) -> FlightSetup:
         flight = replace(self.flight, controller=controller, control_rate_hz=self.control_rate_hz)
         wind = None
         if self.wind_ned_m_s is not None:
             wind = StepWind([(self.wind_time_s, self.wind_ned_m_s)])
-        params = default_params(payload_mass_kg=self.payload_mass_kg)
+        if self.actuators not in ACTUATORS:
+            raise ValueError(f"actuators: must be realistic or ideal, got {self.actuators!r}")
+        ideal = self.actuators == "ideal"
+        if ideal:  # the channels' du_max = rate × dt is then inf: no command is rate-limited
+            flight = replace(flight, brake_rate_per_s=math.inf, thrust_rate_N_s=math.inf)
+        params = default_params(
+            payload_mass_kg=self.payload_mass_kg, **(IDEAL_ACTUATOR_PARAMS if ideal else {})
+        )
         sensors = SensorConfig(rate_hz=self.sensor_rate_hz, gps_noise_m=self.gps_noise_m, seed=self.seed)
         return FlightSetup(self.path, PAPER_INITIAL_STATE, self.duration_s, flight, params, sensors, wind)
 
