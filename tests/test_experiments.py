@@ -123,21 +123,52 @@ def test_experiment_cli_errors_are_one_line(args, message):
     assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr
 
 
-def test_wind_step_bound_is_below_what_the_controller_flies():
-    """The optimiser knows the wind in advance, so it must find a smaller peak than feedback
-    does; and its first move is a large brake change away from the turn's trim brake (the
-    crosswind has to be answered at once, at full authority)."""
-    from ppf.experiments.bound import wind_step_bound
-    from ppf.experiments.scenarios import circle
+@pytest.fixture(scope="module")
+def bound_both():
+    """Both controllers' bounds on a 3 s horizon in 0.5 s pieces (6 pieces, one random start,
+    the flight ending with the horizon): the mechanics at a few seconds' cost; the full
+    20 s horizon in 0.25 s pieces is minutes (NOTES-bound.md)."""
+    from ppf.experiments.bound import Search, wind_step_bound
 
-    r = wind_step_bound(circle(), ("smc",), horizon_s=10.0, starts=1)
-    assert 0.0 < r["bound_lateral_max_after_wind_m"] < r["lateral_max_after_wind_m"]["smc"]
-    assert abs(r["bound_delta_a"][0] - r["delta_a_at_step"]) > 0.5
-    # And the report says it, with the number found.
+    scenario = replace(circle(), duration_s=203.0)
+    kw = {"search": Search(horizon_s=3.0, piece_s=0.5, starts=1), "seed": 3}
+    return scenario, kw, wind_step_bound(scenario, ("smc", "ladrc"), **kw)
+
+
+def test_wind_step_bound_is_per_controller_and_below_what_each_flies(bound_both):
+    """Each controller's bound is found from its own state at the step, and cannot exceed what
+    it flew from there: its own schedule, replayed open-loop per tick, is a candidate and
+    reproduces the flight exactly (the same RK4 steps), so bound ≤ flown by construction over
+    the horizon; the optimiser, knowing the wind, must do strictly better."""
+    scenario, _, r = bound_both
+    assert set(r["controllers"]) == {"smc", "ladrc"} and r["actuators"] == "realistic"
+    smc, ladrc = r["controllers"]["smc"], r["controllers"]["ladrc"]
+    assert smc["delta_a_at_step"] != ladrc["delta_a_at_step"]  # two states, two problems
+    for c, b in r["controllers"].items():
+        _, log = scenario.run(c)
+        e = np.abs(log["cross_track_m"][log["t_s"] >= scenario.wind_time_s])
+        assert b["lateral_max_in_horizon_m"] == e.max()  # the replay is the flight, bit for bit
+        assert 0.0 < b["bound_lateral_max_after_wind_m"] < b["lateral_max_after_wind_m"]
+        assert b["ratio_to_bound"] == b["lateral_max_after_wind_m"] / b["bound_lateral_max_after_wind_m"]
+        assert [s["start"] for s in b["starts"]] == ["flown", "hold", "crab brake 1 s", "crab brake 2 s",
+                                                     "random 1"]  # fmt: skip
+        assert min(s["found_m"] for s in b["starts"]) == b["bound_lateral_max_after_wind_m"]
+        assert all(s["found_m"] <= s["start_m"] for s in b["starts"])
+        assert len(b["best_delta_a"]) == 6 and max(map(abs, b["best_delta_a"])) <= 1.0
+
+
+def test_wind_step_bound_is_deterministic_and_reported(bound_both):
+    """The same seed gives the same numbers, whichever controllers are computed with it."""
+    from ppf.experiments.bound import wind_step_bound
     from ppf.experiments.report import render
 
+    scenario, kw, r = bound_both
+    again = wind_step_bound(scenario, ("ladrc",), **kw)
+    assert again["controllers"]["ladrc"] == r["controllers"]["ladrc"]
     report = render({"circle": {"smc": {}}}, bound=r)
-    assert "wind-bound" in report and f"{r['bound_lateral_max_after_wind_m']:.2f}" in report
+    assert "wind-bound" in report
+    for c, b in r["controllers"].items():
+        assert f"{c.upper()}: " in report and f"{b['ratio_to_bound']:.2f}× its bound" in report
 
 
 def test_ideal_actuators_act_at_once():

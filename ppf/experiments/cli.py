@@ -178,18 +178,13 @@ def run(args: argparse.Namespace) -> int:
 
 def _wind_bound(args: argparse.Namespace, controllers: tuple[str, ...]) -> int:
     from .bound import wind_step_bound
+    from .report import bound_lines
 
     result = wind_step_bound(build("circle", args), controllers, seed=args.seed)
     if args.json:
         print(json.dumps(json_safe(result), indent=2))
         return 0
-    flown = ", ".join(f"{c} {v:.2f} m" for c, v in result["lateral_max_after_wind_m"].items())
-    print(
-        f"wind step {result['wind_m_s']:.2f} m/s: no brake schedule found keeps |e_p| below "
-        f"{result['bound_lateral_max_after_wind_m']:.2f} m (starts: "
-        + ", ".join(f"{v:.2f}" for v in result["bound_starts_m"])
-        + f"); flown: {flown}; the paper: 0.65 / 0.97 m"
-    )
+    print("\n".join(bound_lines(result)))
     return 0
 
 

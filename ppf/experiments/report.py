@@ -24,11 +24,15 @@ settling time, and penalties for saturation, chattering and non-convergence.
 BOUND = """\
 ## The wind step: what any brake command can do (`ppf experiment wind-bound`)
 
-From the circle's truth state at the wind step, the brake is chosen by open-loop
-optimisation with perfect foresight of the wind (piecewise-constant δa per 0.5 s, the model's
-own brake lag and 1/s slew). A brake deflection first rolls and yaws the system the wrong
-way (the payload swings out for ~1.5 s) and the brake slews at 1/s, so the crosswind
-carries the vehicle off the path before the heading can take up the new crab angle.
+For each controller, from the truth state it flew the circle to at the wind step, the brake
+is chosen by open-loop optimisation with perfect foresight of the wind (piecewise-constant
+δa, the thrust as the controller commanded it, the model's own actuator dynamics), started
+from the controller's own schedule, the brake held, full brake toward the new crab angle and
+seeded random schedules. The wind carries the vehicle across the path at once, while the
+brake turns the track only through yaw, heading and the payload's sideslip (half a unit of
+brake moves it 3 cm in the first second), and the realistic brake slews at 1/s. Each
+controller's peak is shown as a multiple of its own bound: how far feedback is from the best
+any brake command could do from where it stood.
 """
 
 UNITS = """\
@@ -123,14 +127,28 @@ def stability_table(rows: list[tuple[str, tuple[float, float], tuple[float, floa
     return "\n".join(out) + "\n"
 
 
-def bound_section(bound: dict) -> str:
-    flown = ", ".join(f"{c.upper()} {v:.2f} m" for c, v in bound["lateral_max_after_wind_m"].items())
-    starts = ", ".join(f"{v:.2f}" for v in bound["bound_starts_m"])
-    return (
-        BOUND + f"\nWind step {bound['wind_m_s']:.2f} m/s: the best schedule found keeps |e_p| ≤ "
-        f"{bound['bound_lateral_max_after_wind_m']:.2f} m (starts: {starts} m). Flown: {flown}. "
-        "The paper: SMC 0.65 m, LADRC 0.97 m.\n"
+def bound_lines(bound: dict) -> list[str]:
+    """One line per controller: its bound, the starts' results, its flown peak and the ratio."""
+    pieces = f"{bound['piece_s']:g} s pieces to {bound['fine_s']:g} s, {bound['coarse_piece_s']:g} s after"
+    head = (
+        f"Wind step {bound['wind_m_s']:.2f} m/s, {bound['actuators']} actuators, "
+        f"{bound['horizon_s']:g} s horizon ({pieces}):"
     )
+    lines = [head]
+    for c, r in bound["controllers"].items():
+        starts = ", ".join(f"{s['start']} {s['found_m']:.2f}" for s in r["starts"])
+        paper = bound["paper_m"].get(c)
+        lines.append(
+            f"- {c.upper()}: from its state at the step no brake schedule found keeps |e_p| below "
+            f"{r['bound_lateral_max_after_wind_m']:.2f} m (starts, m: {starts}); it flew "
+            f"{r['lateral_max_after_wind_m']:.2f} m = {r['ratio_to_bound']:.2f}× its bound"
+            + (f" (the paper: {paper:.2f} m)." if paper is not None else ".")
+        )
+    return lines
+
+
+def bound_section(bound: dict) -> str:
+    return BOUND + "\n" + "\n".join(bound_lines(bound)) + "\n"
 
 
 def render(
