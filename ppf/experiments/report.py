@@ -129,7 +129,9 @@ def stability_table(rows: list[tuple[str, tuple[float, float], tuple[float, floa
 
 def bound_lines(bound: dict) -> list[str]:
     """One line per controller: its bound, the starts' results, its flown peak and the ratio."""
-    pieces = f"{bound['piece_s']:g} s pieces to {bound['fine_s']:g} s, {bound['coarse_piece_s']:g} s after"
+    pieces = f"{bound['piece_s']:g} s pieces"
+    if bound["fine_s"] < bound["horizon_s"]:
+        pieces += f" to {bound['fine_s']:g} s, {bound['coarse_piece_s']:g} s after"
     head = (
         f"Wind step {bound['wind_m_s']:.2f} m/s, {bound['actuators']} actuators, "
         f"{bound['horizon_s']:g} s horizon ({pieces}):"
