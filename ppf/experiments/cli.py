@@ -14,6 +14,7 @@ from ppf.autopilot.config import GAIN_SET_NAMES
 from .report import json_safe, short
 
 NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune", "wind-bound", "stability")
+ACTUATORS = ("realistic", "ideal")  # scenarios.ACTUATORS, not imported: it loads the model
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -41,6 +42,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--gains", choices=GAIN_SET_NAMES, help="gain set (default: the one made for the control and GPS rates)"
+    )
+    p.add_argument(
+        "--actuators",
+        choices=ACTUATORS,
+        default="realistic",
+        help="realistic: the model's brake slew and thrust lag, commands rate-limited to match "
+        "(default); ideal: the paper's idealised plant, no actuator lag, slew or rate limit",
     )
     p.add_argument("--gps-noise", type=float, default=0.0, metavar="M", help="1-σ GPS position noise")
     p.add_argument("--seed", type=int, default=0)
@@ -87,7 +95,10 @@ def build(name: str, args: argparse.Namespace):
     scenario = BUILDERS["circle" if name == "monte-carlo" else name](**kw)  # monte-carlo varies the circle
     flight = FlightConfig.as_printed() if args.as_printed else scenario.flight
     rate = args.control_rate or scenario.control_rate_hz
-    gps_rate = min(args.gps_rate or rate, rate)
+    # The semi-physical rig's GPS stays at 1 Hz when its control rate is raised (an IMU at that rate).
+    gps_rate = args.gps_rate or (scenario.gps_rate_hz or scenario.sensor_rate_hz if name == "hil" else rate)
+    if gps_rate > rate:
+        raise ValueError(f"--gps-rate: at most the control rate ({rate:g} Hz), got {gps_rate:g}")
     if args.gains:
         flight = flight.with_gains(args.gains)
     elif not args.as_printed and (args.control_rate or args.gps_rate):
@@ -100,7 +111,7 @@ def build(name: str, args: argparse.Namespace):
         flight = replace(flight, crab_compensation=False)
     if args.k_e is not None:
         flight = replace(flight, k_e_m=args.k_e)
-    changes: dict = {"flight": flight, "seed": args.seed}
+    changes: dict = {"flight": flight, "seed": args.seed, "actuators": args.actuators}
     if args.duration is not None:
         changes["duration_s"] = args.duration
     if args.wind is not None:
@@ -112,10 +123,8 @@ def build(name: str, args: argparse.Namespace):
         changes["payload_mass_kg"] = args.payload_mass
     if args.control_rate is not None:
         changes["control_rate_hz"] = changes["sensor_rate_hz"] = args.control_rate
-    if args.gps_rate is not None:
-        if args.gps_rate > rate:
-            raise ValueError(f"--gps-rate: at most the control rate ({rate:g} Hz), got {args.gps_rate:g}")
-        changes["gps_rate_hz"] = args.gps_rate
+    if gps_rate < rate:
+        changes["gps_rate_hz"] = gps_rate
     if args.gps_noise:
         if not (math.isfinite(args.gps_noise) and args.gps_noise >= 0):
             raise ValueError(f"--gps-noise: must be >= 0, got {args.gps_noise!r}")
@@ -191,18 +200,13 @@ def run(args: argparse.Namespace) -> int:
 
 def _wind_bound(args: argparse.Namespace, controllers: tuple[str, ...]) -> int:
     from .bound import wind_step_bound
+    from .report import bound_lines
 
     result = wind_step_bound(build("circle", args), controllers, seed=args.seed)
     if args.json:
         print(json.dumps(json_safe(result), indent=2))
         return 0
-    flown = ", ".join(f"{c} {v:.2f} m" for c, v in result["lateral_max_after_wind_m"].items())
-    print(
-        f"wind step {result['wind_m_s']:.2f} m/s: no brake schedule found keeps |e_p| below "
-        f"{result['bound_lateral_max_after_wind_m']:.2f} m (starts: "
-        + ", ".join(f"{v:.2f}" for v in result["bound_starts_m"])
-        + f"); flown: {flown}; the paper: 0.65 / 0.97 m"
-    )
+    print("\n".join(bound_lines(result)))
     return 0
 
 
