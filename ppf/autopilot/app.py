@@ -176,7 +176,9 @@ def run(args: argparse.Namespace) -> int:
     wanted = gain_set_for(rate, args.gps_nmea_rate if args.gps_nmea else None)
     if wanted != params.config.gain_set:
         params.override("GAIN_SET", float(GAIN_SET_NAMES.index(wanted)))
-        print(f"ppf autopilot: gain set {wanted} for {rate:g} Hz control (parameter GAIN_SET)", file=sys.stderr)
+        print(
+            f"ppf autopilot: gain set {wanted} for {rate:g} Hz control (parameter GAIN_SET)", file=sys.stderr
+        )
     if args.vehicle_sysid is not None and not 1 <= args.vehicle_sysid <= 255:
         raise ValueError(f"--vehicle-sysid: 1..255, got {args.vehicle_sysid}")
     if (

@@ -13,7 +13,7 @@ from ppf.autopilot.config import GAIN_SET_NAMES
 
 from .report import json_safe, short
 
-NAMES = ("circle", "s-path", "monte-carlo", "hil", "all", "tune", "wind-bound", "stability")
+NAMES = ("circle", "s-path", "monte-carlo", "hil", "robust", "all", "tune", "wind-bound", "stability")
 ACTUATORS = ("realistic", "ideal")  # scenarios.ACTUATORS, not imported: it loads the model
 
 
@@ -38,10 +38,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--payload-mass", type=float, metavar="KG", help="payload mass (default 76.5 kg)")
     p.add_argument("--control-rate", type=float, metavar="HZ", help="controller rate (default 50, hil 1)")
     p.add_argument(
-        "--gps-rate", type=float, metavar="HZ", help="GPS rate, up to the control rate (default: the control rate)"
+        "--gps-rate",
+        type=float,
+        metavar="HZ",
+        help="GPS rate, up to the control rate (default: the control rate)",
     )
     p.add_argument(
-        "--gains", choices=GAIN_SET_NAMES, help="gain set (default: the one made for the control and GPS rates)"
+        "--gains",
+        choices=GAIN_SET_NAMES,
+        help="gain set (default: the one made for the control and GPS rates)",
     )
     p.add_argument(
         "--actuators",
@@ -143,13 +148,16 @@ def run(args: argparse.Namespace) -> int:
         return _wind_bound(args, controllers)
     if args.name == "stability":
         return _stability_cli(args, controllers)
-    names = ("circle", "s-path", "monte-carlo", "hil") if args.name == "all" else (args.name,)
+    names = ("circle", "s-path", "monte-carlo", "hil", "robust") if args.name == "all" else (args.name,)
     out = Path(args.out) if args.out else None
     results: dict[str, dict] = {}
     sections: dict[str, dict] = {}
     variants = bound = None
     for name in names:
         scenario = build(name, args)
+        if name == "robust":
+            results[name] = sections[name] = {c: _robust(scenario, c, args) for c in controllers}
+            continue
         if name == "monte-carlo":
             per = {}
             series = {}
@@ -196,6 +204,24 @@ def run(args: argparse.Namespace) -> int:
                 shown = {k: v for k, v in m.items() if not isinstance(v, list)}
                 print(f"  {c}: " + ", ".join(f"{k}={short(v)}" for k, v in shown.items()))
     return 0
+
+
+def _robust(scenario, controller: str, args: argparse.Namespace) -> dict:
+    """RMS e_p (truth, t ≥ 100 s) over the robust scenario's seeds, from ``--seed`` on."""
+    from . import montecarlo
+    from .scenarios import ROBUST_SEEDS
+
+    runs = montecarlo.run_seeds(scenario, controller, range(args.seed, args.seed + ROBUST_SEEDS),
+                                args.workers, args.scheduler)  # fmt: skip
+    rms = [r["rms_cross_track_m"] for r in runs]
+    return {
+        "seeds": ROBUST_SEEDS,
+        "rms_cross_track_m": rms,
+        "rms_cross_track_mean_m": sum(rms) / len(rms),
+        "rms_cross_track_max_m": max(rms),
+        "rms_altitude_error_max_m": max(r["rms_altitude_error_m"] for r in runs),
+        "lateral_max_after_wind_max_m": max(r["lateral_max_after_wind_m"] for r in runs),
+    }
 
 
 def _wind_bound(args: argparse.Namespace, controllers: tuple[str, ...]) -> int:

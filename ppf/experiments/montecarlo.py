@@ -59,11 +59,26 @@ def run(
     base = base or circle()
     jobs = [(replace(base, name="monte-carlo", payload_mass_kg=m, seed=seed + i), controller)
             for i, m in enumerate(masses(runs, seed))]  # fmt: skip
+    return execute(jobs, workers, scheduler, progress, f"monte-carlo {controller}")
+
+
+def run_seeds(
+    base: Scenario, controller: str, seeds: range, workers: int | None = None, scheduler: str | None = None
+) -> list[dict]:
+    """Metrics of ``base`` flown once per seed (its turbulence and sensor noise), in seed order."""
+    jobs = [(replace(base, seed=s), controller) for s in seeds]
+    return execute(jobs, workers, scheduler, True, f"{base.name} {controller}")
+
+
+def execute(
+    jobs: list[tuple[Scenario, str]], workers: int | None, scheduler: str | None, progress: bool, label: str
+) -> list[dict]:
+    """Fly every (scenario, controller) job: on a dask cluster, a process pool or in this process."""
     if scheduler:
         return _run_dask(jobs, scheduler)
     workers = workers or os.cpu_count() or 1
     results: list[dict | None] = [None] * len(jobs)
-    with _Progress(progress, f"monte-carlo {controller}", len(jobs)) as advance:
+    with _Progress(progress, label, len(jobs)) as advance:
         if workers == 1:
             for i, job in enumerate(jobs):
                 results[i] = _one(job)

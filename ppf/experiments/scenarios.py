@@ -12,6 +12,8 @@ other states zero; controls zero for the first 20 s; reference altitude 160 m; 4
   sampled at 1 Hz, the controller at 1 Hz, held between samples; optional GPS noise.
 - ``monte-carlo``: the circle with wind, payload mass uniform in 76.5 kg ± 30 %, seeded
   (:mod:`experiments.montecarlo`).
+- ``robust`` (beyond the paper): the circle in moderate Dryden turbulence, GPS at 1 Hz with
+  1.5 m noise under 50 Hz control, over 10 seeds.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from ppf.missions.geometry import Line, Path, circle_entry
 from ppf.missions.model import MissionItem, mission_path
 from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
 from ppf.sitl.sensors import Sensors
-from ppf.sitl.wind import StepWind, parse_wind
+from ppf.sitl.wind import DrydenTurbulence, StepWind, WindField, parse_wind
 
 from . import metrics
 from .runner import FlightSetup, SensorConfig, fly, mavlink_measurement, nmea_measurement
@@ -69,15 +71,21 @@ class Scenario:
     sensor_rate_hz: float = 50.0
     gps_rate_hz: float | None = None  # None: with the other sensors
     gps_noise_m: float = 0.0
+    turbulence: str | None = None  # Dryden intensity (light, moderate, severe), seeded by ``seed``
     seed: int = 0
     flight: FlightConfig = field(default_factory=FlightConfig)
     actuators: str = "realistic"  # one of ACTUATORS
 
     def setup(self, controller: str) -> FlightSetup:
         flight = replace(self.flight, controller=controller, control_rate_hz=self.control_rate_hz)
-        wind = None
+        wind: WindField | None = None
         if self.wind_ned_m_s is not None:
             wind = StepWind([(self.wind_time_s, self.wind_ned_m_s)])
+        if self.turbulence is not None:
+            # Its own stream of the seed (the GPS noise draws from the sensors' stream).
+            rng = np.random.default_rng([self.seed, 1])
+            gusts = DrydenTurbulence(rng, self.turbulence, altitude_m=REFERENCE_ALT_M)
+            wind = gusts if wind is None else wind + gusts
         if self.actuators not in ACTUATORS:
             raise ValueError(f"actuators: must be realistic or ideal, got {self.actuators!r}")
         ideal = self.actuators == "ideal"
@@ -87,7 +95,10 @@ class Scenario:
             payload_mass_kg=self.payload_mass_kg, **(IDEAL_ACTUATOR_PARAMS if ideal else {})
         )
         sensors = SensorConfig(
-            rate_hz=self.sensor_rate_hz, gps_rate_hz=self.gps_rate_hz, gps_noise_m=self.gps_noise_m, seed=self.seed
+            rate_hz=self.sensor_rate_hz,
+            gps_rate_hz=self.gps_rate_hz,
+            gps_noise_m=self.gps_noise_m,
+            seed=self.seed,
         )
         return FlightSetup(self.path, PAPER_INITIAL_STATE, self.duration_s, flight, params, sensors, wind)
 
@@ -121,7 +132,24 @@ def hil(gps_noise_m: float = 0.0, **kw) -> Scenario:
     )  # fmt: skip
 
 
-BUILDERS = {"circle": circle, "s-path": s_path, "hil": hil}
+ROBUST_SEEDS = 10
+ROBUST_GPS_RATE_HZ = 1.0
+ROBUST_GPS_NOISE_M = 1.5
+
+
+def robust(**kw) -> Scenario:
+    """Beyond the paper: the circle (with its wind step) in moderate Dryden turbulence, the GPS at
+    1 Hz with 1.5 m noise (1 σ) under 50 Hz control, on the gain set made for those rates. Flown
+    for :data:`ROBUST_SEEDS` seeds (turbulence and noise), scored by RMS e_p."""
+    base = circle(**kw)
+    flight = base.flight.for_rates(base.control_rate_hz, ROBUST_GPS_RATE_HZ)
+    return replace(
+        base, name="robust", turbulence="moderate", gps_rate_hz=ROBUST_GPS_RATE_HZ,
+        gps_noise_m=ROBUST_GPS_NOISE_M, flight=flight,
+    )  # fmt: skip
+
+
+BUILDERS = {"circle": circle, "s-path": s_path, "hil": hil, "robust": robust}
 
 
 def in_process_reference(

@@ -95,7 +95,12 @@ SCHEMA: tuple[ParamSchema, ...] = (
     ParamSchema("GCS_SYSID", 1, 255, "", "lowest ground-station system id the vehicle obeys", True),
     ParamSchema("GCS_SYSID_HI", 1, 255, "", "highest ground-station system id it obeys", True),
     ParamSchema(
-        "GAIN_SET", 0, 2, "", "load the gains made for: 0 = 50 Hz, 1 = 1 Hz, 2 = 50 Hz control on 1 Hz GPS", True
+        "GAIN_SET",
+        0,
+        2,
+        "",
+        "load the gains made for: 0 = 50 Hz, 1 = 1 Hz, 2 = 50 Hz control on 1 Hz GPS",
+        True,
     ),
     *_channel("LAT", "heading", "rad"),
     *_channel("ALT", "altitude", "m"),
