@@ -49,6 +49,7 @@ __all__ = [
     "FlightConfig",
     "Measurement",
     "Mode",
+    "hold_path",
 ]
 
 
@@ -82,6 +83,19 @@ class Command(NamedTuple):
 
 
 NEUTRAL = Command(0.0, 0.0, 0.0)
+
+
+def hold_path(
+    position_ned_m: Sequence[float], velocity_ned_m_s: Sequence[float], radius_m: float, alt_m: float
+) -> Path:
+    """What HOLD flies from here: a clockwise loiter of ``radius_m`` through the position,
+    entered along the course of the velocity, at ``alt_m``."""
+    n, e = position_ned_m[0], position_ned_m[1]
+    course = math.atan2(velocity_ned_m_s[1], velocity_ned_m_s[0])
+    r = radius_m
+    center = (n + r * math.cos(course + math.pi / 2), e + r * math.sin(course + math.pi / 2))
+    start_bearing = math.atan2(e - center[1], n - center[0])
+    return Path((Arc(center, r, start_bearing, math.inf, alt_m, alt_m),))
 
 
 class FlightComputer:
@@ -212,13 +226,8 @@ class FlightComputer:
 
     def _hold_here(self, m: Measurement) -> Path:
         """A clockwise loiter through the current position, entered along the current course."""
-        n, e, d = m.position_ned_m
-        course = math.atan2(m.velocity_ned_m_s[1], m.velocity_ned_m_s[0])
-        r = self.config.hold_radius_m
-        center = (n + r * math.cos(course + math.pi / 2), e + r * math.sin(course + math.pi / 2))
-        alt = self.alt_target_m if self.alt_target_m is not None else -d
-        start_bearing = math.atan2(e - center[1], n - center[0])
-        return Path((Arc(center, r, start_bearing, math.inf, alt, alt),))
+        alt = self.alt_target_m if self.alt_target_m is not None else -m.position_ned_m[2]
+        return hold_path(m.position_ned_m, m.velocity_ned_m_s, self.config.hold_radius_m, alt)
 
     def _return_home(self, m: Measurement) -> Path:
         """A line to the nearest point of a clockwise loiter about home (the local origin), at
