@@ -43,7 +43,7 @@ def test_converges_onto_an_offset_line_and_altitude(controller, smc_flight):
     t, e, h = a["t_s"], a["cross_track_m"], -a["states"][:, 2]
     assert abs(e[0]) == pytest.approx(30.0)
     late = t > 120.0
-    assert np.max(np.abs(e[late])) < 1.0  # the convergence bound (metrics.converged)
+    assert np.max(np.abs(e[late])) < 1.0  # the paper's 1 m lateral band (metrics.LATERAL_BAND_M)
     assert np.max(np.abs(h[late] - 160.0)) < 1.4
 
 
@@ -132,7 +132,7 @@ def test_an_in_process_flight_flies_the_gps_failsafe(smc_flight):
     before = t < 60.0 - 1e-9
     assert np.array_equal(a["states"][before], smc_flight["states"][before])
     # Drifted off on neutral brakes (3.6 m after the outage), it is back on the line within the
-    # convergence bound (1 m, metrics.converged) 60 s later, as the flight without the outage is.
+    # paper's 1 m lateral band (metrics.LATERAL_BAND_M) 60 s later, as the flight without it is.
     late = t > 130.0
     assert np.max(np.abs(a["cross_track_m"][late])) < 1.0
 

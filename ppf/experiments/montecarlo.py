@@ -114,7 +114,7 @@ class _Progress:
 
 
 def summary(results: list[dict]) -> dict:
-    """Aggregate figures plus the per-run lists."""
+    """Aggregate figures plus the per-run lists; how many runs converged (metrics.converged)."""
     keys = (
         "lateral_max_after_wind_m",
         "altitude_settling_s",
@@ -133,5 +133,7 @@ def summary(results: list[dict]) -> dict:
         out[f"{k}_max"] = max(finite) if finite else math.nan
     from .metrics import converged
 
-    out["all_converged"] = all(converged(r) for r in results)
+    verdicts = [converged(r) for r in results]
+    out["converged_runs"] = sum(verdicts)
+    out["all_converged"] = all(verdicts)
     return out

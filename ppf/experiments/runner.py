@@ -47,6 +47,9 @@ class FlightLog:
     alt_ref_m: list[float] = field(default_factory=list)
     alt_target_m: list[float] = field(default_factory=list)
     segment: list[int] = field(default_factory=list)
+    # From the tick guidance reported the path's last segment finished (the flight computer
+    # then holds, on a loiter circle; cross_track_m is the distance from that circle after it).
+    mission_complete: list[bool] = field(default_factory=list)
     final_internals: dict[str, float] = field(default_factory=dict)  # the flight computer's, at the end
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -58,6 +61,7 @@ class FlightLog:
             "alt_ref_m": np.asarray(self.alt_ref_m),
             "alt_target_m": np.asarray(self.alt_target_m),
             "segment": np.asarray(self.segment),
+            "mission_complete": np.asarray(self.mission_complete, dtype=bool),
         }
 
 
@@ -96,6 +100,7 @@ def fly(setup: FlightSetup) -> FlightLog:
     thrust_max = setup.params.thrust_max
     last_fix: Measurement | None = None  # the last measurement with a GPS fix
     outages = setup.gps_outages
+    complete = False
     for _ in range(n_ticks):
         t = sim.t_s
         sample = sensors.sample(t, sim.x)
@@ -130,6 +135,8 @@ def fly(setup: FlightSetup) -> FlightLog:
         log.alt_ref_m.append(fc.alt_ref[0])
         log.alt_target_m.append(fc.alt_target_m if fc.alt_target_m is not None else math.nan)
         log.segment.append(g.segment if g else 0)
+        complete = complete or (g is not None and g.finished)
+        log.mission_complete.append(complete)
         sim.hold((delta_a, 0.0, thrust), steps_per_tick)
     log.final_internals = fc.internals()
     return log
