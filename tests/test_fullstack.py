@@ -44,11 +44,16 @@ def test_ppf_fly_reproduces_the_in_process_circle(tmp_path):
     assert diff <= 1e-6
     # The summary's metrics are those of the truth trajectory, under the experiments' names.
     cfg = FlightConfig()
-    expected = metrics.compute(
-        tracking(full, path, cfg.k_e_m, cfg.startup_delay_s), default_params().thrust_max, 200.0
-    )
-    for key in ("lateral_max_after_wind_m", "altitude_settling_s", "final_cross_track_m"):
+    measured = tracking(full, path, cfg.k_e_m, cfg.startup_delay_s)
+    expected = metrics.compute(measured, default_params().thrust_max, 200.0)
+    for key in (
+        "lateral_max_after_wind_m", "altitude_settling_s", "altitude_settling_ref_s", "final_cross_track_m",
+        "converged",
+    ):  # fmt: skip
         assert summary["smc"][key] == expected[key]
+    # The truth log has no altitude reference; the summary rebuilds the prefiltered one, which
+    # is the flight computer's to within the 1 mm step MAVLink carries the altitude in.
+    assert np.nanmax(np.abs(measured["alt_ref_m"] - ref["alt_ref_m"])) <= 1e-3
     assert all(os.path.exists(p) for p in summary["logs"] + summary["plots"])
 
 
