@@ -51,16 +51,17 @@ def test_a_steady_error_inside_the_band_has_converged():
 
 
 def test_a_growing_error_has_not_converged_even_inside_the_band():
-    # A drift that began 100 s before the end: 2.3 m at the end (inside 3 m), 1.3 m 50 s before.
+    # A drift that began 100 s before the end: 2.3 m at the end (inside 3 m), 0.3 m 100 s before.
     m = judged(0.3 + 0.02 * np.maximum(0.0, T - 300.0))
     assert m["tracking_max_m"] < metrics.LATERAL_TRACKING_BAND_M  # (b) alone would pass it
-    assert m["lateral_growth_ratio"] == pytest.approx(2.3 / 1.3, rel=0.01)  # to a 0.1 s tick
+    assert m["lateral_growth_ratio"] == pytest.approx(2.3 / 0.3, rel=0.01)  # to a 0.1 s tick
     assert not m["converged_lateral"] and not m["converged"]
-    # A growing oscillation (×e^(50/80) = 1.87 per window) fails (a) as well.
+    # A growing oscillation (×e^(100/80) = 3.5 per window) fails (a) as well.
     m = judged(0.5 * np.exp((T - 400.0) / 80.0) * np.sin(2 * math.pi * T / 20.0))
     assert m["lateral_growth_ratio"] > metrics.GROWTH_FACTOR and not m["converged"]
-    # A slow drift from the start grows by < 25 % a window: only the band catches it, past 3 m.
-    m = judged(0.02 * T)
+    # A drift that began long before (at t = −400 s) grows by < 25 % a window: only the band
+    # catches it, past 3 m.
+    m = judged(0.01 * (T + 400.0))
     assert m["lateral_growth_ratio"] < metrics.GROWTH_FACTOR
     assert m["tracking_max_m"] > metrics.LATERAL_TRACKING_BAND_M and not m["converged"]
 

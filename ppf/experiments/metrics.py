@@ -32,24 +32,22 @@ the RMS and peak distance from the hold circle (``loiter_rms_cross_track_m``,
   protocol scores), and ``altitude_tracking_max_m``, the same for |h − h_target|.
 
 Convergence (:func:`converged`) is judged per channel — lateral e_p, altitude h − h_target —
-against the steady tracking error:
+against the steady tracking error, over the whole flight's tracked error (the mission's, then,
+for a mission that ends, the hold loiter's: what the vehicle is tracking at each moment):
 
-(a) the error has stopped growing: the peak |error| over the last 50 s is at most 1.25 × the
-    peak over the 50 s before that, plus 0.1 m (a diverging or growing oscillation fails);
+(a) the error has stopped growing: the peak |error| over the last 100 s is at most 1.25 × the
+    peak over the 100 s before that, plus 0.1 m (a diverging or growing oscillation fails);
 (b) what it settled to is within a tracking band: the peak over the last 100 s is at most
     3 m laterally (GPS grade, about twice a 1.5 m GPS σ) and 1.4 m in altitude (the settling
     band, 2 % of the 70 m step).
 
-A record (a mission) shorter than 100 s cannot be judged and has not converged. The figures
-the rule uses are in the metrics, so a JSON report shows why: ``lateral_recent_peak_m`` and
-``lateral_earlier_peak_m`` (the two 50 s windows), ``lateral_growth_ratio`` (recent/earlier),
-``tracking_max_m`` (the band figure); the same for altitude (``altitude_recent_peak_m``,
-``altitude_earlier_peak_m``, ``altitude_growth_ratio``, ``altitude_tracking_max_m``); and the
-verdicts ``converged_lateral``, ``converged_altitude``, ``converged``. What (a) cannot tell:
-a linear drift that began more than 200 s before the end grows by less than 25 % in 50 s, so
-only (b) catches it, once it leaves the band; and an error that repeats with a period longer
-than 50 s (a lap of the paper's circle is 94 s) can peak in the recent window only and be
-read as growing when it is steady.
+The windows are longer than a lap of the paper's circle (94 s), so an error that peaks once a
+lap peaks in both. A flight shorter than 200 s cannot be judged and has not converged. The
+figures the rule uses are in the metrics, so a JSON report shows why: ``lateral_recent_peak_m``,
+``lateral_earlier_peak_m`` (the two windows), ``lateral_growth_ratio`` (recent/earlier); the same
+for altitude; and the verdicts ``converged_lateral``, ``converged_altitude``, ``converged``. What
+(a) cannot tell: a linear drift that began long before the end grows by less than 25 % per
+window, so only (b) catches it, once it leaves the band.
 """
 
 from __future__ import annotations
@@ -64,12 +62,9 @@ LATERAL_BAND_M = 1.0  # corner settling: the paper's 1 m lateral band
 FINAL_WINDOW_S = 10.0
 TRACKING_WINDOW_S = 100.0  # steady tracking: the last 100 s (the circle's last half of its wind leg)
 
-# The convergence rule (module docstring), as issue 13 sets it. Two 50 s windows, back to back,
-# fill the 100 s band window, so both lie in the second half of the circle's wind leg (the
-# step at 200 s and its transient are outside them). They are shorter than the circle's lap
-# (2π·120 m at 8 m/s = 94 s), so an error that repeats each lap, steady, can peak in one window
-# and not in the other: a ratio near 2 with no growth (LADRC with light payloads in wind).
-GROWTH_WINDOW_S = 50.0
+# The convergence rule (module docstring): two windows back to back, each longer than a lap of
+# the paper's circle (2π·120 m at 8 m/s = 94 s), so a steady once-a-lap peak falls in both.
+GROWTH_WINDOW_S = 100.0
 # The recent peak may exceed the earlier one by 25 %: room for where a steady oscillation's
 # peaks fall in each window (SMC on the paper's circle: 1.18); a growing one gains more.
 GROWTH_FACTOR = 1.25
@@ -188,8 +183,9 @@ def compute(
         steady = np.ones_like(t, dtype=bool)
     final = t >= t[-1] - FINAL_WINDOW_S
     tracked = t >= t[-1] - TRACKING_WINDOW_S
-    lat_recent, lat_earlier, _ = window_peaks(t, e_p)
-    alt_recent, alt_earlier, _ = window_peaks(t, h_err)
+    # The rule's figures over all that was tracked: the mission, then the loiter after it.
+    lat_recent, lat_earlier, lat_band = window_peaks(log["t_s"], e_all)
+    alt_recent, alt_earlier, alt_band = window_peaks(log["t_s"], h_err_all)
     m: Metrics = {
         "altitude_settling_s": settling_time(t, h_err, ALT_BAND_M, until=wind_time_s),
         "altitude_overshoot_m": altitude_overshoot(t, h, h_target[:n]),
@@ -202,9 +198,11 @@ def compute(
         "lateral_recent_peak_m": lat_recent,
         "lateral_earlier_peak_m": lat_earlier,
         "lateral_growth_ratio": growth_ratio(lat_recent, lat_earlier),
+        "lateral_band_peak_m": lat_band,
         "altitude_recent_peak_m": alt_recent,
         "altitude_earlier_peak_m": alt_earlier,
         "altitude_growth_ratio": growth_ratio(alt_recent, alt_earlier),
+        "altitude_band_peak_m": alt_band,
         "saturation_fraction_lateral": float(np.mean(np.abs(u[steady, 0]) >= 1.0 - 1e-9)),
         "saturation_fraction_thrust": float(
             np.mean((u[steady, 2] <= 1e-9) | (u[steady, 2] >= thrust_max_N * (1 - 1e-9)))
@@ -252,19 +250,23 @@ def reference_settling(t: np.ndarray, h: np.ndarray, alt_ref: np.ndarray, until:
 
 def _verdicts(m: Metrics) -> tuple[bool, bool]:
     lateral = channel_converged(
-        m["lateral_recent_peak_m"], m["lateral_earlier_peak_m"], m["tracking_max_m"], LATERAL_TRACKING_BAND_M
+        m["lateral_recent_peak_m"],
+        m["lateral_earlier_peak_m"],
+        m["lateral_band_peak_m"],
+        LATERAL_TRACKING_BAND_M,
     )
     altitude = channel_converged(
-        m["altitude_recent_peak_m"], m["altitude_earlier_peak_m"], m["altitude_tracking_max_m"], ALT_BAND_M
+        m["altitude_recent_peak_m"], m["altitude_earlier_peak_m"], m["altitude_band_peak_m"], ALT_BAND_M
     )
     return lateral, altitude
 
 
 def converged(m: Metrics) -> bool:
     """Whether the flight converged, judged against its steady tracking error, per channel
-    (lateral |e_p|, altitude |h − h_target|): (a) not growing — the peak over the last 50 s is
-    ≤ 1.25 × the peak over the 50 s before it + 0.1 m — and (b) inside the tracking band — the
-    peak over the last 100 s is ≤ 3 m laterally and ≤ 1.4 m in altitude. False for a record
-    shorter than 100 s. Reads the figures :func:`compute` puts in ``m``."""
+    (lateral |e_p|, altitude |h − h_target|, over what was tracked: the mission, then its
+    loiter): (a) not growing — the peak over the last 100 s is ≤ 1.25 × the peak over the 100 s
+    before it + 0.1 m — and (b) inside the tracking band — the peak over the last 100 s is ≤ 3 m
+    laterally and ≤ 1.4 m in altitude. False for a flight shorter than 200 s. Reads the figures
+    :func:`compute` puts in ``m``."""
     lateral, altitude = _verdicts(m)
     return lateral and altitude
