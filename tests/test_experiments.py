@@ -203,3 +203,41 @@ def test_ideal_actuators_act_at_once():
     from ppf.experiments import cli, scenarios
 
     assert cli.ACTUATORS == scenarios.ACTUATORS  # the CLI's copy (it does not import the model)
+
+
+def test_the_semi_physical_rig_converges_within_the_papers_figures():
+    """hil: 1 Hz GPS and 1 Hz control, on the gain set the protocol made for 1 Hz. The paper's
+    rig: SMC altitude overshoot 5.62 m and settling 154.33 s; ours must be no worse, and both
+    controllers converge by the stated rule (ppf.experiments.metrics.converged)."""
+    from ppf.experiments.scenarios import hil
+
+    scenario = hil()
+    assert scenario.flight.gain_set == "1hz"
+    smc, _ = scenario.run("smc")
+    ladrc, _ = scenario.run("ladrc")
+    assert smc["altitude_overshoot_m"] <= 5.62 and smc["altitude_settling_s"] <= 154.33
+    assert smc["converged"] and ladrc["converged"]
+
+
+def test_fifty_hertz_control_on_one_hertz_gps_converges():
+    """The paper's rig with an IMU: attitude and control at 50 Hz, position and velocity at 1 Hz
+    (the multi-rate LESO predicts between GPS samples), on the gain set made for those rates."""
+    from ppf.experiments.scenarios import circle
+
+    base = circle()
+    scenario = replace(base, gps_rate_hz=1.0, flight=base.flight.for_rates(50.0, 1.0))
+    assert scenario.flight.gain_set == "50hz-gps1hz"
+    for controller in ("smc", "ladrc"):
+        m, _ = scenario.run(controller)
+        assert m["converged"], (controller, m)
+
+
+def test_robust_flights_are_seeded_and_turbulent():
+    from ppf.experiments.scenarios import robust
+
+    short = replace(robust(), duration_s=60.0)
+    _, a = short.run("smc")
+    _, b = short.run("smc")
+    _, c = replace(short, seed=1).run("smc")
+    assert np.array_equal(a["states"], b["states"])  # the same seed, the same flight, bit for bit
+    assert not np.array_equal(a["states"], c["states"])  # another seed: other gusts and noise

@@ -163,3 +163,25 @@ def test_an_outage_from_the_start_gives_no_measurement_in_process():
                         gps_outages=((0.0, 10.0),))).arrays()  # fmt: skip
     t, u = a["t_s"], a["commands"]
     assert np.all(u[t < 10.0 - 1e-9] == 0.0) and np.any(u[t > 10.0] != 0.0)
+
+
+def test_gain_sets_load_whole_and_are_chosen_by_rate(tmp_path):
+    """GAIN_SET loads a set's gains into both channels; a parameters file restores the set and
+    then the edits made to it (GAIN_SET comes before the LAT_/ALT_ values); the autopilot's
+    rates choose the set unless the parameters already hold it."""
+    from ppf.autopilot.config import GAIN_SETS, gain_set_for
+    from ppf.autopilot.params import Parameters
+
+    assert (gain_set_for(50.0), gain_set_for(1.0), gain_set_for(50.0, 1.0)) == ("50hz", "1hz", "50hz-gps1hz")
+    assert FlightConfig().lateral == GAIN_SETS["50hz"].lateral  # the defaults are the 50 Hz set
+    params = Parameters(path=tmp_path / "params.json")
+    params.set("GAIN_SET", 1.0)
+    assert params.config.longitudinal == GAIN_SETS["1hz"].longitudinal
+    params.set("ALT_C0", 0.7)  # an edit to the loaded set
+    params.save()
+    again = Parameters(path=tmp_path / "params.json")
+    assert again.config.gain_set == "1hz" and again.value("ALT_C0") == pytest.approx(0.7)
+    assert again.for_rates(1.0) is None  # already the 1 Hz set: its edit stays
+    assert again.value("ALT_C0") == pytest.approx(0.7)
+    assert "50hz" in (again.for_rates(50.0) or "")  # another rate: that rate's set, for this run
+    assert again.config.longitudinal == GAIN_SETS["50hz"].longitudinal

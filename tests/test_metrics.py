@@ -53,7 +53,7 @@ def test_a_steady_error_inside_the_band_has_converged():
 def test_a_growing_error_has_not_converged_even_inside_the_band():
     # A drift that began 100 s before the end: 2.3 m at the end (inside 3 m), 0.3 m 100 s before.
     m = judged(0.3 + 0.02 * np.maximum(0.0, T - 300.0))
-    assert m["tracking_max_m"] < metrics.LATERAL_TRACKING_BAND_M  # (b) alone would pass it
+    assert m["tracking_max_m"] < metrics.TRACKING_BAND_M  # (b) alone would pass it
     assert m["lateral_growth_ratio"] == pytest.approx(2.3 / 0.3, rel=0.01)  # to a 0.1 s tick
     assert not m["converged_lateral"] and not m["converged"]
     # A growing oscillation (×e^(100/80) = 3.5 per window) fails (a) as well.
@@ -63,7 +63,7 @@ def test_a_growing_error_has_not_converged_even_inside_the_band():
     # catches it, past 3 m.
     m = judged(0.01 * (T + 400.0))
     assert m["lateral_growth_ratio"] < metrics.GROWTH_FACTOR
-    assert m["tracking_max_m"] > metrics.LATERAL_TRACKING_BAND_M and not m["converged"]
+    assert m["tracking_max_m"] > metrics.TRACKING_BAND_M and not m["converged"]
 
 
 def test_a_steady_oscillation_beyond_the_band_has_not_converged():
@@ -78,8 +78,8 @@ def test_a_decaying_error_has_converged_in_both_channels():
     m = judged(decaying, alt_error=70.0 * np.exp(-T / 20.0))
     assert m["lateral_growth_ratio"] < 1.0 and m["altitude_growth_ratio"] < 1.0
     assert m["converged_lateral"] and m["converged_altitude"] and m["converged"]
-    # The altitude channel alone can fail it: 2 m steady is outside the 1.4 m band.
-    m = judged(decaying, alt_error=np.full_like(T, 2.0))
+    # The altitude channel alone can fail it: 4 m steady is outside the 3 m band.
+    m = judged(decaying, alt_error=np.full_like(T, 4.0))
     assert m["converged_lateral"] and not m["converged_altitude"] and not m["converged"]
 
 

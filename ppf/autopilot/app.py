@@ -24,7 +24,7 @@ import selectors
 import signal
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 from ppf.protocol import ids, topics
@@ -35,7 +35,7 @@ from ppf.telemetry import TelemetryLog
 from ppf.transport import Link, LinkError, reject_kind
 from ppf.transport.signing import load_key, write_key
 
-from .config import CONTROLLERS, GAIN_SET_NAMES, gain_set_for
+from .config import CONTROLLERS
 from .core import Autopilot
 from .mission_server import MissionServer
 from .params import Parameters
@@ -166,19 +166,15 @@ def run(args: argparse.Namespace) -> int:
         params.override("CTRL_TYPE", float(CONTROLLERS.index(args.controller)))
     if not (math.isfinite(args.gps_nmea_rate) and 0 < args.gps_nmea_rate <= 50):
         raise ValueError(f"--gps-nmea-rate: must be > 0 and at most 50 Hz, got {args.gps_nmea_rate!r}")
-    if args.rate is not None:
-        try:
-            params.config = replace(params.config, control_rate_hz=args.rate)
-        except ValueError as exc:
-            raise ValueError(f"--rate: {exc}") from None
-    # The gains made for these rates, unless the parameters already hold that set (with its edits).
-    rate = params.config.control_rate_hz
-    wanted = gain_set_for(rate, args.gps_nmea_rate if args.gps_nmea else None)
-    if wanted != params.config.gain_set:
-        params.override("GAIN_SET", float(GAIN_SET_NAMES.index(wanted)))
-        print(
-            f"ppf autopilot: gain set {wanted} for {rate:g} Hz control (parameter GAIN_SET)", file=sys.stderr
+    try:  # the gains made for these rates, unless the parameters already hold that set
+        loaded = params.for_rates(
+            params.config.control_rate_hz if args.rate is None else args.rate,
+            args.gps_nmea_rate if args.gps_nmea else None,
         )
+    except ValueError as exc:
+        raise ValueError(f"--rate: {exc}") from None
+    if loaded:
+        print(f"ppf autopilot: {loaded}", file=sys.stderr)
     if args.vehicle_sysid is not None and not 1 <= args.vehicle_sysid <= 255:
         raise ValueError(f"--vehicle-sysid: 1..255, got {args.vehicle_sysid}")
     if (

@@ -24,7 +24,7 @@ from pathlib import Path
 from ppf.protocol.parameters import BY_NAME as SCHEMA_BY_NAME
 from ppf.protocol.parameters import NAMES
 
-from .config import CONTROLLERS, CRAB_SOURCES, GAIN_SET_NAMES, ChannelConfig, FlightConfig
+from .config import CONTROLLERS, CRAB_SOURCES, GAIN_SET_NAMES, ChannelConfig, FlightConfig, gain_set_for
 from .control import LadrcGains
 
 Getter = Callable[[FlightConfig], float]
@@ -179,6 +179,17 @@ class Parameters:
         """Apply one value for this run only (a command-line choice): checked, not saved."""
         self.config = self._checked(name, value)
         return self.config
+
+    def for_rates(self, control_rate_hz: float, gps_rate_hz: float | None = None) -> str | None:
+        """Fly at these rates, on the gain set made for them: loaded for this run (not saved)
+        unless the parameters already hold that set, with whatever edits were made to it. A
+        line saying what was loaded, or None. ValueError for a rate FlightConfig refuses."""
+        self.config = replace(self.config, control_rate_hz=control_rate_hz)
+        wanted = gain_set_for(control_rate_hz, gps_rate_hz)
+        if wanted == self.config.gain_set:
+            return None
+        self.override("GAIN_SET", float(GAIN_SET_NAMES.index(wanted)))
+        return f"gain set {wanted} for {control_rate_hz:g} Hz control (parameter GAIN_SET)"
 
     def save(self, quiet: bool = False) -> bool:
         """Write the values (atomically); whether they are on disk. A failure is a warning, once

@@ -33,7 +33,7 @@ of the chain.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.optimize
@@ -64,12 +64,17 @@ class Search:
     coarse_piece_s: float = 1.0  # after fine_s
     starts: int = 2  # seeded random starts, beside the structured ones
     maxiter: int = 100  # SLSQP iterations per start
+    # A controller that reacts this late: the pieces that begin before it are the controller's
+    # own (its flown δa), only the rest is chosen. 0: the bound proper.
+    reaction_s: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("horizon_s", "piece_s", "fine_s", "coarse_piece_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name}: must be > 0, got {value!r}")
+        if not (math.isfinite(self.reaction_s) and self.reaction_s >= 0):
+            raise ValueError(f"reaction_s: must be >= 0, got {self.reaction_s!r}")
         if self.starts < 0 or self.maxiter < 1:
             raise ValueError(f"starts >= 0 and maxiter >= 1, got {self.starts!r}, {self.maxiter!r}")
 
@@ -147,10 +152,14 @@ class _Problem:
         return float(self.errors(self.run(commands)[0]).max())
 
 
-def _optimise(prob: _Problem, u0: np.ndarray, maxiter: int) -> tuple[float, np.ndarray, int, bool]:
+def _optimise(
+    prob: _Problem, u0: np.ndarray, maxiter: int, pinned: np.ndarray | None = None
+) -> tuple[float, np.ndarray, int, bool]:
     """SLSQP on the epigraph form (minimise s subject to s ≥ |e_p(t_k)| at every tick t_k), with
     a causal forward-difference Jacobian: piece j's value changes nothing before piece j, so
-    its perturbed flight starts there, from the nominal one's state (half the cost)."""
+    its perturbed flight starts there, from the nominal one's state (half the cost). Pieces
+    ``pinned`` keep their value in ``u0``."""
+    pinned = np.zeros(u0.size, dtype=bool) if pinned is None else pinned
     cache: dict[bytes, tuple] = {}
 
     def nominal(u: np.ndarray):
@@ -170,6 +179,8 @@ def _optimise(prob: _Problem, u0: np.ndarray, maxiter: int) -> tuple[float, np.n
         jac = np.zeros((e0.size, u.size + 1))
         jac[:, -1] = 1.0
         for j, start in enumerate(prob.starts_at):
+            if pinned[j]:
+                continue  # its value cannot change: its column is never used
             h = FD_STEP if u[j] + FD_STEP <= 1.0 else -FD_STEP  # stay inside the brake's range
             up = u.copy()
             up[j] += h
@@ -183,7 +194,7 @@ def _optimise(prob: _Problem, u0: np.ndarray, maxiter: int) -> tuple[float, np.n
         z0,
         jac=lambda z: np.eye(z.size)[-1],
         method="SLSQP",
-        bounds=[(-1.0, 1.0)] * u0.size + [(0.0, None)],
+        bounds=[(v, v) if p else (-1.0, 1.0) for v, p in zip(u0, pinned, strict=True)] + [(0.0, None)],
         constraints=[{"type": "ineq", "fun": constraint, "jac": jacobian}],
         options={"maxiter": maxiter, "ftol": 1e-4},  # 0.1 mm on the peak: far below its spread
     )
@@ -223,10 +234,14 @@ def controller_bound(
     wind = np.asarray(scenario.wind_ned_m_s, dtype=float)
     candidates = _structured_starts(prob, wind)
     candidates += [(f"random {i + 1}", rng.uniform(-1.0, 1.0, steps.size)) for i in range(search.starts)]
+    # Reacting late: until reaction_s the brake is what the controller flew (one mean per piece).
+    pinned = prob.starts_at * prob.dt < search.reaction_s - 1e-9
+    flown_u = candidates[0][1]
     results = []
     for name, u0 in candidates:
+        u0 = np.where(pinned, flown_u, u0)
         start_m = prob.peak(prob.commands(u0))
-        found_m, u, nit, converged = _optimise(prob, u0, search.maxiter)
+        found_m, u, nit, converged = _optimise(prob, u0, search.maxiter, pinned)
         if start_m < found_m:  # SLSQP may end worse than it began: the start is a schedule too
             found_m, u = start_m, np.clip(u0, -1.0, 1.0)
         results.append(
@@ -244,17 +259,20 @@ def controller_bound(
     # own peak after the wind by construction (the peak over the horizon ≤ over the whole rest).
     replayed_m = prob.peak(prob.flown)
     best = min(results, key=lambda r: r["found_m"])
+    if search.reaction_s > 0:  # the per-tick replay is not pinned the same way: leave it out
+        replayed_m = math.inf
     bound = min(best["found_m"], replayed_m)
     flown_m = metrics["lateral_max_after_wind_m"]
     return {
         "bound_lateral_max_after_wind_m": bound,
         "lateral_max_after_wind_m": flown_m,
         "ratio_to_bound": flown_m / bound if bound > 0 else math.inf,
-        "lateral_max_in_horizon_m": replayed_m,
+        "lateral_max_in_horizon_m": replayed_m if math.isfinite(replayed_m) else None,
         "best_start": best["start"] if best["found_m"] <= replayed_m else "flown, per tick",
         "best_delta_a": [round(float(v), 3) for v in best["_u"]] if best["found_m"] <= replayed_m else None,
         "starts": [{k: v for k, v in r.items() if k != "_u"} for r in results],
         "delta_a_at_step": prob.delta_a_at_step,
+        "reaction_s": search.reaction_s,
     }
 
 
@@ -287,3 +305,17 @@ def wind_step_bound(
         "controllers": per,
         "paper_m": PAPER_M,
     }
+
+
+def reaction_sweep(
+    scenario: Scenario, controller: str, delays_s: tuple[float, ...], search: Search | None = None
+) -> list[dict]:
+    """What reaction time costs: the bound from ``controller``'s state when the brake stays the
+    controller's own for the first ``delay`` seconds after the step (no random starts: the
+    structured ones decide it, see the module docstring), for each delay."""
+    search = replace(search or Search(), starts=0)
+    out = []
+    for d in delays_s:
+        r = controller_bound(scenario, controller, np.random.default_rng(0), replace(search, reaction_s=d))
+        out.append({"reaction_s": d, "bound_lateral_max_after_wind_m": r["bound_lateral_max_after_wind_m"]})
+    return out

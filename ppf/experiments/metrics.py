@@ -38,8 +38,8 @@ for a mission that ends, the hold loiter's: what the vehicle is tracking at each
 (a) the error has stopped growing: the peak |error| over the last 100 s is at most 1.25 × the
     peak over the 100 s before that, plus 0.1 m (a diverging or growing oscillation fails);
 (b) what it settled to is within a tracking band: the peak over the last 100 s is at most
-    3 m laterally (GPS grade, about twice a 1.5 m GPS σ) and 1.4 m in altitude (the settling
-    band, 2 % of the 70 m step).
+    3 m (GPS grade, about twice a 1.5 m GPS σ; the settling band of 1.4 m, 2 % of the step, is
+    finer than a GPS resolves in altitude, and a 1 Hz loop in wind holds ±1.6 m).
 
 The windows are longer than a lap of the paper's circle (94 s), so an error that peaks once a
 lap peaks in both. A flight shorter than 200 s cannot be judged and has not converged. The
@@ -71,9 +71,9 @@ GROWTH_FACTOR = 1.25
 # Below 0.1 m a ratio means nothing (chattering, MAVLink's 1 mm and 1 cm/s steps): 0.1 m is
 # 7 % of the altitude band and 3 % of the lateral one.
 GROWTH_FLOOR_M = 0.1
-# The lateral tracking band: GPS grade, about twice a 1.5 m (1σ) GPS horizontal error, what a
-# real flight could resolve; the altitude band is the settling band, ALT_BAND_M.
-LATERAL_TRACKING_BAND_M = 3.0
+# The tracking band, both channels: GPS grade, about twice a 1.5 m (1σ) GPS horizontal error, what
+# a real flight could resolve (a GPS's vertical error is larger still, so for altitude it is strict).
+TRACKING_BAND_M = 3.0
 
 
 def settling_time(t: np.ndarray, error: np.ndarray, band: float, until: float | None = None) -> float:
@@ -253,10 +253,10 @@ def _verdicts(m: Metrics) -> tuple[bool, bool]:
         m["lateral_recent_peak_m"],
         m["lateral_earlier_peak_m"],
         m["lateral_band_peak_m"],
-        LATERAL_TRACKING_BAND_M,
+        TRACKING_BAND_M,
     )
     altitude = channel_converged(
-        m["altitude_recent_peak_m"], m["altitude_earlier_peak_m"], m["altitude_band_peak_m"], ALT_BAND_M
+        m["altitude_recent_peak_m"], m["altitude_earlier_peak_m"], m["altitude_band_peak_m"], TRACKING_BAND_M
     )
     return lateral, altitude
 
@@ -265,8 +265,7 @@ def converged(m: Metrics) -> bool:
     """Whether the flight converged, judged against its steady tracking error, per channel
     (lateral |e_p|, altitude |h − h_target|, over what was tracked: the mission, then its
     loiter): (a) not growing — the peak over the last 100 s is ≤ 1.25 × the peak over the 100 s
-    before it + 0.1 m — and (b) inside the tracking band — the peak over the last 100 s is ≤ 3 m
-    laterally and ≤ 1.4 m in altitude. False for a flight shorter than 200 s. Reads the figures
+    before it + 0.1 m — and (b) inside the tracking band — the peak over the last 100 s is ≤ 3 m. False for a flight shorter than 200 s. Reads the figures
     :func:`compute` puts in ``m``."""
     lateral, altitude = _verdicts(m)
     return lateral and altitude

@@ -57,7 +57,12 @@ TUNING = (
 )
 
 #: Lateral crab-compensation settings: (crab_source, crab_rate_compensation).
-CRAB = {"measured": ("measured", False), "wind": ("wind", False), "wind+rate": ("wind", True)}
+CRAB = {
+    "measured": ("measured", False),
+    "measured+rate": ("measured", True),
+    "wind": ("wind", False),
+    "wind+rate": ("wind", True),
+}
 
 TABLE_2 = ({},)  # the SMC's law gains as the set has them: not searched
 
@@ -74,7 +79,7 @@ GRID: dict[str, dict[str, dict]] = {
     "50hz": {
         "lateral": {
             "omega_o": (2.5, 4.0, 6.0),
-            "input_lag_s": (0.0, 0.5),
+            "input_lag_s": (0.0, 0.5, 1.0),
             "b0": (0.8,),
             "crab": tuple(CRAB),
             "smc": _smc_grid(boundary_layer=(0.0, 0.05, 0.1, 0.2)),  # Table 2; only φ_σ searched
@@ -117,12 +122,12 @@ GRID: dict[str, dict[str, dict]] = {
             "omega_c": (0.5, 0.7, 1.0, 1.5),
         },
         "longitudinal": {
-            "omega_o": (2.0, 5.0, 10.0),
+            "omega_o": (5.0, 10.0, 20.0),
             "input_lag_s": (1.0,),
             "b0": (0.25, 0.5, 1.0),
             "crab": (None,),
-            "smc": _smc_grid(c0=(0.15, 0.25, 0.4), ks=(0.05, 0.1)),
-            "omega_c": (0.1, 0.2, 0.3),
+            "smc": _smc_grid(c0=(0.25, 0.4, 0.6, 0.9), ks=(0.05, 0.1, 0.2)),
+            "omega_c": (0.2, 0.3, 0.5, 0.7),
         },
     },
 }
