@@ -287,17 +287,19 @@ def _stability() -> list:
 
     from .stability import analyse
 
-    d = FlightConfig()
+    d = FlightConfig()  # the 50 Hz gain set
+    one_hz = d.for_rates(1.0)  # the 1 Hz gain set
     cases = [
-        ("ppf defaults, SMC, 50 Hz", d),
-        ("ppf defaults, LADRC, 50 Hz", replace(d, controller="ladrc")),
+        ("50 Hz set, SMC, 50 Hz", d),
+        ("50 Hz set, LADRC, 50 Hz", replace(d, controller="ladrc")),
         ("law as printed, 50 Hz", FlightConfig.as_printed()),
-        ("defaults without the input-lag model", _no_lag(d)),
-        ("ppf defaults, SMC, 10 Hz", replace(d, control_rate_hz=10.0)),
-        ("ppf defaults, SMC, 2 Hz", replace(d, control_rate_hz=2.0)),
-        ("ppf defaults, SMC, 1 Hz", replace(d, control_rate_hz=1.0)),
-        ("ppf defaults, LADRC, 1 Hz", replace(d, controller="ladrc", control_rate_hz=1.0)),
-        ("LADRC, 1 Hz, altitude ω_o = 0.3, ω_c = 0.2", _slow_altitude(d)),
+        ("50 Hz set without the input-lag model", _no_lag(d)),
+        ("50 Hz set, SMC, flown at 10 Hz", replace(d, control_rate_hz=10.0)),
+        ("50 Hz set, SMC, flown at 2 Hz", replace(d, control_rate_hz=2.0)),
+        ("50 Hz set, SMC, flown at 1 Hz", replace(d, control_rate_hz=1.0)),
+        ("50 Hz set, LADRC, flown at 1 Hz", replace(d, controller="ladrc", control_rate_hz=1.0)),
+        ("1 Hz set, SMC, 1 Hz", one_hz),
+        ("1 Hz set, LADRC, 1 Hz", replace(one_hz, controller="ladrc")),
     ]
     return [(label, analyse("lateral", c), analyse("longitudinal", c)) for label, c in cases]
 
@@ -345,13 +347,6 @@ def _stability_cli(args: argparse.Namespace, controllers: tuple[str, ...]) -> in
 
 def _mode(r: dict) -> str:
     return f"ρ {r['rho']:.6f}, {r['growth_per_s']:+.3g}/s at {r['freq_rad_s']:.3g} rad/s"
-
-
-def _slow_altitude(cfg):
-    from ppf.autopilot.control import LadrcGains
-
-    lon = replace(cfg.longitudinal, omega_o=0.3, ladrc=LadrcGains(0.2))
-    return replace(cfg, controller="ladrc", control_rate_hz=1.0, longitudinal=lon)
 
 
 def _no_lag(cfg):
