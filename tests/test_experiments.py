@@ -120,6 +120,8 @@ def test_experiment_cli_json_and_report(tmp_path):
         (["experiment", "circle", "--duration", "-1"], "--duration"),
         (["experiment", "s-path", "--radius", "50"], "--radius"),
         (["experiment", "circle", "--actuators", "fast"], "--actuators"),
+        (["experiment", "circle", "--gps-rate", "100"], "--gps-rate"),
+        (["experiment", "circle", "--gains", "2hz"], "--gains"),
         (["experiment", "monte-carlo", "--runs", "0"], "--runs"),
         (["experiment", "monte-carlo", "--runs", "1", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
     ],
@@ -133,7 +135,7 @@ def test_experiment_cli_errors_are_one_line(args, message):
 def bound_both():
     """Both controllers' bounds on a 3 s horizon in 0.5 s pieces (6 pieces, one random start,
     the flight ending with the horizon): the mechanics at a few seconds' cost; the full
-    20 s horizon in 0.25 s pieces is minutes (NOTES-bound.md)."""
+    20 s horizon in 0.25 s pieces is minutes (docs/control.md §14)."""
     from ppf.experiments.bound import Search, wind_step_bound
 
     scenario = replace(circle(), duration_s=203.0)
@@ -241,3 +243,14 @@ def test_robust_flights_are_seeded_and_turbulent():
     _, c = replace(short, seed=1).run("smc")
     assert np.array_equal(a["states"], b["states"])  # the same seed, the same flight, bit for bit
     assert not np.array_equal(a["states"], c["states"])  # another seed: other gusts and noise
+
+
+def test_robust_cli_reports_every_seed():
+    """``ppf experiment robust``: one RMS e_p per seed and their summary, computed from the runs
+    (30 s flights here: the command's contract, not the scenario's figures)."""
+    out = ppf("experiment", "robust", "--controller", "smc", "--duration", "30", "--workers", "1", "--json")
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)["smc"]
+    assert r["seeds"] == len(r["rms_cross_track_m"]) == 10
+    assert r["rms_cross_track_max_m"] == max(r["rms_cross_track_m"])
+    assert r["rms_cross_track_mean_m"] == pytest.approx(sum(r["rms_cross_track_m"]) / 10)

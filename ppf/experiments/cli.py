@@ -220,7 +220,10 @@ def _robust(scenario, controller: str, args: argparse.Namespace) -> dict:
         "rms_cross_track_mean_m": sum(rms) / len(rms),
         "rms_cross_track_max_m": max(rms),
         "rms_altitude_error_max_m": max(r["rms_altitude_error_m"] for r in runs),
-        "lateral_max_after_wind_max_m": max(r["lateral_max_after_wind_m"] for r in runs),
+        # None when the flights end before the wind steps
+        "lateral_max_after_wind_max_m": max(
+            (r.get("lateral_max_after_wind_m", math.nan) for r in runs), default=math.nan
+        ),
     }
 
 

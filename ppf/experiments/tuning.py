@@ -78,12 +78,12 @@ def _smc_grid(**axes: tuple[float, ...]) -> tuple[dict, ...]:
 GRID: dict[str, dict[str, dict]] = {
     "50hz": {
         "lateral": {
-            "omega_o": (2.5, 4.0, 6.0),
-            "input_lag_s": (0.0, 0.5, 1.0),
+            "omega_o": (1.5, 2.5, 4.0),
+            "input_lag_s": (0.5, 1.0, 1.5),
             "b0": (0.8,),
             "crab": tuple(CRAB),
             "smc": _smc_grid(boundary_layer=(0.0, 0.05, 0.1, 0.2)),  # Table 2; only φ_σ searched
-            "omega_c": (0.3, 0.5, 0.7, 1.0, 1.5),
+            "omega_c": (0.7, 1.0, 1.5, 2.0),
         },
         "longitudinal": {
             "omega_o": (5.0, 10.0, 20.0),
@@ -113,21 +113,21 @@ GRID: dict[str, dict[str, dict]] = {
         },
     },
     "50hz-gps1hz": {
-        "lateral": {  # the heading comes at 50 Hz: the 50 Hz observer, crab source searched
+        "lateral": {  # the heading comes at 50 Hz: near the 50 Hz observer; the crab source searched
             "omega_o": (2.5,),
-            "input_lag_s": (0.0,),
+            "input_lag_s": (0.5, 1.0),
             "b0": (0.8,),
             "crab": ("measured", "wind"),
-            "smc": TABLE_2,
-            "omega_c": (0.5, 0.7, 1.0, 1.5),
+            "smc": _smc_grid(boundary_layer=(0.0, 0.1)),
+            "omega_c": (0.7, 1.0, 1.5),
         },
         "longitudinal": {
-            "omega_o": (5.0, 10.0, 20.0),
+            "omega_o": (10.0, 20.0, 40.0),
             "input_lag_s": (1.0,),
             "b0": (0.25, 0.5, 1.0),
             "crab": (None,),
-            "smc": _smc_grid(c0=(0.25, 0.4, 0.6, 0.9), ks=(0.05, 0.1, 0.2)),
-            "omega_c": (0.2, 0.3, 0.5, 0.7),
+            "smc": _smc_grid(c0=(0.6, 0.9, 1.3), ks=(0.02, 0.05, 0.1)),
+            "omega_c": (0.5, 0.7, 1.0),
         },
     },
 }
