@@ -62,6 +62,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lateral-feedback", choices=("heading", "course"))
     p.add_argument("--no-crab", action="store_true", help="heading feedback without crab compensation")
     p.add_argument("--k-e", type=float, metavar="M", help="guidance length k_e (default 20 m)")
+    p.add_argument(
+        "--reaction",
+        metavar="S,S,…",
+        help="wind-bound: the bound when the brake stays the controller's own for the first S seconds",
+    )
     p.add_argument("--runs", type=int, default=50, help="monte-carlo runs (default 50)")
     p.add_argument("--workers", type=int, help="monte-carlo local processes (default: all cores)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run monte-carlo on a dask cluster")
@@ -231,11 +236,35 @@ def _wind_bound(args: argparse.Namespace, controllers: tuple[str, ...]) -> int:
     from .bound import wind_step_bound
     from .report import bound_lines
 
-    result = wind_step_bound(build("circle", args), controllers, seed=args.seed)
+    scenario = build("circle", args)
+    if args.reaction:
+        return _reaction(scenario, controllers, args)
+    result = wind_step_bound(scenario, controllers, seed=args.seed)
     if args.json:
         print(json.dumps(json_safe(result), indent=2))
         return 0
     print("\n".join(bound_lines(result)))
+    return 0
+
+
+def _reaction(scenario, controllers: tuple[str, ...], args: argparse.Namespace) -> int:
+    """``wind-bound --reaction D,D,…``: the bound when the brake stays each controller's own for
+    the first D seconds after the step (what a late reaction costs)."""
+    from .bound import reaction_sweep
+
+    try:
+        delays = tuple(float(d) for d in args.reaction.split(","))
+    except ValueError:
+        raise ValueError(f"--reaction: seconds separated by commas, got {args.reaction!r}") from None
+    if not all(math.isfinite(d) and d >= 0 for d in delays):
+        raise ValueError(f"--reaction: each delay must be >= 0 s, got {args.reaction!r}")
+    result = {c: reaction_sweep(scenario, c, delays) for c in controllers}
+    if args.json:
+        print(json.dumps(json_safe(result), indent=2))
+        return 0
+    for c, rows in result.items():
+        shown = ", ".join(f"{r['reaction_s']:g} s: {r['bound_lateral_max_after_wind_m']:.2f} m" for r in rows)
+        print(f"{c}: reacting late, the best peak |e_p| after the wind step is {shown}")
     return 0
 
 

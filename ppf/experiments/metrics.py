@@ -265,7 +265,8 @@ def converged(m: Metrics) -> bool:
     """Whether the flight converged, judged against its steady tracking error, per channel
     (lateral |e_p|, altitude |h − h_target|, over what was tracked: the mission, then its
     loiter): (a) not growing — the peak over the last 100 s is ≤ 1.25 × the peak over the 100 s
-    before it + 0.1 m — and (b) inside the tracking band — the peak over the last 100 s is ≤ 3 m. False for a flight shorter than 200 s. Reads the figures
-    :func:`compute` puts in ``m``."""
+    before it + 0.1 m — and (b) inside the tracking band — the peak over the last 100 s is
+    ≤ 3 m. False for a flight shorter than 200 s. Reads the figures :func:`compute` puts in
+    ``m``."""
     lateral, altitude = _verdicts(m)
     return lateral and altitude
