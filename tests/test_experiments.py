@@ -254,3 +254,23 @@ def test_robust_cli_reports_every_seed():
     assert r["seeds"] == len(r["rms_cross_track_m"]) == 10
     assert r["rms_cross_track_max_m"] == max(r["rms_cross_track_m"])
     assert r["rms_cross_track_mean_m"] == pytest.approx(sum(r["rms_cross_track_m"]) / 10)
+
+
+def test_a_late_reaction_keeps_the_controllers_own_brake_first(bound_both):
+    """wind-bound --reaction: the pieces before the reaction time are the controller's own (its
+    flown δa, one mean per piece), so only the rest is chosen."""
+    from ppf.experiments.bound import controller_bound
+
+    scenario, kw, r = bound_both
+    late = controller_bound(
+        scenario, "smc", np.random.default_rng(3), replace(kw["search"], starts=0, reaction_s=1.0)
+    )
+    flown = next(s for s in r["controllers"]["smc"]["starts"] if s["start"] == "flown")
+    assert late["reaction_s"] == 1.0 and late["best_delta_a"] is not None
+    # Not better than reacting at once (from the same flown start, with more freedom), to the
+    # optimiser's tolerance (ftol 1e-4 m).
+    assert (
+        late["bound_lateral_max_after_wind_m"]
+        >= r["controllers"]["smc"]["bound_lateral_max_after_wind_m"] - 1e-4
+    )
+    assert late["bound_lateral_max_after_wind_m"] <= flown["start_m"] + 1e-9
