@@ -53,8 +53,8 @@ GAIN_SETS: dict[str, GainSet] = {
             omega_o=2.5,
             b0=0.8,
             smc=SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer=0.1, boundary_layer_e1=0.1),
-            ladrc=LadrcGains(omega_c=1.0),
-            input_lag_s=0.5,
+            ladrc=LadrcGains(omega_c=1.5),
+            input_lag_s=2.0,
         ),
         longitudinal=ChannelConfig(
             omega_o=10.0,

@@ -7,19 +7,45 @@ import math
 from .scenarios import PAPER
 
 PROTOCOL = """\
-## Tuning protocol
+## Tuning protocol and gain sets
 
-`ppf experiment tune` (experiments/tuning.py) runs it and says whether the defaults are its
-choice. Only the law differs between the controllers: both share each channel's observer
-(ω_o, modelled input lag), the crab compensation, guidance (k_e = 20 m), prefilter and
-actuator limits; the SMC's law gains are Table 2 and are never searched. The tuning flights
-are not acceptance scenarios: a straight line 40 m east of the start, and a 200 m circle
-flown counter-clockwise, both at 160 m with a (−1.5, 1, 0) m/s wind step at 150 s. Per
-channel, for each shared setting on the grid, the SMC and LADRC (at each ω_c) are flown;
-the setting minimising SMC cost + best LADRC cost is chosen, then LADRC's best ω_c on it.
-Costs combine RMS error, the post-wind peak, the largest error over the last 100 s or the
-settling time, and penalties for saturation, chattering and non-convergence.
+`ppf experiment tune --gains NAME` (experiments/tuning.py) runs it for one gain set, at the
+set's control and GPS rates, and says whether the set is its choice. Only the law differs
+between the controllers: both share each channel's observer (ω_o, b0, modelled input lag),
+the crab compensation, guidance (k_e = 20 m), prefilter and actuator limits; each law's own
+gains are searched on a grid of the same kind (LADRC's ω_c; the SMC's where the set lists
+them: at 50 Hz only the heading boundary layer φ_σ, Table 2 stays; at 1 Hz c0 and k_s). The
+tuning flights are not acceptance scenarios: a straight line 40 m east of the start, and a
+200 m circle flown counter-clockwise, both at 160 m with a (−1.5, 1, 0) m/s wind step at
+150 s. Per channel, for each shared setting, the setting minimising best SMC cost + best
+LADRC cost is chosen, then each law's best gains on it. Costs combine RMS error, the
+post-wind peak, the calm-air peak, the largest error over the last 100 s or the settling
+time, and penalties for saturation, chattering and non-convergence. The sets:
 """
+
+
+def why_ladrc() -> str:
+    """Why LADRC can be ahead: the two heading loops' poles with the shipped 50 Hz gains."""
+    from ppf.autopilot.config import GAIN_SETS
+
+    lat = GAIN_SETS["50hz"].lateral
+    sm = lat.smc
+    k = sm.k1 + (sm.k2 / sm.boundary_layer if sm.boundary_layer > 0 else 0.0)
+    return f"""\
+### Where LADRC is ahead, and why
+
+On this model the heading loop's bandwidth is set by the plant (the brake turns the track
+through yaw, heading and the payload's sideslip; a faster loop rings on the payload's lateral
+pendulum), not by the law. With perfect cancellation of z3 the SMC's heading loop is
+ë = −(c0 + k) ė − c0 k e, k = k1 + k2/φ_σ inside the boundary layer: poles at −c0 = −{sm.c0:g} and
+−k = −{k:.2g} rad/s with Table 2's gains, one of them slow; LADRC's is a double pole at
+−ω_c = −{lat.ladrc.omega_c:g} rad/s, where the protocol placed it for this plant. The protocol gives
+both laws the observer that minimises their summed cost, and Table 2's SMC gains are not
+searched at 50 Hz, so where the plant, not the robustness to a bounded disturbance, limits the
+loop, LADRC's tuned bandwidth wins. The SMC's relay and integral earn their keep where the
+disturbance is persistent (the Monte-Carlo over payload mass) rather than a step.
+"""
+
 
 BOUND = """\
 ## The wind step: what any brake command can do (`ppf experiment wind-bound`)
@@ -54,7 +80,7 @@ CHANGES = """\
    missing response as disturbance and −z3/b0 then cancels the input: positive feedback
    around a lag, seen as a 0.3 Hz thrust limit cycle between 0 and T_max. The altitude LESO
    is fed the applied thrust through a first-order model of that lag (1.0 s); the heading
-   LESO, at the protocol's lower ω_o = 2.5 rad/s, does best without one.
+   LESO's lag is the tuning protocol's choice too.
 2. ∫k_s sgn(e1) is a relay integrator; against the same lag it limit-cycles. A boundary
    layer on e1 alone (φ = 10 m, 0.1 rad) makes it linear near the reference.
 3. −β2 ε1 cancels the observer's own correction of z2 (law "no_beta2" drops it).
@@ -65,6 +91,10 @@ CHANGES = """\
 6. Crab compensation: the heading reference is the course reference minus the crab angle,
    either measured (course − heading) or from the wind triangle of a low-passed wind
    estimate, whose rate can also feed the heading-rate reference. The protocol chooses.
+7. A boundary layer on the σ relay (heading, φ_σ from the protocol): with a true relay the
+   heading rides a 0.3–0.4 m limit cycle on the circle in calm air.
+8. Gains per rate (gain sets), and an observer that predicts between GPS samples (multi-rate
+   LESO): a loop tuned at 50 Hz is unstable at 1 Hz.
 """
 
 
@@ -95,6 +125,77 @@ def _fmt(v) -> str:
     if isinstance(v, float):
         return "n/a" if math.isnan(v) else f"{v:.2f}"
     return str(v)
+
+
+#: Where a scenario's figure for a paper metric lives when it is not under the metric's own name
+#: (the Monte-Carlo's worst run).
+PAPER_KEYS = {("monte-carlo", "lateral_max_after_wind_m"): "lateral_max_after_wind_m_max",
+              ("monte-carlo", "altitude_settling_s"): "altitude_settling_s_max"}  # fmt: skip
+EQUAL = 0.02  # within 2 % the two controllers are "level": below the spread of seeds and masses
+
+
+def _ours(name: str, metric: str, m: dict):
+    return m.get(PAPER_KEYS.get((name, metric), metric))
+
+
+def comparison_table(sections: dict[str, dict[str, dict]]) -> str:
+    """Every paper metric: ours beside the paper's for both controllers, which of ours is ahead
+    (all of these are errors or times: lower is better), and whether our SMC meets the paper's."""
+    rows = [
+        "| scenario | metric | ours SMC | ours LADRC | paper SMC | paper LADRC | ahead (ours) "
+        "| SMC vs paper |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, results in sections.items():
+        for metric, (p_smc, p_ladrc) in PAPER.get(name, {}).items():
+            smc, ladrc = (_ours(name, metric, results.get(c, {})) for c in ("smc", "ladrc"))
+            ahead = "—"
+            if (
+                isinstance(smc, float)
+                and isinstance(ladrc, float)
+                and not (math.isnan(smc) or math.isnan(ladrc))
+            ):
+                if abs(smc - ladrc) <= EQUAL * max(abs(smc), abs(ladrc)):
+                    ahead = "level"
+                else:
+                    ahead = "SMC" if smc < ladrc else "**LADRC**"
+            limit = max(p_smc) if isinstance(p_smc, tuple) else p_smc
+            meets = "—"
+            if isinstance(smc, float) and limit is not None:
+                meets = (
+                    "n/a (never settles)" if math.isnan(smc) else ("met" if smc <= limit else "**not met**")
+                )
+            rows.append(
+                f"| {name} | {metric} | {_fmt(smc)} | {_fmt(ladrc)} | {_fmt(p_smc)} | {_fmt(p_ladrc)} | "
+                f"{ahead} | {meets} |"
+            )
+    return "\n".join(rows)
+
+
+def gain_set_table() -> str:
+    """The shipped gain sets (ppf.autopilot.config.GAIN_SETS), one row per set and channel."""
+    from ppf.autopilot.config import GAIN_SETS
+
+    def g(x: float) -> str:
+        return f"{x:g}"
+
+    rows = [
+        "| set | control / GPS Hz | channel | ω_o | b0 | lag s | c0 | k1 | k2 | k_s | φ_σ | φ_e "
+        "| LADRC ω_c | crab |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, gs in GAIN_SETS.items():
+        for channel, ch in (("heading", gs.lateral), ("altitude", gs.longitudinal)):
+            sm = ch.smc
+            values = (ch.omega_o, ch.b0, ch.input_lag_s, sm.c0, sm.k1, sm.k2, sm.ks, sm.boundary_layer,
+                      sm.boundary_layer_e1, ch.ladrc.omega_c)  # fmt: skip
+            crab = gs.crab_source if channel == "heading" else ""
+            rows.append(
+                f"| `{name}` | {g(gs.control_rate_hz)} / {g(gs.gps_rate_hz)} | {channel} | "
+                + " | ".join(g(v) for v in values)
+                + f" | {crab} |"
+            )
+    return "\n".join(rows)
 
 
 def scenario_table(name: str, results: dict[str, dict]) -> str:
@@ -169,6 +270,7 @@ def render(
     bound: dict | None = None,
 ) -> str:
     out = ["# ppf experiments: the paper's scenarios on the 8-DOF model", ""]
+    out += ["## Against the paper", "", comparison_table(sections), "", why_ladrc()]
     for name, results in sections.items():
         out += [f"## {name}", "", scenario_table(name, results), ""]
     if variants:
@@ -189,5 +291,5 @@ def render(
         out.append(bound_section(bound))
     if stability:
         out.append(stability_table(stability))
-    out += [UNITS, CHANGES, PROTOCOL]
+    out += [UNITS, CHANGES, PROTOCOL, gain_set_table(), ""]
     return "\n".join(out)

@@ -22,7 +22,8 @@ control and GPS rates. Rules (the same for both controllers, so the comparison i
    tune`` on the full grid; the tests on the star of grid values next to the set,
    :func:`local_grid`).
 5. Costs (from each flight's metrics, summed over the two flights): lateral = RMS e_p +
-   ½ max|e_p| after the wind + max|e_p| over the last 100 s + 20 × saturation fraction +
+   ½ max|e_p| after the wind + max|e_p| from 100 s to the wind (calm air: a limit cycle shows
+   there) + max|e_p| over the last 100 s + 20 × saturation fraction +
    50 × brake chattering + 100 if that last-100 s max exceeds 1 m (not converged); longitudinal =
    RMS altitude error + settling/100 + 20 × saturation fraction + chattering (N)/10 + 100 if
    not converged. Saturation and chattering terms punish limit cycles.
@@ -79,7 +80,7 @@ GRID: dict[str, dict[str, dict]] = {
     "50hz": {
         "lateral": {
             "omega_o": (1.5, 2.5, 4.0),
-            "input_lag_s": (0.5, 1.0, 1.5),
+            "input_lag_s": (0.5, 1.0, 1.5, 2.0, 3.0),
             "b0": (0.8,),
             "crab": tuple(CRAB),
             "smc": _smc_grid(boundary_layer=(0.0, 0.05, 0.1, 0.2)),  # Table 2; only φ_σ searched
@@ -115,19 +116,19 @@ GRID: dict[str, dict[str, dict]] = {
     "50hz-gps1hz": {
         "lateral": {  # the heading comes at 50 Hz: near the 50 Hz observer; the crab source searched
             "omega_o": (2.5,),
-            "input_lag_s": (0.5, 1.0),
+            "input_lag_s": (0.5, 1.0, 2.0),
             "b0": (0.8,),
             "crab": ("measured", "wind"),
             "smc": _smc_grid(boundary_layer=(0.0, 0.1)),
-            "omega_c": (0.7, 1.0, 1.5),
+            "omega_c": (1.0, 1.5, 2.0),
         },
         "longitudinal": {
-            "omega_o": (10.0, 20.0, 40.0),
+            "omega_o": (5.0, 10.0, 20.0),
             "input_lag_s": (1.0,),
             "b0": (0.25, 0.5, 1.0),
             "crab": (None,),
-            "smc": _smc_grid(c0=(0.6, 0.9, 1.3), ks=(0.02, 0.05, 0.1)),
-            "omega_c": (0.5, 0.7, 1.0),
+            "smc": _smc_grid(c0=(0.6, 0.9, 1.3), ks=(0.01, 0.02, 0.05)),
+            "omega_c": (0.7, 1.0, 1.4),
         },
     },
 }
@@ -138,6 +139,7 @@ def cost(channel: str, m: dict) -> float:
         c = (
             m["rms_cross_track_m"]
             + 0.5 * m["lateral_max_after_wind_m"]
+            + m["lateral_max_before_wind_m"]  # steady tracking in calm air: a limit cycle shows here
             + m["tracking_max_m"]
             + 20 * m["saturation_fraction_lateral"]
         )
