@@ -299,8 +299,10 @@ def _variants(scenario) -> list[tuple[str, dict]]:
         ("law as printed (FlightConfig.as_printed)", FlightConfig.as_printed(), "smc"),
         ("eq. 12 with −β2ε1, otherwise defaults", base.with_law("paper"), "smc"),
         ("LESO without the input-lag model", _no_lag(base), "smc"),
+        ("heading relay without its boundary layer (φ_σ = 0)", _no_sigma_layer(base), "smc"),
         ("lateral feedback: course over ground", replace(base, lateral_feedback="course"), "smc"),
         ("heading without crab compensation", replace(base, crab_compensation=False), "smc"),
+        ("measured crab, with its rate", replace(base, crab_rate_compensation=True), "smc"),
         ("crab from the wind triangle", replace(base, crab_source="wind"), "smc"),
         (
             "crab from the wind triangle, with its rate",
@@ -379,6 +381,11 @@ def _stability_cli(args: argparse.Namespace, controllers: tuple[str, ...]) -> in
 
 def _mode(r: dict) -> str:
     return f"ρ {r['rho']:.6f}, {r['growth_per_s']:+.3g}/s at {r['freq_rad_s']:.3g} rad/s"
+
+
+def _no_sigma_layer(cfg):
+    lat = cfg.lateral
+    return replace(cfg, lateral=replace(lat, smc=replace(lat.smc, boundary_layer=0.0)))
 
 
 def _no_lag(cfg):
