@@ -234,10 +234,11 @@ def _crab_name(config: FlightConfig) -> str:
 
 
 def local_grid(gains: str = "50hz") -> dict[str, dict]:
-    """The set and, one axis at a time, each grid value next to it: re-running the protocol's
-    choice on this star returns the set exactly when no single step on the grid improves the
-    protocol's cost, which is what a fixed point of the full grid needs locally. A fraction of
-    the full grid's flights (the full protocol stays ``ppf experiment tune``)."""
+    """The set and, one axis at a time, each grid value next to it — the shared axes with both
+    laws at the set's gains, each law's own axes at the set's shared setting: re-running the
+    protocol's choice on this star returns the set exactly when no single step on the grid
+    improves the protocol's cost, which is what a fixed point of the full grid needs locally. A
+    fraction of the full grid's flights (the full protocol stays ``ppf experiment tune``)."""
     d = base_config(gains)
     out = {}
     for channel, g in GRID[gains].items():
@@ -251,10 +252,14 @@ def local_grid(gains: str = "50hz") -> dict[str, dict]:
                 s = tuple(v if i == axis else c for i, c in enumerate(center))
                 if s not in settings:
                     settings.append(s)
+        own = _key({n: getattr(ch.smc, n) for c in g["smc"] for n in c})
+        # Away from the centre each law flies its set's own gains only: one axis at a time.
+        only_own = ([own], (ch.ladrc.omega_c,))
         out[channel] = {
             "settings": settings,
             "smc": _smc_star(g["smc"], ch.smc),
             "omega_c": _neighbours(g["omega_c"], ch.ladrc.omega_c),
+            "per_setting": {s: only_own for s in settings[1:]},
         }
     return out
 
@@ -276,6 +281,11 @@ def _smc_star(grid: tuple[dict, ...], own) -> list[SmcKey]:
     return star
 
 
+def laws_at(g: dict, setting: tuple) -> tuple[list, tuple]:
+    """The SMC grid points and LADRC ω_c flown at one shared setting of a channel's grid."""
+    return g.get("per_setting", {}).get(tuple(setting), (g["smc"], g["omega_c"]))
+
+
 def tune(workers: int | None = None, grid: dict[str, dict] | None = None, gains: str = "50hz") -> dict:
     """Run the protocol for the gain set ``gains`` on ``grid`` (default: :func:`full_grid`);
     returns the choice per channel and every evaluated cost."""
@@ -283,8 +293,9 @@ def tune(workers: int | None = None, grid: dict[str, dict] | None = None, gains:
     jobs: list[Job] = []
     for channel, g in grid.items():
         for setting in g["settings"]:
-            jobs += [(gains, channel, tuple(setting), "smc", p) for p in g["smc"]]
-            jobs += [(gains, channel, tuple(setting), "ladrc", wc) for wc in g["omega_c"]]
+            smc_points, omegas = laws_at(g, setting)
+            jobs += [(gains, channel, tuple(setting), "smc", p) for p in smc_points]
+            jobs += [(gains, channel, tuple(setting), "ladrc", wc) for wc in omegas]
     # A job whose configuration another job flies too (each channel's set values, say) is flown
     # once: the flights are deterministic, and each channel's cost comes from the same metrics.
     flights = list(dict.fromkeys(_flight(job) for job in jobs))
@@ -301,11 +312,12 @@ def tune(workers: int | None = None, grid: dict[str, dict] | None = None, gains:
         best = None
         for setting in g["settings"]:
             setting = tuple(setting)
+            smc_points, omegas = laws_at(g, setting)
             p, smc = min(
-                ((p, costs[(gains, channel, setting, "smc", p)]) for p in g["smc"]), key=lambda r: r[1]
+                ((p, costs[(gains, channel, setting, "smc", p)]) for p in smc_points), key=lambda r: r[1]
             )
             wc, lad = min(
-                ((wc, costs[(gains, channel, setting, "ladrc", wc)]) for wc in g["omega_c"]),
+                ((wc, costs[(gains, channel, setting, "ladrc", wc)]) for wc in omegas),
                 key=lambda r: r[1],
             )
             if best is None or smc + lad < best[0]:
