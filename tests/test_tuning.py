@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from ppf.experiments.tuning import GRID, laws_at, cost, defaults_match, full_grid, local_grid, tune
+from ppf.experiments.tuning import GRID, cost, defaults_match, full_grid, laws_at, local_grid, tune
 
 
 @pytest.mark.parametrize("gains", ["50hz", "1hz"])
