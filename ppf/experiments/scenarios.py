@@ -159,16 +159,19 @@ def in_process_reference(
     wind: list[str],
     controller: str = "smc",
     hil: bool = False,
+    control_rate_hz: float | None = None,
 ) -> tuple[dict, Path]:
     """The flight ``ppf fly`` makes, in one process: the same model, sensors and flight computer,
     with the measurements quantised exactly as the full stack carries them (MAVLink, or NMEA
-    for ``hil``); the per-tick log arrays and the path."""
-    rate = HIL_RATE_HZ if hil else FlightConfig().control_rate_hz
-    sensors = SensorConfig(rate)
+    for ``hil``: its GPS at 1 Hz, the control at ``control_rate_hz``, default 1 Hz); the per-tick
+    log arrays and the path."""
+    rate = control_rate_hz or (HIL_RATE_HZ if hil else FlightConfig().control_rate_hz)
+    gps_rate = HIL_RATE_HZ if hil and rate != HIL_RATE_HZ else None
+    sensors = SensorConfig(rate, gps_rate_hz=gps_rate)
     first = Sensors(sensors).sample(0.0, np.array(PAPER_INITIAL_STATE))
     measure = nmea_measurement if hil else mavlink_measurement
     path, _ = mission_path(items, home, start_ne=measure(first, home).position_ned_m[:2])
-    flight = FlightConfig(controller=controller).for_rates(rate)  # as `ppf autopilot --rate` chooses
+    flight = FlightConfig(controller=controller).for_rates(rate, gps_rate)  # as `ppf autopilot` chooses
     wind_field = parse_wind(wind) if wind else None
     setup = FlightSetup(
         path, PAPER_INITIAL_STATE, duration_s, flight, default_params(), sensors, wind_field,

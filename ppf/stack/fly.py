@@ -51,6 +51,7 @@ class FlyOptions:
     serial_baud: int | None = None  # vehicle link over a baud-paced pty pair instead of UDP
     hil: bool = False  # the paper's semi-physical rig: 1 Hz control, GPS as 1 Hz NMEA over a pty
     signing: bool = False  # every link MAVLink 2 signed: fresh keys, out/signing.key for the GCS link
+    control_rate_hz: float | None = None  # with hil: the control (and attitude) rate; default 1 Hz
 
 
 @dataclass
@@ -102,6 +103,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the paper's semi-physical configuration: 1 Hz control, GPS as 1 Hz NMEA over a 115200-baud pty",
     )
     p.add_argument(
+        "--control-rate",
+        type=float,
+        metavar="HZ",
+        help="with --hil: the control and attitude rate (default 1; 50 = the rig with an IMU, the GPS "
+        "still 1 Hz NMEA)",
+    )
+    p.add_argument(
         "--signing",
         action="store_true",
         help="sign every link (MAVLink 2 signing) with fresh keys for the run: signing.key (the GCS link) "
@@ -116,6 +124,11 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--duration: must be > 0 s, got {args.duration!r}")
     if not (math.isfinite(args.speedup) and args.speedup >= 0):
         raise ValueError(f"--speedup: must be >= 0, got {args.speedup!r}")
+    if args.control_rate is not None:
+        if not args.hil:
+            raise ValueError("--control-rate: only with --hil (the full stack otherwise runs at 50 Hz)")
+        if not (math.isfinite(args.control_rate) and HIL_RATE_HZ <= args.control_rate <= 50):
+            raise ValueError(f"--control-rate: 1 to 50 Hz, got {args.control_rate!r}")
     mission = Path(args.mission) if args.mission else example_path("circle")
     wind = args.wind if args.wind is not None else ([] if args.mission else [PAPER_WIND])
     parse_wind(wind)  # a bad spec is said here (it names the --wind), not in the SITL's log
@@ -126,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
         out = Path(args.out) / f"{stamp}-{controller}"
         options = FlyOptions(
             mission, controller, args.duration, args.speedup, args.realtime, wind, out, args.json,
-            args.backend, args.serial, args.hil, args.signing,
+            args.backend, args.serial, args.hil, args.signing, args.control_rate,
         )  # fmt: skip
         result = fly(options)
         summary[controller] = result.metrics
@@ -186,9 +199,9 @@ def _sitl_args(o: FlyOptions, home: Home) -> list[str]:
     args += ["--realtime"] if o.realtime else ["--speedup", repr(o.speedup)]
     for w in o.wind:
         args += ["--wind", w]
-    if o.hil:  # the semi-physical rig: position from 1 Hz NMEA, control at 1 Hz
-        rate = str(HIL_RATE_HZ)
-        args += ["--rate", rate, "--gps-rate", rate, "--nmea-rate", rate]
+    if o.hil:  # the semi-physical rig: position from 1 Hz NMEA, control at 1 Hz (or its own rate)
+        gps = str(HIL_RATE_HZ)
+        args += ["--rate", str(o.control_rate_hz or HIL_RATE_HZ), "--gps-rate", gps, "--nmea-rate", gps]
     return args
 
 
@@ -197,7 +210,7 @@ def _autopilot_args(o: FlyOptions) -> list[str]:
     if not o.realtime:
         args += ["--lockstep", "--wait-for-auto"]
     if o.hil:
-        args += ["--rate", str(HIL_RATE_HZ), "--gps-nmea-rate", str(HIL_RATE_HZ)]
+        args += ["--rate", str(o.control_rate_hz or HIL_RATE_HZ), "--gps-nmea-rate", str(HIL_RATE_HZ)]
     return args
 
 
