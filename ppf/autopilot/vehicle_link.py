@@ -279,6 +279,10 @@ class VehicleLink:
     def _step(self, t_ms: int) -> list:
         self.pending_tick_ms = None
         if self._nmea_due(t_ms):  # this tick takes the due fix (or goes without it)
+            if self.nmea_fresh and self.state.position_time_ms >= 0:
+                # The fix is of this tick, whether its sentences came before or after the tick's
+                # MAVLink (its arrival stamped it with the latest vehicle time then): its age is 0.
+                self.state.position_time_ms = t_ms
             period_ms = 1000.0 / self.options.nmea_rate_hz
             while self.next_nmea_ms <= t_ms + 0.5:
                 self.next_nmea_ms += period_ms

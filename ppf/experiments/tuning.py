@@ -20,7 +20,8 @@ control and GPS rates. Rules (the same for both controllers, so the comparison i
    its best on that setting. Each channel is tuned with the other at the set's values; the
    shipped sets are fixed points (re-running the protocol returns them: ``ppf experiment
    tune`` on the full grid; the tests on the star of grid values next to the set,
-   :func:`local_grid`).
+   :func:`local_grid`). Costs within 1 % of the best are a tie (:data:`TIE`), which the set's own
+   value wins.
 5. Costs (from each flight's metrics, summed over the two flights): lateral = RMS e_p +
    ½ max|e_p| after the wind + max|e_p| from 100 s to the wind (calm air: a limit cycle shows
    there) + max|e_p| over the last 100 s + 20 × saturation fraction +
@@ -109,7 +110,7 @@ GRID: dict[str, dict[str, dict]] = {
             "input_lag_s": (0.5, 1.0),
             "b0": (0.5, 1.0, 2.0, 4.0),
             "crab": (None,),
-            "smc": _smc_grid(c0=(0.6, 0.9, 1.3, 2.0), ks=(0.005, 0.01, 0.02)),
+            "smc": _smc_grid(c0=(1.3, 2.0, 3.0, 4.5, 7.0), ks=(0.005, 0.01, 0.02, 0.05)),
             "omega_c": (0.7, 1.0, 1.4, 2.0),
         },
     },
@@ -286,6 +287,35 @@ def laws_at(g: dict, setting: tuple) -> tuple[list, tuple]:
     return g.get("per_setting", {}).get(tuple(setting), (g["smc"], g["omega_c"]))
 
 
+#: Costs within 1 % of the best are a tie, and a tie goes to the set's own value: the costs do not
+#: resolve finer (a settling time moves by a tick, a peak by where a sample falls), and without it
+#: a flat direction of the cost (the 1 Hz altitude k_s, say) would move the choice by noise.
+TIE = 0.01
+
+
+def _least(scored, own, total=lambda v: v):
+    """The (key, value) with the least cost (``total(value)``), or ``own``'s if it ties with it."""
+    scored = list(scored)
+    key, value = min(scored, key=lambda kv: total(kv[1]))
+    for k, v in scored:
+        if k == own and total(v) <= total(value) * (1.0 + TIE):
+            return k, v
+    return key, value
+
+
+def _own(gains: str, channel: str) -> tuple[Setting, SmcKey, float]:
+    """The set's own shared setting, SMC grid point and LADRC ω_c for a channel."""
+    d = base_config(gains)
+    ch = d.lateral if channel == "lateral" else d.longitudinal
+    crab = _crab_name(d) if channel == "lateral" else None
+    names = sorted({n for c in GRID[gains][channel]["smc"] for n in c})
+    return (
+        (ch.omega_o, ch.input_lag_s, ch.b0, crab),
+        _key({n: getattr(ch.smc, n) for n in names}),
+        ch.ladrc.omega_c,
+    )
+
+
 def tune(workers: int | None = None, grid: dict[str, dict] | None = None, gains: str = "50hz") -> dict:
     """Run the protocol for the gain set ``gains`` on ``grid`` (default: :func:`full_grid`);
     returns the choice per channel and every evaluated cost."""
@@ -309,20 +339,16 @@ def tune(workers: int | None = None, grid: dict[str, dict] | None = None, gains:
     costs = dict(results)
     choice = {}
     for channel, g in grid.items():
-        best = None
+        own_setting, own_smc, own_wc = _own(gains, channel)
+        candidates = []
         for setting in g["settings"]:
             setting = tuple(setting)
             smc_points, omegas = laws_at(g, setting)
-            p, smc = min(
-                ((p, costs[(gains, channel, setting, "smc", p)]) for p in smc_points), key=lambda r: r[1]
-            )
-            wc, lad = min(
-                ((wc, costs[(gains, channel, setting, "ladrc", wc)]) for wc in omegas),
-                key=lambda r: r[1],
-            )
-            if best is None or smc + lad < best[0]:
-                best = (smc + lad, setting, p, wc, smc, lad)
-        _, (omega_o, lag, b0, crab), p, wc, smc, lad = best
+            p, smc = _least(((p, costs[(gains, channel, setting, "smc", p)]) for p in smc_points), own_smc)
+            wc, lad = _least(((wc, costs[(gains, channel, setting, "ladrc", wc)]) for wc in omegas), own_wc)
+            candidates.append((setting, (p, wc, smc, lad), smc + lad))
+        setting, (laws, _) = _least(((c[0], c[1:]) for c in candidates), own_setting, total=lambda v: v[1])
+        (omega_o, lag, b0, crab), (p, wc, smc, lad) = setting, laws
         choice[channel] = {
             "omega_o": omega_o,
             "input_lag_s": lag,
