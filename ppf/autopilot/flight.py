@@ -410,9 +410,10 @@ class FlightComputer:
             )
             previous = self._crab
             self._crab += alpha * (wrap_pi(course - yaw) - self._crab)
-            if self._xi_lat is not None:  # filtered derivative of the crab angle
-                beta = min(1.0, self.config.dt_s / self.config.crab_rate_filter_s)
-                rate = wrap_pi(self._crab - previous) / self.config.dt_s
+            if self._xi_lat is not None:  # filtered derivative of the crab angle, over the GPS interval
+                interval_s = max(1, self._gps_ticks) * self.config.dt_s
+                beta = min(1.0, interval_s / self.config.crab_rate_filter_s)
+                rate = wrap_pi(self._crab - previous) / interval_s
                 self._crab_rate += beta * (rate - self._crab_rate)
         if self._xi_lat is None:
             self._xi_lat = raw

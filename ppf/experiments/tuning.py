@@ -8,10 +8,10 @@ control and GPS rates. Rules (the same for both controllers, so the comparison i
    law gains where the set's grid lists them. At 50 Hz the SMC's are the paper's Table 2 and
    are not searched (a single point); at 1 Hz the manifold gain c0 and the integral gain k_s
    are, k1 and k2 stay Table 2's.
-3. The tuning flights are not acceptance scenarios: a straight line 40 m east of the start,
-   flown north, and a 200 m circle centred 200 m west of it, flown counter-clockwise; both at
-   160 m with a wind step of (−1.5, 1, 0) m/s at 150 s, 300 s long — so no gain is fitted to
-   the paper's circle, the S-path or their numbers.
+3. The tuning flights are not acceptance scenarios: a line 40 m east of the start, flown north
+   450 m, then on after a 110° right corner, and a 200 m circle centred 200 m west of the start,
+   flown counter-clockwise; both at 160 m with a wind step of (−1.5, 1, 0) m/s at 150 s, 300 s
+   long — so no gain is fitted to the paper's circle, the S-path or their numbers.
 4. Per channel, on the set's grid: for every shared setting (ω_o, input lag, b0; laterally also
    the crab compensation: measured course − heading, or the wind triangle from a wind
    estimate, with or without its rate in the heading-rate reference), fly the SMC at each of
@@ -45,10 +45,24 @@ from ppf.missions.geometry import Line, Path, circle_entry
 from .scenarios import REFERENCE_ALT_M, Scenario
 
 _TUNING_WIND = {"duration_s": 300.0, "wind_ned_m_s": (-1.5, 1.0, 0.0), "wind_time_s": 150.0}
+# The line's corner: 450 m north, then 110° to the right, reached at ~57 s: its overshoot is over
+# before the scored windows begin (100 s), its settling is not — a loop that takes a minute to
+# settle after a corner pays in the calm-air window (100 s to the wind). A mission is lines and
+# corners; 110° is not the S-path's 90°.
+_CORNER_NE = (450.0, 40.0)
+_AFTER_CORNER_NE = (
+    760.0 + 5000.0 * math.cos(math.radians(110.0)),
+    40.0 + 5000.0 * math.sin(math.radians(110.0)),
+)
 TUNING = (
     Scenario(
         "tuning-line",
-        Path((Line((0.0, 40.0), (6000.0, 40.0), REFERENCE_ALT_M, REFERENCE_ALT_M),)),
+        Path(
+            (
+                Line((0.0, 40.0), _CORNER_NE, REFERENCE_ALT_M, REFERENCE_ALT_M),
+                Line(_CORNER_NE, _AFTER_CORNER_NE, REFERENCE_ALT_M, REFERENCE_ALT_M),
+            )
+        ),
         **_TUNING_WIND,
     ),
     Scenario(
@@ -81,7 +95,7 @@ GRID: dict[str, dict[str, dict]] = {
     "50hz": {
         "lateral": {
             "omega_o": (1.5, 2.5, 4.0),
-            "input_lag_s": (0.5, 1.0, 1.5, 2.0, 3.0),
+            "input_lag_s": (0.0, 0.5, 1.0, 2.0),
             "b0": (0.8,),
             "crab": tuple(CRAB),
             "smc": _smc_grid(boundary_layer=(0.0, 0.05, 0.1, 0.2)),  # Table 2; only φ_σ searched
