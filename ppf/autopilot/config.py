@@ -71,7 +71,7 @@ GAIN_SETS: dict[str, GainSet] = {
             omega_o=2.5,
             b0=0.8,
             smc=SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer_e1=0.1),
-            ladrc=LadrcGains(omega_c=0.7),
+            ladrc=LadrcGains(omega_c=1.0),
             input_lag_s=0.5,
         ),
         longitudinal=ChannelConfig(
@@ -95,7 +95,7 @@ GAIN_SETS: dict[str, GainSet] = {
         longitudinal=ChannelConfig(
             omega_o=5.0,
             b0=0.5,
-            smc=SmcGains(c0=0.9, k1=0.45, k2=0.1, ks=0.01, boundary_layer_e1=10.0),
+            smc=SmcGains(c0=1.3, k1=0.45, k2=0.1, ks=0.01, boundary_layer_e1=10.0),
             ladrc=LadrcGains(omega_c=1.0),
             input_lag_s=1.0,
         ),
