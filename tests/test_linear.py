@@ -89,10 +89,11 @@ def test_a_boundary_layer_relay_is_in_the_map_a_true_relay_is_not():
         # Slope k2/φ_σ from 0.5 or 1 to four times that: far more than the map's rounding (1e-15).
         assert abs(analyse(channel, _with_smc(layered, channel, k2=4 * k2)).rho - rho) > 1e-6
         assert RELAY_SIGMA not in analyse(channel, layered).relays_excluded
-        # φ_σ = 0 (the default): k2 sgn σ is a true relay, outside the map, and said to be.
-        bare = analyse(channel, d)
+        # φ_σ = 0 (the altitude default): k2 sgn σ is a true relay, outside the map, and said to be.
+        plain = _with_smc(d, channel, boundary_layer=0.0)
+        bare = analyse(channel, plain)
         assert bare.relays_excluded == (RELAY_SIGMA,)
-        assert analyse(channel, _with_smc(d, channel, k2=4.0)).rho == bare.rho
+        assert analyse(channel, _with_smc(plain, channel, k2=4.0)).rho == bare.rho
 
 
 def test_the_law_as_printed_is_a_number_not_a_differentiated_jump():
@@ -131,8 +132,10 @@ def test_sensitivity_has_one_row_per_gain_and_factor_at_any_rate():
         assert [(c.gain, c.factor) for c in cases] == [(g, f) for g in gains(controller) for f in (0.5, 2.0)]
         # Finite, and a discrete mode's frequency is at most Nyquist's, π × the rate.
         assert all(math.isfinite(c.rho) and 0 <= c.freq_rad_s <= math.pi * rate + 1e-9 for c in cases)
-    notes = {c.gain: c.note for c in sensitivity(FlightConfig(), "lateral")}
-    assert "relay" in notes["k2"] and "0" in notes["input_lag_s"] and notes["omega_o"] == ""
+    lateral = {c.gain: c.note for c in sensitivity(FlightConfig(), "lateral")}  # φ_σ 0.1, no lag
+    altitude = {c.gain: c.note for c in sensitivity(FlightConfig(), "longitudinal")}  # φ_σ = 0
+    assert lateral["k2"] == "" and "0" in lateral["input_lag_s"] and lateral["omega_o"] == ""
+    assert "relay" in altitude["k2"]
 
 
 def test_stability_command_prints_json():
