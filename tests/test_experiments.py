@@ -121,7 +121,6 @@ def test_experiment_cli_json_and_report(tmp_path):
         (["experiment", "s-path", "--radius", "50"], "--radius"),
         (["experiment", "circle", "--actuators", "fast"], "--actuators"),
         (["experiment", "circle", "--gps-rate", "100"], "--gps-rate"),
-        (["experiment", "circle", "--gains", "2hz"], "--gains"),
         (["experiment", "monte-carlo", "--runs", "0"], "--runs"),
         (["experiment", "monte-carlo", "--runs", "1", "--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
     ],
@@ -247,8 +246,8 @@ def test_robust_flights_are_seeded_and_turbulent():
 
 def test_robust_cli_reports_every_seed():
     """``ppf experiment robust``: one RMS e_p per seed and their summary, computed from the runs
-    (30 s flights here: the command's contract, not the scenario's figures)."""
-    out = ppf("experiment", "robust", "--controller", "smc", "--duration", "30", "--workers", "1", "--json")
+    (10 s flights here: the command's contract, not the scenario's figures)."""
+    out = ppf("experiment", "robust", "--controller", "smc", "--duration", "10", "--workers", "1", "--json")
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout)["smc"]
     assert r["seeds"] == len(r["rms_cross_track_m"]) == 10

@@ -143,16 +143,16 @@ def test_ppf_fly_hil_is_the_in_process_semi_physical_run(tmp_path):
 def test_ppf_fly_hil_with_an_imu_is_the_in_process_multi_rate_run(tmp_path):
     """The rig with an IMU: attitude and control at 50 Hz, the GPS still 1 Hz NMEA. Between fixes
     the autopilot sees a held position with its age, and its observer predicts (the 50hz-gps1hz
-    gain set); the flight is the in-process one with the GPS at 1 Hz, bit for bit (60 s: the
-    multi-rate loop is in every second of it)."""
+    gain set); the flight is the in-process one with the GPS at 1 Hz, bit for bit (30 s: the
+    multi-rate observers run from the first fix, and control from 20 s)."""
     out = subprocess.run(
-        ppf("fly", "--hil", "--control-rate", "50", "--duration", "60", "--out", str(tmp_path), "--json"),
+        ppf("fly", "--hil", "--control-rate", "50", "--duration", "30", "--out", str(tmp_path), "--json"),
         capture_output=True, text=True, timeout=240,
     )  # fmt: skip
     assert out.returncode == 0, out.stderr
     summary = json.loads(out.stdout)
     full = truth_arrays(next(p for p in summary["logs"] if p.endswith("sitl.mcap")))
     items, home = load_mission(example_path("circle"))
-    ref, _ = in_process_reference(items, home or DEFAULT_HOME, 60.0, [], hil=True, control_rate_hz=50.0)
-    assert len(full["t_s"]) == len(ref["t_s"]) == 3000  # 50 ticks a second
+    ref, _ = in_process_reference(items, home or DEFAULT_HOME, 30.0, [], hil=True, control_rate_hz=50.0)
+    assert len(full["t_s"]) == len(ref["t_s"]) == 1500  # 50 ticks a second
     assert np.array_equal(full["states"], ref["states"])

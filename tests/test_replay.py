@@ -40,10 +40,17 @@ def ppf(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
     )
 
 
+def _as_from_a_terminal() -> None:
+    """Ctrl-C's default, as a shell gives a foreground command: a test worker may ignore SIGINT,
+    and a child inherits an ignored SIGINT (Python then installs no KeyboardInterrupt for it)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def ppf_process(*args: str) -> subprocess.Popen:
     return subprocess.Popen(
-        [sys.executable, "-m", "ppf", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+        [sys.executable, "-m", "ppf", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=_as_from_a_terminal,
+    )  # fmt: skip
 
 
 @pytest.fixture(scope="module")
