@@ -41,64 +41,40 @@ class GainSet:
     crab_source: str = "measured"
 
 
+#: The paper's Table 2 (its fourth column, printed "k_c", is k_s) with ppf's boundary layers on
+#: e1 (docs/control.md §7, change 2): what every set starts from.
+HEADING_TABLE_2 = SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer_e1=0.1)
+ALTITUDE_TABLE_2 = SmcGains(c0=0.05, k1=0.45, k2=0.1, ks=0.1, boundary_layer_e1=10.0)
+
+
+def _channel(
+    omega_o: float, b0: float, lag_s: float, omega_c: float, smc: SmcGains, **smc_changes
+) -> ChannelConfig:
+    return ChannelConfig(omega_o, b0, replace(smc, **smc_changes), LadrcGains(omega_c), lag_s)
+
+
 #: The gain sets, by name; the index of a name is its GAIN_SET parameter value. Observer
-#: settings, the SMC's law gains where the protocol searches them, and LADRC's ω_c are the tuning
-#: protocol's choice at the set's rates (docs/control.md §13); at 50 Hz the SMC's law gains are
-#: the paper's Table 2.
+#: settings (ω_o, b0, input lag), the SMC's law gains where the protocol searches them, and
+#: LADRC's ω_c are the tuning protocol's choice at the set's rates (docs/control.md §13); the
+#: other SMC gains are Table 2's.
 GAIN_SETS: dict[str, GainSet] = {
     "50hz": GainSet(
         50.0,
         50.0,
-        lateral=ChannelConfig(
-            omega_o=2.5,
-            b0=0.8,
-            smc=SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer=0.1, boundary_layer_e1=0.1),
-            ladrc=LadrcGains(omega_c=1.0),
-            input_lag_s=0.0,
-        ),
-        longitudinal=ChannelConfig(
-            omega_o=20.0,
-            b0=0.12,
-            smc=SmcGains(c0=0.05, k1=0.45, k2=0.1, ks=0.1, boundary_layer_e1=10.0),
-            ladrc=LadrcGains(omega_c=0.3),
-            input_lag_s=1.0,
-        ),
+        lateral=_channel(2.5, 0.8, 0.0, 1.0, HEADING_TABLE_2, boundary_layer=0.1),
+        longitudinal=_channel(20.0, 0.12, 1.0, 0.3, ALTITUDE_TABLE_2),
     ),
     "1hz": GainSet(
         1.0,
         1.0,
-        lateral=ChannelConfig(
-            omega_o=2.5,
-            b0=0.8,
-            smc=SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer_e1=0.1),
-            ladrc=LadrcGains(omega_c=1.0),
-            input_lag_s=0.5,
-        ),
-        longitudinal=ChannelConfig(
-            omega_o=10.0,
-            b0=2.0,
-            smc=SmcGains(c0=3.0, k1=0.45, k2=0.1, ks=0.01, boundary_layer_e1=10.0),
-            ladrc=LadrcGains(omega_c=1.4),
-            input_lag_s=1.0,
-        ),
+        lateral=_channel(2.5, 0.8, 0.5, 1.0, HEADING_TABLE_2),
+        longitudinal=_channel(10.0, 2.0, 1.0, 1.4, ALTITUDE_TABLE_2, c0=3.0, ks=0.01),
     ),
     "50hz-gps1hz": GainSet(
         50.0,
         1.0,
-        lateral=ChannelConfig(
-            omega_o=2.5,
-            b0=0.8,
-            smc=SmcGains(c0=1.9, k1=0.1, k2=0.05, ks=0.02, boundary_layer=0.1, boundary_layer_e1=0.1),
-            ladrc=LadrcGains(omega_c=1.5),
-            input_lag_s=0.5,
-        ),
-        longitudinal=ChannelConfig(
-            omega_o=5.0,
-            b0=0.5,
-            smc=SmcGains(c0=1.3, k1=0.45, k2=0.1, ks=0.01, boundary_layer_e1=10.0),
-            ladrc=LadrcGains(omega_c=1.0),
-            input_lag_s=1.0,
-        ),
+        lateral=_channel(2.5, 0.8, 0.5, 1.5, HEADING_TABLE_2, boundary_layer=0.1),
+        longitudinal=_channel(5.0, 0.5, 1.0, 1.0, ALTITUDE_TABLE_2, c0=1.3, ks=0.01),
         crab_source="wind",
     ),
 }
@@ -215,10 +191,11 @@ class FlightConfig:
         """The paper's controller exactly as printed: eq. 12 with −β2 ε1, Table 2 (ω_o = 10 and 20),
         sgn everywhere, the LESO fed the applied input with no lag model, heading feedback."""
         d = cls()
+        printed = {"law": "paper", "boundary_layer_e1": 0.0}  # sgn(e1) as eq. 11, no boundary layer
         return cls(
-            lateral=ChannelConfig(10.0, 0.8, SmcGains(1.9, 0.1, 0.05, 0.02, law="paper"), d.lateral.ladrc),
+            lateral=ChannelConfig(10.0, 0.8, replace(HEADING_TABLE_2, **printed), d.lateral.ladrc),
             longitudinal=ChannelConfig(
-                20.0, 0.12, SmcGains(0.05, 0.45, 0.1, 0.1, law="paper"), d.longitudinal.ladrc
+                20.0, 0.12, replace(ALTITUDE_TABLE_2, **printed), d.longitudinal.ladrc
             ),
             crab_compensation=False,
         )

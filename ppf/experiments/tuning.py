@@ -248,6 +248,19 @@ def _crab_name(config: FlightConfig) -> str:
     return next(n for n, v in CRAB.items() if v == (config.crab_source, config.crab_rate_compensation))
 
 
+def _own(gains: str, channel: str) -> tuple[Setting, SmcKey, float]:
+    """The set's own shared setting, SMC grid point and LADRC ω_c for a channel."""
+    d = base_config(gains)
+    ch = d.lateral if channel == "lateral" else d.longitudinal
+    crab = _crab_name(d) if channel == "lateral" else None
+    names = sorted({n for c in GRID[gains][channel]["smc"] for n in c})
+    return (
+        (ch.omega_o, ch.input_lag_s, ch.b0, crab),
+        _key({n: getattr(ch.smc, n) for n in names}),
+        ch.ladrc.omega_c,
+    )
+
+
 def local_grid(gains: str = "50hz") -> dict[str, dict]:
     """The set and, one axis at a time, each grid value next to it — the shared axes with both
     laws at the set's gains, each law's own axes at the set's shared setting: re-running the
@@ -258,8 +271,7 @@ def local_grid(gains: str = "50hz") -> dict[str, dict]:
     out = {}
     for channel, g in GRID[gains].items():
         ch = d.lateral if channel == "lateral" else d.longitudinal
-        crab = _crab_name(d) if channel == "lateral" else None
-        center = (ch.omega_o, ch.input_lag_s, ch.b0, crab)
+        center, own, own_wc = _own(gains, channel)
         axes = (g["omega_o"], g["input_lag_s"], g["b0"], g["crab"])
         settings = [center]
         for axis, values in enumerate(axes):
@@ -267,13 +279,12 @@ def local_grid(gains: str = "50hz") -> dict[str, dict]:
                 s = tuple(v if i == axis else c for i, c in enumerate(center))
                 if s not in settings:
                     settings.append(s)
-        own = _key({n: getattr(ch.smc, n) for c in g["smc"] for n in c})
         # Away from the centre each law flies its set's own gains only: one axis at a time.
-        only_own = ([own], (ch.ladrc.omega_c,))
+        only_own = ([own], (own_wc,))
         out[channel] = {
             "settings": settings,
             "smc": _smc_star(g["smc"], ch.smc),
-            "omega_c": _neighbours(g["omega_c"], ch.ladrc.omega_c),
+            "omega_c": _neighbours(g["omega_c"], own_wc),
             "per_setting": {s: only_own for s in settings[1:]},
         }
     return out
@@ -315,19 +326,6 @@ def _least(scored, own, total=lambda v: v):
         if k == own and total(v) <= total(value) * (1.0 + TIE):
             return k, v
     return key, value
-
-
-def _own(gains: str, channel: str) -> tuple[Setting, SmcKey, float]:
-    """The set's own shared setting, SMC grid point and LADRC ω_c for a channel."""
-    d = base_config(gains)
-    ch = d.lateral if channel == "lateral" else d.longitudinal
-    crab = _crab_name(d) if channel == "lateral" else None
-    names = sorted({n for c in GRID[gains][channel]["smc"] for n in c})
-    return (
-        (ch.omega_o, ch.input_lag_s, ch.b0, crab),
-        _key({n: getattr(ch.smc, n) for n in names}),
-        ch.ladrc.omega_c,
-    )
 
 
 def tune(workers: int | None = None, grid: dict[str, dict] | None = None, gains: str = "50hz") -> dict:
