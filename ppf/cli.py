@@ -9,6 +9,7 @@ never a traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 
@@ -29,6 +30,12 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ppf", description="Powered-parafoil autopilot, simulator and ground station."
     )
     parser.add_argument("--version", action="version", version=f"ppf {__version__}")
+    parser.add_argument(
+        "--reference-fc",
+        action="store_true",
+        help="fly the readable pure-Python flight computer instead of the compiled one (debugging; "
+        "the processes ppf starts inherit it as PPF_FLIGHT_COMPUTER=reference)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     sitl_cli.register(sub)
@@ -46,6 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.reference_fc:
+        os.environ["PPF_FLIGHT_COMPUTER"] = "reference"  # ppf.autopilot.compiled.FLIGHT_COMPUTER_ENV
     try:
         return int(args.handler(args) or 0)
     except (ValueError, OSError) as exc:

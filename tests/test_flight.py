@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from ppf.autopilot.compiled import CompiledFlightComputer
 from ppf.autopilot.flight import NEUTRAL, FlightComputer, FlightConfig, Measurement, Mode
 from ppf.experiments.runner import FlightSetup, fly
 from ppf.missions.geometry import Line, Path
@@ -18,6 +19,10 @@ from ppf.sitl.model import PAPER_INITIAL_STATE
 X0 = PAPER_INITIAL_STATE
 # A line 30 m to the east of the start, flown north, at 160 m.
 OFFSET_LINE = Path((Line((0.0, 30.0), (5000.0, 30.0), 160.0, 160.0),))
+
+
+# The flight computer's own rules hold for the reference and for the compiled one alike.
+both_computers = pytest.mark.parametrize("computer", [FlightComputer, CompiledFlightComputer])
 
 
 @pytest.fixture(scope="module")
@@ -56,16 +61,18 @@ def _m(t=30.0, pos=(0.0, 0.0, -200.0), vel=(8.0, 0.0, 1.5)):
     return Measurement(t, pos, vel, (0.0, 0.0, 0.0))
 
 
-def test_bad_measurement_gives_neutral_command_and_an_event():
-    fc = FlightComputer(FlightConfig(startup_delay_s=0.0), OFFSET_LINE)
+@both_computers
+def test_bad_measurement_gives_neutral_command_and_an_event(computer):
+    fc = computer(FlightConfig(startup_delay_s=0.0), OFFSET_LINE)
     assert fc.step(_m(pos=(math.nan, 0.0, -200.0))) == NEUTRAL
     assert "not finite" in fc.events[-1][2]
     cmd = fc.step(_m())
     assert 0.0 <= cmd.delta_left <= 1.0 and 0.0 <= cmd.delta_right <= 1.0 and cmd.thrust_N >= 0.0
 
 
-def test_modes():
-    fc = FlightComputer(FlightConfig(startup_delay_s=0.0))
+@both_computers
+def test_modes(computer):
+    fc = computer(FlightConfig(startup_delay_s=0.0))
     assert fc.mode is Mode.IDLE and fc.step(_m()) == NEUTRAL
     with pytest.raises(Refused, match="no mission") as refused:
         fc.set_mode(Mode.AUTO)
@@ -76,8 +83,9 @@ def test_modes():
     assert g is not None and abs(g.cross_track_m) < 1e-6  # the hold circle starts under the vehicle
 
 
-def test_clearing_the_mission_in_flight_goes_idle_without_an_error():
-    fc = FlightComputer(FlightConfig(startup_delay_s=0.0), OFFSET_LINE)
+@both_computers
+def test_clearing_the_mission_in_flight_goes_idle_without_an_error(computer):
+    fc = computer(FlightConfig(startup_delay_s=0.0), OFFSET_LINE)
     fc.step(_m())
     fc.set_mission(None)
     assert fc.step(_m(t=30.02)) == NEUTRAL and fc.mode is Mode.IDLE
@@ -137,8 +145,9 @@ def test_an_in_process_flight_flies_the_gps_failsafe(smc_flight):
     assert np.max(np.abs(a["cross_track_m"][late])) < 1.0
 
 
-def test_whatever_the_measurement_the_computer_answers_and_a_reboot_keeps_a_gps_loss():
-    fc = FlightComputer(FlightConfig(startup_delay_s=0.0), OFFSET_LINE)
+@both_computers
+def test_whatever_the_measurement_the_computer_answers_and_a_reboot_keeps_a_gps_loss(computer):
+    fc = computer(FlightConfig(startup_delay_s=0.0), OFFSET_LINE)
     for k in range(5):
         fc.step(_m(t=30.0 + 0.02 * k))
     assert fc.step(_m(t=math.nan)) == NEUTRAL  # no time: neutral, and said

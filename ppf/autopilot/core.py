@@ -19,8 +19,8 @@ from __future__ import annotations
 from ppf.protocol import inbound
 from ppf.protocol.modes import Mode
 
+from .compiled import make_flight_computer
 from .failsafe import LinkWatch
-from .flight import FlightComputer
 from .gcs_server import GcsServer
 from .mission_server import MissionServer
 from .params import Parameters
@@ -39,7 +39,7 @@ class Autopilot:
     ) -> None:
         self.params = params or Parameters()
         self.missions = missions or MissionServer()
-        self.fc = FlightComputer(self.params.config)
+        self.fc = make_flight_computer(self.params.config)  # PPF_FLIGHT_COMPUTER=reference: the reference
         self.state = VehicleState()
         self.watch = LinkWatch()
         self.drops = inbound.Drops()  # every message dropped or refused, on either link

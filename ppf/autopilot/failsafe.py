@@ -31,7 +31,9 @@ from ppf.protocol.modes import Mode
 from ppf.protocol.sensors import GPS_FIX_3D
 from ppf.protocol.severity import CRITICAL, INFO, WARNING
 
+from . import events as ev
 from .config import FlightConfig
+from .events import text as event
 
 Event = tuple[int, str]  # (MAV_SEVERITY, text)
 
@@ -64,18 +66,13 @@ class Failsafes:
             self.last_fix_ms = t_ms
             if self.gps_lost:
                 self.gps_lost = False
-                self.events.append((INFO, "GPS back: controllers restarted, mission resumed"))
+                self.events.append(event(ev.GPS_BACK, cfg))
             return True
         if self.last_fix_ms is None:  # never had a fix: nothing to fail over from
             return True
         if not self.gps_lost and t_ms - self.last_fix_ms > 1000.0 * cfg.fs_gps_timeout_s:
             self.gps_lost = True
-            self.events.append(
-                (
-                    CRITICAL,
-                    f"GPS lost {cfg.fs_gps_timeout_s:g} s: neutral brakes, {cfg.fs_level_thrust_N:g} N",
-                )
-            )
+            self.events.append(event(ev.GPS_LOST, cfg))
         return not self.gps_lost
 
     def below(self, cfg: FlightConfig, height_m: float) -> bool:
@@ -84,10 +81,10 @@ class Failsafes:
             return False
         if not self.below_floor and height_m < cfg.fs_alt_floor_m:
             self.below_floor = True
-            self.events.append((CRITICAL, f"below the altitude floor {cfg.fs_alt_floor_m:g} m: full thrust"))
+            self.events.append(event(ev.BELOW_FLOOR, cfg))
         elif self.below_floor and height_m > cfg.fs_alt_floor_m + cfg.fs_alt_hysteresis_m:
             self.below_floor = False
-            self.events.append((INFO, "above the altitude floor again: mission resumed"))
+            self.events.append(event(ev.ABOVE_FLOOR, cfg))
         return self.below_floor
 
 

@@ -32,9 +32,11 @@ from ppf.protocol.results import Refused
 from ppf.protocol.sensors import GPS_FIX_3D
 from ppf.protocol.severity import INFO
 
+from . import events as ev
 from .channel import channels
 from .config import CONTROLLERS, CRAB_SOURCES, LATERAL_FEEDBACKS, ChannelConfig, FlightConfig
 from .control import Prefilter, SlidingMode
+from .events import text as event
 from .failsafe import Failsafes
 from .guidance import Guidance, GuidanceOutput
 
@@ -286,7 +288,7 @@ class FlightComputer:
     def _control(self, m: Measurement, finite: bool) -> Command:
         c = self.config
         if not finite:
-            self.events.append((m.t_s, INFO, "measurement not finite: neutral command"))
+            self.events.append((m.t_s, *event(ev.NOT_FINITE, c)))
             return NEUTRAL
         if self.t0_s is None:
             self.t0_s = m.t_s
@@ -307,7 +309,7 @@ class FlightComputer:
             return NEUTRAL
         guidance = self.guidance if self.mode is Mode.AUTO else self._own_guidance
         if guidance is None:  # the mission was cleared while flying it
-            self.events.append((m.t_s, INFO, "auto: no mission loaded: idle"))
+            self.events.append((m.t_s, *event(ev.NO_MISSION, c)))
             self.mode = Mode.IDLE
             self.lateral.idle()
             self.longitudinal.idle()
@@ -319,15 +321,15 @@ class FlightComputer:
         g = guidance.step(n, e, vn, ve)
         self.last_guidance = g
         if g.switched:
-            self.events.append((m.t_s, INFO, f"segment {g.segment} started"))
+            self.events.append((m.t_s, *event(ev.SEGMENT_STARTED, c, g.segment)))
         if g.finished and self.mode is Mode.AUTO:
-            self.events.append((m.t_s, INFO, "mission complete: holding"))
+            self.events.append((m.t_s, *event(ev.MISSION_COMPLETE, c)))
             self.set_mode(Mode.HOLD, m)
         if not self.control_started:
             # Reference prefilter starts from the measured state when control begins.
             self.prefilter.reset(h, self.longitudinal.leso.z2)
             self.control_started = True
-            self.events.append((m.t_s, INFO, "control active"))
+            self.events.append((m.t_s, *event(ev.CONTROL_ACTIVE, c)))
         self.alt_target_m = g.alt_ref_m
 
         # Lateral: course (or crab-compensated heading) toward ψ_d.

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from ppf.missions.geometry import Arc, Path, Projection, wrap_pi
+from ppf.missions.geometry import Arc, Path, Projection, norm, wrap_pi
 
 
 class GuidanceOutput(NamedTuple):  # a NamedTuple: made every tick, 4× cheaper than a frozen dataclass
@@ -67,7 +67,7 @@ class Guidance:
         self._progress = pr.along_m
         seg = self.path.segments[self.segment]
 
-        speed = math.hypot(v_north_m_s, v_east_m_s)
+        speed = norm(v_north_m_s, v_east_m_s)
         course = math.atan2(v_east_m_s, v_north_m_s) if speed > 0.5 else pr.course_rad
         rel = wrap_pi(course - pr.course_rad)
         path_rate = 0.0

@@ -8,6 +8,9 @@ autopilot use (:mod:`ppf.protocol`). At each control tick k the flight computer 
 sensor sample, and its command is held over the model steps to the next tick (zero-order hold,
 RK4 at 100 Hz inside). A GPS outage holds the last position, with no fix and a growing age, as
 the autopilot sees it over MAVLink: the flight computer's GPS failsafe flies it.
+
+Flown with the compiled flight computer (the default), a flight without MAVLink's path is
+compiled end to end (:mod:`.loop`): the same numbers, bit for bit, at the model's speed.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ppf.autopilot.compiled import CompiledFlightComputer, make_flight_computer
 from ppf.autopilot.flight import Command, FlightComputer, FlightConfig, Measurement
 from ppf.missions.geo import Home
 from ppf.missions.geometry import Path
@@ -34,6 +38,8 @@ from ppf.sitl.model import Params, Simulator, default_params
 from ppf.sitl.sensors import SensorConfig, Sensors, SensorSample
 from ppf.sitl.vehicle import command_from_controls
 from ppf.sitl.wind import WindField
+
+from . import loop
 
 
 @dataclass
@@ -83,6 +89,9 @@ class FlightSetup:
     nmea: bool = False
     # [start, end) sim seconds without a GPS fix: the position is held, as ``ppf sitl --gps-outage``.
     gps_outages: tuple[tuple[float, float], ...] = ()
+    # The flight computer: the compiled one (False), the readable reference (True), or as the
+    # PPF_FLIGHT_COMPUTER environment variable says (None; ppf.autopilot.compiled).
+    reference_fc: bool | None = None
 
 
 def fly(setup: FlightSetup) -> FlightLog:
@@ -92,10 +101,28 @@ def fly(setup: FlightSetup) -> FlightLog:
     if abs(steps_per_tick * setup.dt_s - cfg.dt_s) > 1e-9 or steps_per_tick < 1:
         raise ValueError(f"control period {cfg.dt_s} s must be a multiple of the model step {setup.dt_s} s")
     sim = Simulator(setup.params, np.array(setup.x0), wind=setup.wind, dt_s=setup.dt_s)
-    fc = FlightComputer(cfg, setup.path)
+    fc = make_flight_computer(cfg, setup.path, setup.reference_fc)
     sensors = Sensors(setup.sensors)
-    home = setup.mavlink_home
     log = FlightLog()
+    if isinstance(fc, CompiledFlightComputer) and loop.can_fly(setup):
+        loop.fly_compiled(setup, fc, sim, sensors, log)  # the same flight, compiled end to end
+    else:
+        _fly_ticks(setup, fc, sim, sensors, log)
+    log.final_internals = fc.internals()
+    return log
+
+
+def _fly_ticks(
+    setup: FlightSetup,
+    fc: FlightComputer | CompiledFlightComputer,
+    sim: Simulator,
+    sensors: Sensors,
+    log: FlightLog,
+) -> None:
+    """The loop, one tick at a time in Python."""
+    cfg = setup.flight
+    steps_per_tick = round(cfg.dt_s / setup.dt_s)
+    home = setup.mavlink_home
     n_ticks = round(setup.duration_s / cfg.dt_s)
     thrust_max = setup.params.thrust_max
     last_fix: Measurement | None = None  # the last measurement with a GPS fix
@@ -141,8 +168,6 @@ def fly(setup: FlightSetup) -> FlightLog:
         complete = complete or (g is not None and g.finished)
         log.mission_complete.append(complete)
         sim.hold((delta_a, 0.0, thrust), steps_per_tick)
-    log.final_internals = fc.internals()
-    return log
 
 
 def mavlink_measurement(sample: SensorSample, home: Home) -> Measurement:
@@ -164,7 +189,7 @@ def nmea_measurement(sample: SensorSample, home: Home) -> Measurement:
     return Measurement(t_ms / 1000.0, reader.fix.position_ned_m, (vn, ve, 0.0), attitude)
 
 
-def _mavlink_step(fc: FlightComputer, m: Measurement, thrust_max_N: float):
+def _mavlink_step(fc: FlightComputer | CompiledFlightComputer, m: Measurement, thrust_max_N: float):
     """The command as the SITL applies it after HIL_ACTUATOR_CONTROLS carried it (float32)."""
     cmd = fc.step(m)
     controls = actuators.sanitize(cmd.delta_left, cmd.delta_right, cmd.thrust_N / fc.config.thrust_max_N)

@@ -19,6 +19,14 @@ from typing import NamedTuple
 TWO_PI = 2.0 * math.pi
 
 
+def norm(x: float, y: float) -> float:
+    """√(x² + y²) in plain IEEE operations. ``math.hypot`` would be more careful with overflow,
+    but CPython computes it with its own extra-precise algorithm and compiled code (numba) with
+    the C library's, which differ in the last bit; the flight computer's reference and its compiled
+    step (:mod:`ppf.autopilot.compiled`) use this and so agree to the bit."""
+    return math.sqrt(x * x + y * y)
+
+
 def wrap_pi(a: float) -> float:
     """Wrap an angle to (−π, π]."""
     w = math.fmod(a + math.pi, TWO_PI)
@@ -52,7 +60,7 @@ class Line:
 
     @property
     def length_m(self) -> float:
-        return math.hypot(self.end_ne[0] - self.start_ne[0], self.end_ne[1] - self.start_ne[1])
+        return norm(self.end_ne[0] - self.start_ne[0], self.end_ne[1] - self.start_ne[1])
 
     @property
     def course_rad(self) -> float:
@@ -116,7 +124,7 @@ class Arc:
         """``progress_m``: the along-track position last time, to count whole turns on loiters;
         without it, s is taken in [0, 2πR) from the start bearing."""
         dn, de = north_m - self.center_ne[0], east_m - self.center_ne[1]
-        dist = math.hypot(dn, de)
+        dist = norm(dn, de)
         bearing = math.atan2(de, dn)
         sign = 1.0 if self.clockwise else -1.0
         turned = (sign * (bearing - self.start_bearing_rad)) % TWO_PI  # in [0, 2π)

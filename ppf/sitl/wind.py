@@ -37,10 +37,19 @@ def _vec3(name: str, v: Vec3) -> np.ndarray:
 
 
 class WindField:
-    """Base class: a wind field is called as ``field(t_s, position_ned_m)``; fields add."""
+    """Base class: a wind field is called as ``field(t_s, position_ned_m)``; fields add.
+    :meth:`sample` gives many times at once, equal to the calls bit for bit."""
+
+    #: Whether the wind depends on where it is sampled (not only on time).
+    position_dependent = False
 
     def __call__(self, t_s: float, position_ned_m: np.ndarray) -> np.ndarray:
         raise NotImplementedError
+
+    def sample(self, times_s: np.ndarray, position_ned_m: np.ndarray) -> np.ndarray:
+        """The wind (n, 3) at each of ``times_s``, all at one position: the calls, one by one
+        (a field that can, overrides this with array operations giving the same numbers)."""
+        return np.array([self(t, position_ned_m) for t in times_s.tolist()]).reshape(len(times_s), 3)
 
     def __add__(self, other: WindField) -> WindField:
         if not isinstance(other, WindField):
@@ -60,6 +69,16 @@ class WindSum(WindField):
             total = total + part(t_s, position_ned_m)
         return total
 
+    @property
+    def position_dependent(self) -> bool:  # type: ignore[override]
+        return any(part.position_dependent for part in self.parts)
+
+    def sample(self, times_s: np.ndarray, position_ned_m: np.ndarray) -> np.ndarray:
+        total = np.zeros((len(times_s), 3))
+        for part in self.parts:
+            total = total + part.sample(times_s, position_ned_m)
+        return total
+
     def __add__(self, other: WindField) -> WindField:
         if not isinstance(other, WindField):
             return NotImplemented
@@ -75,6 +94,9 @@ class ConstantWind(WindField):
 
     def __call__(self, t_s: float, position_ned_m: np.ndarray) -> np.ndarray:
         return self.wind_ned_m_s.copy()
+
+    def sample(self, times_s: np.ndarray, position_ned_m: np.ndarray) -> np.ndarray:
+        return np.tile(self.wind_ned_m_s, (len(times_s), 1))
 
 
 @dataclass(frozen=True)
@@ -114,6 +136,14 @@ class StepWind(WindField):
                 w = target.copy()
         return w
 
+    def sample(self, times_s: np.ndarray, position_ned_m: np.ndarray) -> np.ndarray:
+        if self.ramp_tau_s > 0.0:  # math.exp one by one: numpy's exp may differ in the last bit
+            return super().sample(times_s, position_ned_m)
+        out = np.tile(self.initial_ned_m_s, (len(times_s), 1))
+        for t_step, target in self.steps:  # sorted: each later step overrides the earlier
+            out[times_s >= t_step] = target
+        return out
+
 
 @dataclass(frozen=True)
 class ShearWind(WindField):
@@ -137,6 +167,8 @@ class ShearWind(WindField):
             raise ValueError(f"roughness_m: need 0 < z0 < reference_alt_m, got {self.roughness_m!r}")
         if not math.isfinite(self.gradient_per_m):
             raise ValueError(f"gradient_per_m: must be finite, got {self.gradient_per_m!r}")
+
+    position_dependent = True
 
     def __call__(self, t_s: float, position_ned_m: np.ndarray) -> np.ndarray:
         h = -float(position_ned_m[2])
@@ -323,6 +355,17 @@ class DrydenTurbulence(WindField):
         u, v, w = self.body_components(t_s)
         c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
         return np.array([c * u - s * v, s * u + c * v, w])
+
+    def sample(self, times_s: np.ndarray, position_ned_m: np.ndarray) -> np.ndarray:
+        valid = np.isfinite(times_s) & (times_s >= 0)
+        k = np.zeros(len(times_s), dtype=np.int64)
+        k[valid] = (times_s[valid] / self.dt_s + 1e-9).astype(np.int64)  # int(): toward zero, as here ≥ 0
+        if valid.any() and k.max() >= self._count:
+            self._extend(int(k.max()) + 1)
+        uvw = np.where(valid[:, None], self._samples[k] if self._count else 0.0, 0.0)
+        u, v, w = uvw[:, 0], uvw[:, 1], uvw[:, 2]
+        c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
+        return np.stack([c * u - s * v, s * u + c * v, w], axis=1)
 
 
 def _gaussian(rng: np.random.Generator, P: np.ndarray) -> np.ndarray:
