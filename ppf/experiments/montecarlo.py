@@ -84,6 +84,9 @@ def execute(
                 results[i] = _one(job)
                 advance()
         else:
+            # Load the compiled loop here first: forked workers inherit it and start flying at
+            # once, rather than each loading it from numba's cache (or compiling it) again.
+            circle(duration_s=0.1).run(jobs[0][1])
             with ProcessPoolExecutor(max_workers=workers) as pool:
                 futures = {pool.submit(_one, job): i for i, job in enumerate(jobs)}
                 for fut in as_completed(futures):
