@@ -823,6 +823,10 @@ class CompiledFlightComputer:
     def mode(self) -> Mode:
         return MODES[int(self._s[S_MODE])]
 
+    @mode.setter
+    def mode(self, mode: Mode) -> None:  # as assigning the reference's attribute (set_mode checks)
+        self._s[S_MODE] = _MODE_CODE[mode]
+
     @property
     def mission_item(self) -> int:
         return int(self._s[S_MISSION_ITEM])
