@@ -84,8 +84,14 @@ def write_sample_log(target, clock=time.monotonic) -> list[tuple[str, str, int, 
             log.frame(link, direction, t_ns, raw, msg)
         log.location("/vehicle/fix", 3 * NS + 5, 47.397742, 8.545594, 500.0)
         log.json("/controller/lateral", 3 * NS + 6, {"e1": 0.25, "z3": float("nan"), "gains": [1.0, 2.5]})
-        log.frame("vehicle", "in", 4 * NS, frames[0][3])  # raw only, no decoded record
+        log.json("/controller/step", 3 * NS + 7, FLAT_RECORD)
+        log.frame("vehicle", "in", 4 * NS, frames[0][3])  # no message given: decoded on read all the same
     return frames
+
+
+# A flat record (numbers, a bool, a string): written as a ROS 1 message.
+FLAT_RECORD = {"e1": 0.25, "sigma": float("nan"), "ticks": 3, "saturated": False, "mode": "auto"}
+FLAT_SCHEMA = "float64 e1\nfloat64 sigma\nint64 ticks\nbool saturated\nstring mode\n"
 
 
 def test_bytesio_log_opens_with_the_standard_reader_as_foxglove_expects_it():
@@ -99,10 +105,9 @@ def test_bytesio_log_opens_with_the_standard_reader_as_foxglove_expects_it():
 
     got = list(reader.iter_messages(log_time_order=False))
     topics = [channel.topic for _, channel, _ in got]
-    expected_topics = []
-    for link, direction, _, _, msg in frames:
-        expected_topics += [f"/mavlink/{link}/{direction}", f"/mavlink/{link}/{direction}/{msg.get_type()}"]
-    expected_topics += ["/vehicle/fix", "/controller/lateral", "/mavlink/vehicle/in"]
+    # Only the frames: the decoded topics are made on reading (or by an export).
+    expected_topics = [f"/mavlink/{link}/{direction}" for link, direction, _, _, _ in frames]
+    expected_topics += ["/vehicle/fix", "/controller/lateral", "/controller/step", "/mavlink/vehicle/in"]
     assert topics == expected_topics
 
     for schema, channel, message in got:
@@ -110,6 +115,17 @@ def test_bytesio_log_opens_with_the_standard_reader_as_foxglove_expects_it():
         if channel.topic.count("/") == 3:
             assert channel.message_encoding == "mavlink2"
             assert schema is None
+        elif channel.topic == "/controller/step":
+            # ROS 1 as Foxglove reads it: the definition in the schema, the fields packed little-endian.
+            assert channel.message_encoding == "ros1"
+            assert (schema.name, schema.encoding, schema.data.decode()) == (
+                "ppf/ControllerStep",
+                "ros1msg",
+                FLAT_SCHEMA,
+            )
+            e1, sigma, ticks, saturated, n = struct.unpack_from("<ddq?I", message.data)
+            assert (e1, ticks, saturated) == (0.25, 3, False) and math.isnan(sigma)
+            assert message.data[29:] == b"auto" and n == 4
         elif channel.topic == "/vehicle/fix":
             assert channel.message_encoding == "json"
             assert schema.name == "foxglove.LocationFix"
@@ -180,6 +196,8 @@ def test_file_round_trip_keeps_frames_byte_exact_and_decodes_them(tmp_path):
     by_topic = {r.topic: r for r in log.records}
     assert by_topic["/vehicle/fix"].schema_name == "foxglove.LocationFix"
     assert by_topic["/controller/lateral"].decoded == {"e1": 0.25, "z3": None, "gains": [1.0, 2.5]}
+    assert by_topic["/controller/step"].decoded == {**FLAT_RECORD, "sigma": None}
+    assert by_topic["/controller/step"].schema_name == "ppf/ControllerStep"
 
 
 def test_nan_and_infinity_become_null_and_numpy_values_are_plain_json(tmp_path):
@@ -228,7 +246,7 @@ def test_nan_and_infinity_become_null_and_numpy_values_are_plain_json(tmp_path):
     }
 
 
-def test_bytes_fields_become_text_like_pymavlink_renders_them():
+def test_bytes_fields_become_text_like_pymavlink_renders_them(tmp_path):
     buf = io.BytesIO()
     mav = new_mav()
     msg = mav.param_value_encode(b"SMC_K", 1.5, 9, 10, 0)  # char field held as bytes
@@ -236,13 +254,16 @@ def test_bytes_fields_become_text_like_pymavlink_renders_them():
     with TelemetryLog(buf, source="bytes test") as log:
         log.frame("gcs", "out", 0, bytearray(raw), msg)
         log.json("/blob", 1, {"raw": b"ab\x00\x00", "arr": bytearray(b"\xff")})
-    values = [
+    written = [
         json.loads(m.data)
         for _, c, m in make_reader(io.BytesIO(buf.getvalue())).iter_messages()
         if c.message_encoding == "json"
     ]
-    assert values[0]["param_id"] == "SMC_K"
-    assert values[1] == {"raw": "ab", "arr": "\\xff"}
+    assert written == [{"raw": "ab", "arr": "\\xff"}]  # bytes values: not flat, so JSON
+    path = tmp_path / "bytes.mcap"
+    path.write_bytes(buf.getvalue())
+    decoded = read_log(path, ["/mavlink/gcs/out/PARAM_VALUE"]).records  # the frame, decoded on read
+    assert [r.decoded["param_id"] for r in decoded] == ["SMC_K"]
 
 
 @pytest.mark.parametrize("stamp", [-1, 1.5, 2.0, True, "5", None, 2**64, float("nan")])
@@ -331,9 +352,9 @@ def test_any_bytes_a_link_delivers_are_logged_and_never_replayed_as_frames(tmp_p
 
 
 def test_messages_of_unknown_ids_share_one_topic(tmp_path):
-    """Hostile frames carry any of 2^24 message ids: one channel each would grow the log
-    writer without end (the fuzz campaign saw 80 MB in 10^6 frames). They share one topic,
-    and the record keeps the id."""
+    """Hostile frames carry any of 2^24 message ids: a channel each would grow the log without
+    end (the fuzz campaign once saw 80 MB in 10^6 frames). The writer makes no channel per
+    message at all, and on reading they share one topic; the record keeps the id."""
     reader = mavlink.MAVLink(None, 1, 1)
     reader.robust_parsing = True
     path = tmp_path / "unknown.mcap"
@@ -345,9 +366,10 @@ def test_messages_of_unknown_ids_share_one_topic(tmp_path):
             assert msg.get_type() == f"UNKNOWN_{msgid}"
             log.frame("gcs", "in", i + 1, frame, msg)
         channels = len(log._channels)
-    assert channels == 2  # the frames' topic and one for every unknown id
+    assert channels == 1  # the frames' topic
     records = [r for r in read_log(path).records if r.topic == "/mavlink/gcs/in/UNKNOWN"]
     assert [r.decoded["mavpackettype"] for r in records] == [f"UNKNOWN_{i}" for i in range(60000, 60300)]
+    assert read_log(path, ["/mavlink/gcs/in/UNKNOWN"]).records == tuple(records)
 
 
 def test_close_is_idempotent_and_writing_after_close_is_refused(tmp_path):

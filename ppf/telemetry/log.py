@@ -1,79 +1,112 @@
-"""MCAP flight logs: the writer every ppf process logs through, and the reader replay uses.
+"""MCAP flight logs: the writer every ppf process logs through, and the readers replay uses.
 
 Owns the log format. Every record is stamped with **sim time** in integer nanoseconds, passed
 by the caller (log_time = publish_time = ``t_ns``); the writer reads a clock only to decide
-when to flush, never for a stamp. Topics:
+when to flush, never for a stamp. The file is standard MCAP (zstd chunks, message indexes, a
+summary) written by :mod:`.mcapio`; Foxglove opens it as it is. Topics:
 
 - ``/mavlink/{link}/{in|out}``: the exact MAVLink 2 frame, message_encoding ``mavlink2``, no
   schema. Replay re-sends these bytes unchanged, so sysid, compid, seq and signature survive.
-- ``/mavlink/{link}/{in|out}/{MSG_NAME}``: the same frame decoded (pymavlink ``to_dict()``),
-  schemaless ``json``, so Foxglove can plot any field.
+- ``/mavlink/{link}/{in|out}/{MSG_NAME}``: the same frame decoded (pymavlink ``to_dict()``) as
+  JSON. **Not written in flight**: the readers make these records from the frames when a log is
+  read (:func:`read_log`, :class:`LogFile`), and ``ppf replay LOG --export OUT.mcap``
+  (:func:`export_log`) writes a copy of the log with them as schemaless ``json`` channels, for
+  Foxglove to plot any field. Messages of ids the dialect lacks are all ``.../UNKNOWN``. The
+  ``ppf`` metadata record says ``mavlink_decoded: on read``; a log without it (written before,
+  or exported) carries its decoded channels, and they are read as they are.
 - ``/mavlink/{link}/{in|out}/raw``: whatever a link delivered that is not one whole MAVLink 2
   frame (a MAVLink 1 frame, a torn frame, garbage), as ``json`` with the bytes in hex and why.
-  A log takes any bytes: what a link brings in never makes a writer raise.
-- any topic through :meth:`TelemetryLog.json` (controller internals, truth state, events):
-  schemaless ``json``.
+  A log takes any bytes: what a link brings in never makes a writer raise. Such a frame, when
+  the caller has it decoded, also gets its decoded record at once (the reader cannot make it).
+- any topic through :meth:`TelemetryLog.json` (controller internals, truth state, events): a
+  topic whose first record is flat (names that are ROS 1 field names, values that are numbers,
+  booleans, strings or None) is written as a compact ROS 1 message (``ros1`` encoding, a
+  ``ros1msg`` schema named ``ppf/...`` from the topic, see :class:`.codec.FlatLayout`), which
+  Foxglove decodes and plots like JSON; any other topic as schemaless ``json``. A later record
+  that does not fit its topic's layout goes, as ``json``, on ``{topic}/json`` (its channel's
+  metadata ``ppf.record_of`` names the topic; the readers give its records the topic's name).
 - any topic through :meth:`TelemetryLog.location`: ``foxglove.LocationFix`` as ``json`` with its
   ``jsonschema`` schema, which Foxglove's Map panel draws as the track.
 
-JSON has no NaN or infinity: they are written as ``null``. Bytes (a char field handed to
-pymavlink as bytes) become text the way pymavlink's own ``to_dict`` does it.
+JSON has no NaN or infinity: they are written as ``null`` (a ROS 1 record keeps NaN, and reads
+back as None). Bytes (a char field handed to pymavlink as bytes) become text the way pymavlink's
+own ``to_dict`` does it.
 
-Crash safety. python-mcap's chunked ``Writer`` holds the open chunk in memory and writes it only
-when it outgrows ``chunk_size`` or on ``flush()``/``finish()``, and the footer comes only from
-``finish()``. So after every record this writer checks the injected ``clock`` and, once
-``flush_interval_s`` has passed since the last flush, closes the chunk and flushes the file
-(``Writer.flush()``, python-mcap >= 1.6). Chunks are also capped at 64 KiB. A process killed with
-SIGKILL loses only what it wrote since its last flush: the kernel keeps what was flushed, no
-fsync needed (an OS crash or power cut is not covered). With records arriving every ``p``
-seconds that is at most the last ``flush_interval_s + p`` of wall time. Measured (a real process
-writing every 5 ms, SIGKILLed after 2–2.7 s, 20 runs, default 0.5 s): the newest recovered record
-was 0.02–0.50 s older than the kill, median 0.20 s, and every record before it was recovered.
-The check runs only when a record is written, so a writer that falls silent keeps its tail in
-memory until the next record, :meth:`TelemetryLog.flush` or :meth:`TelemetryLog.close`.
+Cost. A frame is one Message record appended to the open chunk (no decoding, no JSON); a flat
+record one ``struct.pack``. ``python -m ppf.benchmarks.replay`` measures it per lockstep tick
+beside the writer this replaced (frames decoded and JSON-encoded in flight through python-mcap's
+``Writer``).
 
-Reading. :func:`read_log` returns every record in file order and says whether the file was
-complete. A complete file (footer present) goes through ``mcap.reader.make_reader``; a file whose
-writer died has no footer, which that reader refuses, so it is scanned with
-``mcap.stream_reader.StreamReader`` and every chunk up to the break is recovered (a chunk torn by
-the kill is lost whole: it is compressed and CRC-checked as a unit). The mcap package has no JSON
-decoder; JSON records are ``json.loads``-ed here.
+Crash safety. The writer holds the open chunk in memory and writes it only when it outgrows
+``_CHUNK_SIZE_BYTES`` or on a flush, and the summary and footer come only from
+:meth:`TelemetryLog.close`. So after every record this writer checks the injected ``clock`` and,
+once ``flush_interval_s`` has passed since the last flush, closes the chunk and flushes the file.
+A process killed with SIGKILL loses only what it wrote since its last flush: the kernel keeps
+what was flushed, no fsync needed (an OS crash or power cut is not covered). With records
+arriving every ``p`` seconds that is at most the last ``flush_interval_s + p`` of wall time.
+Measured (a real process writing every 5 ms, SIGKILLed after 2–2.7 s, 20 runs, default 0.5 s):
+the newest recovered record was 0.02–0.50 s older than the kill, median 0.20 s, and every record
+before it was recovered. The check runs only when a record is written, so a writer that falls
+silent keeps its tail in memory until the next record, :meth:`TelemetryLog.flush` or
+:meth:`TelemetryLog.close`.
+
+Reading. :class:`LogFile` (:func:`open_log`) reads a log by its indexes: the summary says
+where each chunk and each channel's message index is, so asking for a topic decompresses only
+the chunks that have it and touches only its messages; records are decoded lazily (a
+:class:`LogRecord`'s ``decoded`` is made when first asked for), and :meth:`LogFile.columns`
+gives a topic's fields as numpy arrays without making a record at all (flat records and MAVLink
+messages straight from their bytes). A file whose writer died has no footer: it is scanned from
+the start and every chunk up to the break is recovered (a chunk torn by the kill is lost whole:
+it is compressed and CRC-checked as a unit). :func:`read_log` returns the records of a whole log
+(or of some topics) in file order, the decoded MAVLink records each right after its frame, and
+says whether the file was complete.
 
 Not thread-safe: one writer, used from one thread (or one asyncio loop).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import numbers
 import os
 import struct
 import time
-from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
 import zstandard
 from mcap.exceptions import McapError
-from mcap.opcode import Opcode
-from mcap.reader import make_reader
-from mcap.records import Channel, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 from ppf.protocol.topics import mavlink_topic
 
-if not hasattr(Writer, "flush"):
-    raise ImportError("telemetry needs mcap >= 1.6 (Writer.flush) to bound what a killed writer loses")
+from .codec import (
+    UNKNOWN,
+    FlatLayout,
+    encode_json,
+    frame_columns,
+    frame_fields,
+    frame_message,
+    message_id,
+)
+from .mcapio import MAGIC as _MAGIC
+from .mcapio import McapReader, McapWriter, Segment
 
 MAVLINK2_ENCODING = "mavlink2"
 JSON_ENCODING = "json"
+ROS1_ENCODING = "ros1"
+ROS1_SCHEMA_ENCODING = "ros1msg"
 LOCATION_FIX_SCHEMA_NAME = "foxglove.LocationFix"
 METADATA_NAME = "ppf"
+DECODED_KEY = "mavlink_decoded"  # in the ppf metadata: "on read" (this writer) or "in file"
+RECORD_OF_KEY = "ppf.record_of"  # channel metadata: the topic a misfit channel's records are of
 RAW = "raw"  # the sub-topic of bytes that are not a MAVLink 2 frame
-UNKNOWN = "UNKNOWN"  # the sub-topic of decoded messages of ids the dialect does not define
+MISFIT = "json"  # the sub-topic of a flat topic's records that do not fit its layout
+LIBRARY = "ppf telemetry"
 
 # At the rates ppf logs in flight (a few hundred records/s) the flush interval, not this size,
 # closes the chunks. Under a flood (10^5 records/s from a fuzzed link) the size does: the writer
@@ -81,14 +114,8 @@ UNKNOWN = "UNKNOWN"  # the sub-topic of decoded messages of ids the dialect does
 # and 64 KiB chunks grew a fuzzed autopilot by ~40 MB in 10^6 frames. 1 MiB keeps that to the
 # flush interval's count; a torn chunk still costs at most 0.5 s.
 _CHUNK_SIZE_BYTES = 1024 * 1024
-# A corrupt length field must not make the recovery scan allocate gigabytes (mcap issue #1220).
-_RECORD_SIZE_LIMIT_BYTES = 256 * 1024 * 1024
 _MAX_STAMP_NS = 2**64 - 1
-
-# MCAP spec: the magic opens and closes a file; the footer record (opcode, u64 length, two u64
-# offsets, u32 crc) sits just before the closing magic.
-_MAGIC = b"\x89MCAP0\r\n"
-_FOOTER_RECORD_BYTES = 1 + 8 + 8 + 8 + 4
+_MAX_CHANNEL_ID = 2**16 - 1
 
 # MAVLink 2 framing: STX, 9 more header bytes, payload, 2-byte checksum, 13-byte signature when
 # incompat_flags bit 0 is set.
@@ -98,17 +125,7 @@ _MAVLINK2_HEADER_BYTES = 10
 _MAVLINK2_CHECKSUM_BYTES = 2
 _MAVLINK2_SIGNATURE_BYTES = 13
 _MAVLINK_IFLAG_SIGNED = 0x01
-
-# What a stream cut inside a record raises from the recovery scan: EOF or a short read
-# (McapError, struct.error), a truncated compressed chunk (ZstdError), a CRC mismatch or a
-# half-written string (ValueError).
-_TRUNCATION_ERRORS: tuple[type[BaseException], ...] = (
-    McapError,
-    struct.error,
-    zstandard.ZstdError,
-    ValueError,
-    EOFError,
-)
+_MAVLINK2_MIN_BYTES = _MAVLINK2_HEADER_BYTES + _MAVLINK2_CHECKSUM_BYTES
 
 # foxglove.LocationFix as Foxglove's JSON schema defines it (github.com/foxglove/schemas,
 # schemas/jsonschema/LocationFix.json).
@@ -150,6 +167,7 @@ _LOCATION_FIX_SCHEMA: dict[str, Any] = {
     },
 }
 _LOCATION_FIX_SCHEMA_BYTES = json.dumps(_LOCATION_FIX_SCHEMA).encode()
+_ZERO_COVARIANCE_JSON = encode_json([0.0] * 9)
 
 
 class TelemetryLog:
@@ -198,13 +216,15 @@ class TelemetryLog:
             raise ValueError(f"path_or_stream must be a path or a binary stream, got {path_or_stream!r}")
         self._clock = clock
         self._flush_interval_s = float(flush_interval_s)
-        self._channels: dict[str, tuple[int, str, str]] = {}
-        self._schema_ids: dict[str, int] = {}
+        self._channels: dict[str, tuple[int, str, str]] = {}  # topic → (id, encoding, schema name)
+        self._frame_channels: dict[tuple[str, str], int] = {}  # (link, direction) → frame channel
+        self._flat: dict[str, tuple[int, FlatLayout]] = {}  # flat topics: channel and layout
+        self._schema_ids: dict[tuple[str, bytes], int] = {}
         self._closed = False
-        self._writer = Writer(self._stream, chunk_size=_CHUNK_SIZE_BYTES, compression=CompressionType.ZSTD)
-        self._writer.start(profile="", library=f"{source} ({LIBRARY_IDENTIFIER})")
+        self._writer = McapWriter(self._stream, library=f"{source} ({LIBRARY})", chunk_size=_CHUNK_SIZE_BYTES)
         self._writer.add_metadata(
-            METADATA_NAME, {"source": source, "timestamps": "sim time, integer nanoseconds"}
+            METADATA_NAME,
+            {"source": source, "timestamps": "sim time, integer nanoseconds", DECODED_KEY: "on read"},
         )
         # The header reaches the file now, so a writer killed before its first flush still
         # leaves a file that reads as an (empty) MCAP log.
@@ -215,52 +235,97 @@ class TelemetryLog:
 
         :param direction: ``"in"`` (received) or ``"out"`` (sent).
         :param raw: the frame's exact bytes, signature included.
-        :param msg: the decoded pymavlink message, if the caller has it; adds a JSON record on
-            ``/mavlink/{link}/{direction}/{MSG_NAME}``.
+        :param msg: the decoded pymavlink message, if the caller has it. A whole MAVLink 2
+            frame is decoded when the log is read, so it is not needed; for anything else (a
+            MAVLink 1 frame) it adds a JSON record on ``/mavlink/{link}/{direction}/{MSG_NAME}``.
         """
-        self._check_open()
-        stamp = _check_stamp(t_ns)
-        topic = mavlink_topic(link, direction)
+        if self._closed:
+            raise ValueError("the telemetry log is closed")
+        stamp = t_ns if type(t_ns) is int and 0 <= t_ns <= _MAX_STAMP_NS else _check_stamp(t_ns)
+        channel_id = self._frame_channels.get((link, direction))
+        if channel_id is None:
+            channel_id = self._frame_channel(link, direction)
         if msg is not None and not (hasattr(msg, "to_dict") and hasattr(msg, "get_type")):
             raise ValueError(f"msg must be a decoded pymavlink message, got {type(msg).__name__}")
+        n = len(raw) if type(raw) in (bytes, bytearray) else -1
+        if (
+            n >= _MAVLINK2_MIN_BYTES
+            and raw[0] == _MAVLINK2_STX
+            and n == _MAVLINK2_MIN_BYTES + raw[1] + (_MAVLINK2_SIGNATURE_BYTES if raw[2] & 1 else 0)
+        ):
+            self._writer.add_message(channel_id, stamp, raw)
+        else:
+            self._other_frame(channel_id, link, direction, stamp, raw, msg)
+        if self._clock() - self._last_flush_s >= self._flush_interval_s:
+            self.flush()
+
+    def _frame_channel(self, link: str, direction: str) -> int:
+        channel_id = self._channel(mavlink_topic(link, direction), MAVLINK2_ENCODING)
+        self._frame_channels[(link, direction)] = channel_id
+        return channel_id
+
+    def _other_frame(
+        self, channel_id: int, link: str, direction: str, stamp: int, raw: Any, msg: Any
+    ) -> None:
+        """Anything but a whole MAVLink 2 frame as bytes: on the raw topic, never replayed."""
         reason = _frame_problem(raw)
-        if reason is None:
-            records = [(topic, MAVLINK2_ENCODING, "", bytes(raw))]
-        else:  # not one whole MAVLink 2 frame: kept as bytes, never replayed as a frame
-            records = [(mavlink_topic(link, direction, RAW), JSON_ENCODING, "", _raw_record(raw, reason))]
-        if msg is not None:
+        if reason is None:  # a whole frame, in a memoryview
+            self._writer.add_message(channel_id, stamp, bytes(raw))
+            return
+        records = [
+            (self._channel(mavlink_topic(link, direction, RAW), JSON_ENCODING), _raw_record(raw, reason))
+        ]
+        if msg is not None:  # the reader decodes only MAVLink 2 frames: this one is decoded now
             decoded = _decoded(msg)
             if decoded is not None:
-                name = _decoded_topic_name(msg.get_type())
-                records.append((mavlink_topic(link, direction, name), JSON_ENCODING, "", decoded))
-        # Resolve every channel before writing, so a refused one leaves no half-logged frame.
-        channel_ids = [self._channel(topic_, encoding, schema) for topic_, encoding, schema, _ in records]
-        for channel_id, (_, _, _, data) in zip(channel_ids, records, strict=True):
-            self._writer.add_message(channel_id, log_time=stamp, data=data, publish_time=stamp)
-        self._maybe_flush()
+                topic = mavlink_topic(link, direction, _decoded_topic_name(msg.get_type()))
+                records.append((self._channel(topic, JSON_ENCODING), decoded))
+        for channel, data in records:
+            self._writer.add_message(channel, stamp, data)
 
     def raw(self, link: str, direction: str, t_ns: int, data: bytes, reason: str) -> None:
         """Log bytes a link delivered that are not a frame pymavlink could use (garbage, a frame
         that failed its CRC or its signature), on ``/mavlink/{link}/{direction}/raw``."""
         self._check_open()
         stamp = _check_stamp(t_ns)
-        topic = mavlink_topic(link, direction, RAW)
-        channel_id = self._channel(topic, JSON_ENCODING, "")
-        payload = _raw_record(data, str(reason))
-        self._writer.add_message(channel_id, log_time=stamp, data=payload, publish_time=stamp)
+        channel_id = self._channel(mavlink_topic(link, direction, RAW), JSON_ENCODING)
+        self._writer.add_message(channel_id, stamp, _raw_record(data, str(reason)))
         self._maybe_flush()
 
     def json(self, topic: str, t_ns: int, data: Mapping[str, Any]) -> None:
-        """Log any JSON object (controller internals, truth state, events) on ``topic``."""
-        self._check_open()
-        stamp = _check_stamp(t_ns)
+        """Log a record (controller internals, truth state, events) on ``topic``: flat records
+        as compact ROS 1 messages, anything else as JSON (see the module docstring)."""
+        if self._closed:
+            raise ValueError("the telemetry log is closed")
+        stamp = t_ns if type(t_ns) is int and 0 <= t_ns <= _MAX_STAMP_NS else _check_stamp(t_ns)
+        flat = self._flat.get(topic)
+        if flat is not None:
+            payload = flat[1].encode(data)
+            if payload is not None:
+                self._writer.add_message(flat[0], stamp, payload)
+                if self._clock() - self._last_flush_s >= self._flush_interval_s:
+                    self.flush()
+                return
+        self._json_record(topic, stamp, data)
+        self._maybe_flush()
+
+    def _json_record(self, topic: str, stamp: int, data: Any) -> None:
         _check_topic(topic)
         if not isinstance(data, Mapping):
             raise ValueError(f"data must be a mapping, got {type(data).__name__}")
-        payload = _encode_json(data)
-        channel_id = self._channel(topic, JSON_ENCODING, "")
-        self._writer.add_message(channel_id, log_time=stamp, data=payload, publish_time=stamp)
-        self._maybe_flush()
+        if topic in self._flat:  # a record that does not fit its topic's layout
+            payload = encode_json(data)
+            channel_id = self._channel(f"{topic}/{MISFIT}", JSON_ENCODING, metadata={RECORD_OF_KEY: topic})
+        elif topic not in self._channels and (layout := FlatLayout.of(data)) is not None:
+            channel_id = self._channel(
+                topic, ROS1_ENCODING, _flat_schema_name(topic), layout.schema(), ROS1_SCHEMA_ENCODING
+            )
+            self._flat[topic] = (channel_id, layout)
+            payload = layout.encode(data)
+        else:
+            payload = encode_json(data)
+            channel_id = self._channel(topic, JSON_ENCODING)
+        self._writer.add_message(channel_id, stamp, payload)
 
     def location(
         self,
@@ -292,27 +357,26 @@ class TelemetryLog:
         if not isinstance(frame_id, str):
             raise ValueError(f"frame_id must be a string, got {frame_id!r}")
         if position_covariance is None:
-            covariance = [0.0] * 9
+            covariance = _ZERO_COVARIANCE_JSON
         elif isinstance(position_covariance, (str, bytes)) or not hasattr(position_covariance, "__iter__"):
             raise ValueError(f"position_covariance must be 9 numbers, got {position_covariance!r}")
         else:
-            covariance = [_finite(c, "position_covariance") for c in position_covariance]
-            if len(covariance) != 9:
-                raise ValueError(f"position_covariance needs 9 values, got {len(covariance)}")
+            values = [_finite(c, "position_covariance") for c in position_covariance]
+            if len(values) != 9:
+                raise ValueError(f"position_covariance needs 9 values, got {len(values)}")
+            covariance = encode_json(values)
         if position_covariance_type not in (0, 1, 2, 3) or isinstance(position_covariance_type, bool):
             raise ValueError(f"position_covariance_type must be 0..3, got {position_covariance_type!r}")
-        fix = {
-            "timestamp": {"sec": stamp // 1_000_000_000, "nsec": stamp % 1_000_000_000},
-            "frame_id": frame_id,
-            "latitude": lat,
-            "longitude": lon,
-            "altitude": alt,
-            "position_covariance": covariance,
-            "position_covariance_type": int(position_covariance_type),
-        }
-        payload = _encode_json(fix)
-        channel_id = self._channel(topic, JSON_ENCODING, LOCATION_FIX_SCHEMA_NAME)
-        self._writer.add_message(channel_id, log_time=stamp, data=payload, publish_time=stamp)
+        # The JSON json.dumps would write (finite floats are written as their repr), built directly.
+        payload = b'{"timestamp":{"sec":%d,"nsec":%d},"frame_id":%s,"latitude":%r,"longitude":%r,' % (
+            stamp // 1_000_000_000, stamp % 1_000_000_000, encode_json(frame_id), lat, lon,
+        ) + b'"altitude":%r,"position_covariance":%s,"position_covariance_type":%d}' % (
+            alt, covariance, int(position_covariance_type),
+        )  # fmt: skip
+        channel_id = self._channel(
+            topic, JSON_ENCODING, LOCATION_FIX_SCHEMA_NAME, _LOCATION_FIX_SCHEMA_BYTES, "jsonschema"
+        )
+        self._writer.add_message(channel_id, stamp, payload)
         self._maybe_flush()
 
     def flush(self) -> None:
@@ -351,7 +415,15 @@ class TelemetryLog:
         if self._clock() - self._last_flush_s >= self._flush_interval_s:
             self.flush()
 
-    def _channel(self, topic: str, encoding: str, schema_name: str) -> int:
+    def _channel(
+        self,
+        topic: str,
+        encoding: str,
+        schema_name: str = "",
+        schema_data: bytes = b"",
+        schema_encoding: str = "",
+        metadata: Mapping[str, str] | None = None,
+    ) -> int:
         known = self._channels.get(topic)
         if known is not None:
             channel_id, known_encoding, known_schema = known
@@ -361,38 +433,113 @@ class TelemetryLog:
                     f"not {encoding!r}/{schema_name or 'no schema'}"
                 )
             return channel_id
+        channel_id = len(self._channels) + 1
+        if channel_id > _MAX_CHANNEL_ID:
+            raise ValueError(f"a log has at most {_MAX_CHANNEL_ID} topics")
         schema_id = 0
         if schema_name:
-            schema_id = self._schema_ids.get(schema_name, 0)
+            # LocationFix and the flat records carry a schema; the other JSON channels are
+            # schemaless, which the MCAP spec allows for self-describing json.
+            schema_id = self._schema_ids.get((schema_name, schema_data), 0)
             if schema_id == 0:
-                # Only LocationFix carries a schema; the other JSON channels are schemaless,
-                # which the MCAP spec allows for self-describing json.
-                schema_id = self._writer.register_schema(
-                    name=schema_name, encoding="jsonschema", data=_LOCATION_FIX_SCHEMA_BYTES
-                )
-                self._schema_ids[schema_name] = schema_id
-        channel_id = self._writer.register_channel(
-            topic=topic, message_encoding=encoding, schema_id=schema_id
-        )
+                schema_id = len(self._schema_ids) + 1
+                self._writer.add_schema(schema_id, schema_name, schema_encoding, schema_data)
+                self._schema_ids[(schema_name, schema_data)] = schema_id
+        self._writer.add_channel(channel_id, topic, encoding, schema_id, metadata)
         self._channels[topic] = (channel_id, encoding, schema_name)
         return channel_id
 
 
-@dataclass(frozen=True)
-class LogRecord:
-    """One message of a log. ``decoded`` is the parsed JSON on json channels, else None."""
+def _flat_schema_name(topic: str) -> str:
+    """``/autopilot/internals`` → ``ppf/AutopilotInternals``: a ROS 1 message type name."""
+    words = "".join(c if c.isalnum() else " " for c in topic).split()
+    return "ppf/" + ("".join(w[:1].upper() + w[1:] for w in words) or "Record")
 
-    topic: str
-    log_time_ns: int
-    message_encoding: str
-    schema_name: str
-    data: bytes
-    decoded: Any = None
+
+# ---- reading ---------------------------------------------------------------------------------------
+
+_UNSET = object()
+
+
+class LogRecord:
+    """One message of a log. ``decoded`` is the record's value — the parsed JSON on json
+    channels, the dict of a flat ROS 1 record, the ``to_dict()`` fields of a decoded MAVLink
+    record — else None; it is made when first asked for. A decoded MAVLink record made from a
+    frame on reading has its JSON ``data`` made then too."""
+
+    __slots__ = (
+        "_data",
+        "_decoded",
+        "_decoder",
+        "_frame",
+        "log_time_ns",
+        "message_encoding",
+        "schema_name",
+        "topic",
+    )
+
+    def __init__(
+        self,
+        topic: str,
+        log_time_ns: int,
+        message_encoding: str,
+        schema_name: str,
+        data: bytes | None = None,
+        decoded: Any = _UNSET,
+        *,
+        decoder: Callable[[bytes], Any] | None = None,
+        frame: bytes | None = None,
+    ) -> None:
+        self.topic = topic
+        self.log_time_ns = log_time_ns
+        self.message_encoding = message_encoding
+        self.schema_name = schema_name
+        self._data = data
+        self._decoded = None if decoded is _UNSET and decoder is None and frame is None else decoded
+        self._decoder = decoder
+        self._frame = frame
+
+    @property
+    def data(self) -> bytes:
+        if self._data is None:
+            self._from_frame()
+        return self._data
+
+    @property
+    def decoded(self) -> Any:
+        value = self._decoded
+        if value is _UNSET:
+            if self._frame is not None:
+                self._from_frame()
+            else:
+                self._decoded = self._decoder(self._data)
+            value = self._decoded
+        return value
+
+    def _from_frame(self) -> None:
+        made = frame_fields(self._frame)
+        self._data, self._decoded = (b"null", None) if made is None else made
+
+    def _key(self) -> tuple:
+        return (self.topic, self.log_time_ns, self.message_encoding, self.schema_name, self.data)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, LogRecord) and self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __repr__(self) -> str:
+        return (
+            f"LogRecord(topic={self.topic!r}, log_time_ns={self.log_time_ns}, "
+            f"message_encoding={self.message_encoding!r}, schema_name={self.schema_name!r}, "
+            f"data={self.data!r})"
+        )
 
 
 @dataclass(frozen=True)
 class LogContents:
-    """Every record of a log, in file order.
+    """Records of a log, in file order.
 
     ``complete`` is False for a file without footer (its writer died); ``stop_reason`` then says
     where the recovery scan stopped. ``source`` is the writer's ``source``, if the log has it.
@@ -404,29 +551,232 @@ class LogContents:
     stop_reason: str | None
 
 
-def read_log(path: str | os.PathLike[str]) -> LogContents:
-    """Read a whole log; a truncated one yields every record up to the break, without raising.
+@dataclass(frozen=True)
+class Columns:
+    """A topic's records as columns: ``t_ns`` (log time, int64) and a numpy array per field
+    (a list for text). Missing or null numbers are NaN."""
 
-    Raises ValueError for a file that is not MCAP at all; errors in a complete file (bad CRC)
-    propagate, since they mean corruption rather than a writer that died.
+    t_ns: np.ndarray
+    values: Mapping[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.t_ns)
+
+    def __getitem__(self, name: str) -> Any:
+        return self.values[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.values
+
+    def get(self, name: str, default: Any = None) -> Any:
+        return self.values.get(name, default)
+
+    @property
+    def t_s(self) -> np.ndarray:
+        return self.t_ns / 1e9
+
+
+@dataclass(frozen=True)
+class _Channel:
+    id: int
+    topic: str  # what readers call its records (a misfit channel's: its topic's)
+    stored_topic: str
+    encoding: str
+    schema_name: str
+    layout: FlatLayout | None
+    decoder: Callable[[bytes], Any] | None
+    frames: bool  # a /mavlink/{link}/{dir} frame channel whose messages are decoded on read
+
+
+def _json_loads(data: bytes) -> Any:
+    return json.loads(data)
+
+
+def _no_value(data: bytes) -> None:
+    return None
+
+
+class LogFile:
+    """A ppf log opened for reading by its indexes (see the module docstring).
+
+    Reads the file's bytes once; nothing is decoded until asked for. ``complete``,
+    ``stop_reason`` and ``source`` as in :class:`LogContents`.
     """
-    with open(path, "rb") as f:
-        head = f.read(len(_MAGIC))
-        if not _MAGIC.startswith(head):
+
+    def __init__(self, path: str | os.PathLike[str]) -> None:
+        self.path = Path(path)
+        with open(path, "rb") as f:
+            data = f.read()
+        if not _MAGIC.startswith(data[: len(_MAGIC)]):
             raise ValueError(f"{os.fspath(path)!r} is not an MCAP file")
-        if len(head) < len(_MAGIC):
-            return LogContents((), False, None, "file ends inside the opening magic")
-        if _has_footer(f):
-            f.seek(0)
-            return _read_complete(f)
-        f.seek(0)
-        return _read_truncated(f)
+        self.source: str | None = None
+        self.library: str | None = None
+        self.metadata: list[tuple[str, dict[str, str]]] = []
+        self._decode_on_read = False
+        self._channels: dict[int, _Channel] = {}
+        self._by_topic: dict[str, list[int]] = {}
+        if len(data) < len(_MAGIC):
+            self._mcap: McapReader | None = None
+            self.complete, self.stop_reason = False, "file ends inside the opening magic"
+            return
+        self._mcap = McapReader(data)
+        self.complete, self.stop_reason = self._mcap.complete, self._mcap.stop_reason
+        self.library = self._mcap.library
+        self.metadata = self._mcap.metadata
+        for name, values in self.metadata:
+            if name == METADATA_NAME:
+                self.source = values.get("source")
+                self._decode_on_read = values.get(DECODED_KEY) == "on read"
+        for cid, info in self._mcap.channels.items():
+            schema = self._mcap.schemas.get(info.schema_id)
+            layout = None
+            decoder: Callable[[bytes], Any] | None = None
+            if info.message_encoding == JSON_ENCODING:
+                decoder = _json_loads
+            elif info.message_encoding == ROS1_ENCODING and schema is not None:
+                with contextlib.suppress(ValueError, UnicodeDecodeError):  # not one of ours: no value
+                    layout = FlatLayout.from_schema(schema.data.decode())
+                decoder = layout.decode if layout is not None else _no_value
+            topic = info.metadata.get(RECORD_OF_KEY, info.topic)
+            frames = (
+                self._decode_on_read
+                and info.message_encoding == MAVLINK2_ENCODING
+                and info.topic.count("/") == 3
+                and info.topic.startswith("/mavlink/")
+            )
+            self._channels[cid] = _Channel(
+                cid, topic, info.topic, info.message_encoding, schema.name if schema else "", layout,
+                decoder, frames,
+            )  # fmt: skip
+            self._by_topic.setdefault(topic, []).append(cid)
+
+    @property
+    def topics(self) -> list[str]:
+        """The topics stored in the file (the decoded MAVLink ones are made on reading)."""
+        return sorted(self._by_topic)
+
+    def _frame_channels_of(self, topic: str) -> list[int]:
+        """The frame channels a decoded topic ``/mavlink/{link}/{dir}/{MSG}`` is made from."""
+        base, _, name = topic.rpartition("/")
+        if not name or name in (RAW, MISFIT):
+            return []
+        return [cid for cid in self._by_topic.get(base, ()) if self._channels[cid].frames]
+
+    def _segments(self, channel_ids: Iterable[int]) -> list[Segment]:
+        ids = set(channel_ids)
+        return self._mcap.segments(ids) if ids and self._mcap is not None else []
+
+    def iter_records(self, topics: Iterable[str] | None = None) -> Iterator[LogRecord]:
+        """The records of ``topics`` (every topic if None) in file order; a frame's decoded
+        record right after it."""
+        channels = self._channels
+        if topics is None:
+            emit = set(channels)
+            synth: dict[int, set[str] | None] = {cid: None for cid, ch in channels.items() if ch.frames}
+        else:
+            emit, synth = set(), {}
+            for topic in topics:
+                emit.update(self._by_topic.get(topic, ()))
+                for cid in self._frame_channels_of(topic):
+                    names = synth.setdefault(cid, set())
+                    if names is not None:
+                        names.add(topic.rpartition("/")[2])
+        for seg in self._segments(emit | set(synth)):
+            for cid, t, data in seg.messages():
+                ch = channels[cid]
+                if cid in emit:
+                    yield LogRecord(
+                        ch.topic, t, ch.encoding, ch.schema_name, data, _UNSET, decoder=ch.decoder
+                    )
+                if cid in synth:
+                    names = synth[cid]
+                    name = frame_message(data)
+                    if names is None or name in names:
+                        yield LogRecord(f"{ch.topic}/{name}", t, JSON_ENCODING, "", None, _UNSET, frame=data)
+
+    def records(self, topics: Iterable[str] | None = None) -> tuple[LogRecord, ...]:
+        return tuple(self.iter_records(topics))
+
+    def contents(self, topics: Iterable[str] | None = None) -> LogContents:
+        """:class:`LogContents` of ``topics`` (every topic if None)."""
+        return LogContents(self.records(topics), self.complete, self.source, self.stop_reason)
+
+    def frames(self, topic: str) -> tuple[np.ndarray, list[bytes]]:
+        """``(log times ns, frames)`` of a frame topic such as ``/mavlink/gcs/out``, in file order."""
+        ids = [
+            cid for cid in self._by_topic.get(topic, ()) if self._channels[cid].encoding == MAVLINK2_ENCODING
+        ]
+        times, frames = [], []
+        for seg in self._segments(ids):
+            frames += [data for _, _, data in seg.messages()]
+            times.append(seg.log_time)
+        return _times(times), frames
+
+    def columns(self, topic: str, names: Sequence[str] | None = None) -> Columns:
+        """The records of ``topic`` as columns (only ``names``, if given): a flat topic's and a
+        decoded MAVLink topic's straight from their bytes, any other from its decoded records.
+        An empty :class:`Columns` if the log has no such records."""
+        ids = self._by_topic.get(topic, [])
+        if len(ids) == 1 and self._channels[ids[0]].layout is not None:
+            layout = self._channels[ids[0]].layout
+            times, parts = [], []
+            for seg in self._segments(ids):
+                starts, ends = seg.bounds()
+                if len(starts) and (ends - starts).min() < layout.fixed_bytes:
+                    raise McapError(f"{self.path}: a {topic} record is shorter than its layout")
+                times.append(seg.log_time)
+                parts.append(layout.columns(seg.records, starts, names))
+            return Columns(_times(times), _join(parts, layout.names if names is None else names))
+        frame_ids = self._frame_channels_of(topic)
+        msgid = message_id(topic.rpartition("/")[2])
+        if not ids and frame_ids and msgid is not None:
+            times, parts = [], []
+            for seg in self._segments(frame_ids):
+                starts, ends = seg.bounds()
+                mask, cols = frame_columns(seg.records, starts, ends, msgid, names)
+                times.append(seg.log_time[mask])
+                parts.append(cols)
+            return Columns(_times(times), _join(parts, None))
+        return _columns_of(list(self.iter_records([topic])), names)
 
 
-def load_log(path: str | os.PathLike[str]) -> LogContents:
-    """:func:`read_log` for a file a user named: every failure is one ValueError naming it."""
+def _times(parts: list[np.ndarray]) -> np.ndarray:
+    return np.concatenate(parts).astype(np.int64) if parts else np.zeros(0, np.int64)
+
+
+def _join(parts: list[dict[str, Any]], names: Sequence[str] | None) -> dict[str, Any]:
+    if not parts:
+        return {}
+    out: dict[str, Any] = {}
+    for name in parts[0] if names is None else [n for n in names if n in parts[0]]:
+        pieces = [p[name] for p in parts]
+        out[name] = (
+            [v for piece in pieces for v in piece] if isinstance(pieces[0], list) else np.concatenate(pieces)
+        )
+    return out
+
+
+def _columns_of(records: list[LogRecord], names: Sequence[str] | None) -> Columns:
+    """Columns from decoded records: numbers (and null) as float arrays, anything else a list."""
+    rows = [r.decoded if isinstance(r.decoded, Mapping) else {} for r in records]
+    t_ns = np.array([r.log_time_ns for r in records], np.int64)
+    keys: dict[str, None] = {}
+    for row in rows:
+        keys.update(dict.fromkeys(row))
+    out: dict[str, Any] = {}
+    for key in keys if names is None else [n for n in names if n in keys]:
+        values = [row.get(key) for row in rows]
+        if all(v is None or (isinstance(v, numbers.Real)) for v in values):
+            out[key] = np.array([math.nan if v is None else v for v in values], dtype=float)
+        else:
+            out[key] = values
+    return Columns(t_ns, out)
+
+
+@contextlib.contextmanager
+def _named_errors(path: str | os.PathLike[str]) -> Iterator[None]:
     try:
-        return read_log(path)
+        yield
     except FileNotFoundError:
         raise ValueError(f"{path}: no such file") from None
     except IsADirectoryError:
@@ -440,6 +790,28 @@ def load_log(path: str | os.PathLike[str]) -> LogContents:
         raise ValueError(text if str(path) in text else f"{path}: {text}") from None
 
 
+def open_log(path: str | os.PathLike[str]) -> LogFile:
+    """:class:`LogFile` for a file a user named: every failure is one ValueError naming it."""
+    with _named_errors(path):
+        return LogFile(path)
+
+
+def read_log(path: str | os.PathLike[str], topics: Iterable[str] | None = None) -> LogContents:
+    """Read a log's records (``topics`` only, if given; the decoded MAVLink topics are made
+    from the frames); a truncated log yields every record up to the break, without raising.
+
+    Raises ValueError for a file that is not MCAP at all; errors in a complete file (bad CRC)
+    propagate, since they mean corruption rather than a writer that died.
+    """
+    return LogFile(path).contents(None if topics is None else list(topics))
+
+
+def load_log(path: str | os.PathLike[str], topics: Iterable[str] | None = None) -> LogContents:
+    """:func:`read_log` for a file a user named: every failure is one ValueError naming it."""
+    with _named_errors(path):
+        return read_log(path, topics)
+
+
 def mavlink_frames(
     path: str | os.PathLike[str], link: str | None = None, direction: str | None = None
 ) -> Iterator[tuple[int, bytes]]:
@@ -451,82 +823,78 @@ def mavlink_frames(
         raise ValueError(f"direction must be None, 'in' or 'out', got {direction!r}")
     if link is not None:
         mavlink_topic(link, "in")
-    for record in read_log(path).records:
-        if record.message_encoding != MAVLINK2_ENCODING:
-            continue
-        parts = record.topic.split("/")
+    log = LogFile(path)
+    wanted = []
+    for topic in log.topics:
+        parts = topic.split("/")
         if len(parts) != 4 or parts[1] != "mavlink":
             continue
         if (link is None or parts[2] == link) and (direction is None or parts[3] == direction):
+            wanted.append(topic)
+    for record in log.iter_records(wanted):
+        if record.message_encoding == MAVLINK2_ENCODING:
             yield record.log_time_ns, record.data
 
 
-def _has_footer(f: IO[bytes]) -> bool:
-    size = f.seek(0, os.SEEK_END)
-    tail_bytes = _FOOTER_RECORD_BYTES + len(_MAGIC)
-    if size < len(_MAGIC) + tail_bytes:
-        return False
-    f.seek(-tail_bytes, os.SEEK_END)
-    tail = f.read(tail_bytes)
-    opcode, length = struct.unpack_from("<BQ", tail)
-    return opcode == Opcode.FOOTER and length == _FOOTER_RECORD_BYTES - 9 and tail.endswith(_MAGIC)
-
-
-def _read_complete(f: IO[bytes]) -> LogContents:
-    reader = make_reader(f, validate_crcs=True)
-    source = None
-    for metadata in reader.iter_metadata():
-        if metadata.name == METADATA_NAME:
-            source = metadata.metadata.get("source")
-    records = tuple(
-        _record(channel, schema, message)
-        for schema, channel, message in reader.iter_messages(log_time_order=False)
-    )
-    return LogContents(records, True, source, None)
-
-
-def _read_truncated(f: IO[bytes]) -> LogContents:
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    records: list[LogRecord] = []
-    source = None
-    stop_reason = None
-    try:
-        reader = StreamReader(f, validate_crcs=True, record_size_limit=_RECORD_SIZE_LIMIT_BYTES)
-        for record in reader.records:
-            if isinstance(record, Schema):
-                schemas[record.id] = record
-            elif isinstance(record, Channel):
-                channels[record.id] = record
-            elif isinstance(record, Metadata) and record.name == METADATA_NAME:
-                source = record.metadata.get("source")
-            elif isinstance(record, Message):
-                channel = channels.get(record.channel_id)
-                if channel is None:
-                    stop_reason = f"message on unknown channel {record.channel_id}"
-                    break
-                records.append(_record(channel, schemas.get(channel.schema_id), record))
-    except _TRUNCATION_ERRORS as exc:
-        kind = type(exc)
-        name = (
-            kind.__qualname__ if kind.__module__ == "builtins" else f"{kind.__module__}.{kind.__qualname__}"
-        )
-        stop_reason = f"{name}: {exc}" if str(exc) else name
-    # The scan ends cleanly only past a footer and the closing magic: then the file was whole.
-    return LogContents(tuple(records), stop_reason is None, source, stop_reason)
-
-
-def _record(channel: Channel, schema: Schema | None, message: Message) -> LogRecord:
-    data = bytes(message.data)
-    decoded = json.loads(data) if channel.message_encoding == JSON_ENCODING else None
-    return LogRecord(
-        topic=channel.topic,
-        log_time_ns=message.log_time,
-        message_encoding=channel.message_encoding,
-        schema_name=schema.name if schema is not None else "",
-        data=data,
-        decoded=decoded,
-    )
+def export_log(source: str | os.PathLike[str], out: str | os.PathLike[str]) -> dict[str, Any]:
+    """Write a copy of the log ``source`` to ``out`` with every MAVLink frame's decoded record
+    on its ``/mavlink/{link}/{dir}/{MSG_NAME}`` json channel, right after the frame: the log
+    as Foxglove plots it field by field. Every other record is copied as it is (flat records
+    stay ROS 1 messages, which Foxglove reads). A log cut short exports what it recovers.
+    Returns the counts; every failure is one ValueError naming the file."""
+    log = open_log(source)
+    target = Path(out)
+    if target.exists() and target.resolve() == log.path.resolve():
+        raise ValueError(f"{out}: is the log being exported; write the export elsewhere")
+    counts = {"records": 0, "decoded": 0, "complete": log.complete}
+    with _named_errors(out):
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with open(target, "wb") as f:
+            writer = McapWriter(
+                f, library=f"{log.source or 'ppf'} ({LIBRARY}, exported)", chunk_size=_CHUNK_SIZE_BYTES
+            )
+            for name, values in log.metadata:
+                if name == METADATA_NAME:
+                    values = {**values, DECODED_KEY: "in file"}
+                writer.add_metadata(name, values)
+            mcap = log._mcap
+            new_ids: dict[int, int] = {}  # source channel → export channel
+            json_topics: dict[str, int] = {}  # topic → export json channel (decoded records too)
+            schema_ids: dict[int, int] = {}
+            if mcap is not None:
+                for cid, info in sorted(mcap.channels.items()):
+                    sid = 0
+                    if info.schema_id:
+                        sid = schema_ids.get(info.schema_id, 0)
+                        schema = mcap.schemas.get(info.schema_id)
+                        if schema is not None and not sid:
+                            sid = schema_ids[info.schema_id] = len(schema_ids) + 1
+                            writer.add_schema(sid, schema.name, schema.encoding, schema.data)
+                    new_ids[cid] = len(new_ids) + 1
+                    writer.add_channel(new_ids[cid], info.topic, info.message_encoding, sid, info.metadata)
+                    if info.message_encoding == JSON_ENCODING and not sid and not info.metadata:
+                        json_topics[info.topic] = new_ids[cid]
+            n_channels = len(new_ids)
+            for seg in log._segments(new_ids):
+                for cid, t, data in seg.messages():
+                    writer.add_message(new_ids[cid], t, data)
+                    counts["records"] += 1
+                    ch = log._channels[cid]
+                    if not ch.frames:
+                        continue
+                    made = frame_fields(data)
+                    if made is None:
+                        continue
+                    topic = f"{ch.topic}/{frame_message(data)}"
+                    channel = json_topics.get(topic)
+                    if channel is None:
+                        n_channels += 1
+                        channel = json_topics[topic] = n_channels
+                        writer.add_channel(channel, topic, JSON_ENCODING)
+                    writer.add_message(channel, t, made[0])
+                    counts["decoded"] += 1
+            writer.finish()
+    return counts
 
 
 def _check_stamp(t_ns: object) -> int:
@@ -552,7 +920,7 @@ def _frame_problem(raw: object) -> str | None:
     frame = bytes(raw)
     if frame[:1] == _MAVLINK1_STX:
         return "a MAVLink 1 frame"
-    if len(frame) < _MAVLINK2_HEADER_BYTES + _MAVLINK2_CHECKSUM_BYTES or frame[0] != _MAVLINK2_STX:
+    if len(frame) < _MAVLINK2_MIN_BYTES or frame[0] != _MAVLINK2_STX:
         return "not a MAVLink 2 frame (it must start with 0xFD)"
     expected = _MAVLINK2_HEADER_BYTES + frame[1] + _MAVLINK2_CHECKSUM_BYTES
     if frame[2] & _MAVLINK_IFLAG_SIGNED:
@@ -564,13 +932,13 @@ def _frame_problem(raw: object) -> str | None:
 
 def _raw_record(data: object, reason: str) -> bytes:
     raw = bytes(data) if isinstance(data, (bytes, bytearray, memoryview)) else repr(data).encode()
-    return _encode_json({"length": len(raw), "hex": raw.hex(), "reason": reason})
+    return encode_json({"length": len(raw), "hex": raw.hex(), "reason": reason})
 
 
 def _decoded_topic_name(kind: str) -> str:
     """The decoded record's topic name: the message's, but one ``UNKNOWN`` for every id the
     dialect lacks (its record keeps the id). A channel per unknown id would let a stream of
-    hostile ids (24 bits of them) grow the writer's channel table without end."""
+    hostile ids (24 bits of them) grow the channel table without end."""
     return UNKNOWN if kind.startswith("UNKNOWN_") else kind
 
 
@@ -578,7 +946,7 @@ def _decoded(msg: Any) -> bytes | None:
     """A received message as JSON; None if pymavlink cannot even describe it (the frame record
     keeps its bytes)."""
     try:
-        return _encode_json(msg.to_dict())
+        return encode_json(msg.to_dict())
     except Exception:  # whatever a hostile frame makes to_dict raise: the bytes are logged anyway
         return None
 
@@ -587,38 +955,3 @@ def _finite(value: object, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
     return float(value)
-
-
-def _encode_json(data: Any) -> bytes:
-    # Fast path: plain JSON data (nearly every record) is dumped directly; only data json
-    # refuses (NaN, bytes, numpy values, odd keys) pays for the sanitising walk.
-    try:
-        return json.dumps(data, allow_nan=False, separators=(",", ":")).encode()
-    except (TypeError, ValueError):
-        return json.dumps(_json_safe(data), allow_nan=False, separators=(",", ":")).encode()
-
-
-def _json_safe(value: Any) -> Any:
-    if value is None or isinstance(value, (bool, str)):
-        return value
-    if isinstance(value, numbers.Integral):
-        return int(value)
-    if isinstance(value, numbers.Real):
-        as_float = float(value)
-        return as_float if math.isfinite(as_float) else None
-    if isinstance(value, (bytes, bytearray, memoryview)):
-        # The rule pymavlink's to_dict applies to a char field held as bytes.
-        return bytes(value).decode(errors="backslashreplace").rstrip("\x00")
-    if isinstance(value, Mapping):
-        safe = {}
-        for key, item in value.items():
-            if isinstance(key, bool) or not isinstance(key, (str, int)):
-                raise ValueError(f"JSON object keys must be strings or ints, got {key!r}")
-            safe[str(key)] = _json_safe(item)
-        return safe
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(item) for item in value]
-    if hasattr(value, "tolist"):
-        # numpy arrays and scalars
-        return _json_safe(value.tolist())
-    raise ValueError(f"cannot log a {type(value).__name__} as JSON")
