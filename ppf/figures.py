@@ -11,7 +11,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path as FsPath
 
@@ -24,8 +23,7 @@ import numpy as np
 from ppf.missions.geo import Home
 from ppf.missions.geometry import Path, segment_points
 from ppf.protocol import topics
-from ppf.telemetry import LogContents
-from ppf.telemetry.log import load_log
+from ppf.telemetry.log import Columns, LogFile, open_log
 
 _NS_PER_S = 1_000_000_000
 POSITION_TOPIC = topics.mavlink_topic(topics.VEHICLE_LINK, "in", "GLOBAL_POSITION_INT")
@@ -134,16 +132,19 @@ class FlightSeries:
     thrust_N: np.ndarray | None
 
 
-def _column(rows: Sequence[dict], key: str) -> np.ndarray:
-    # JSON null (a NaN when logged, or not yet defined) becomes NaN: matplotlib leaves a gap.
-    return np.array([row.get(key) for row in rows], dtype=float)
+def _column(columns: Columns, key: str) -> np.ndarray:
+    # JSON null (a NaN when logged, or not yet defined) is NaN: matplotlib leaves a gap.
+    values = columns.get(key)
+    return np.full(len(columns), np.nan) if values is None else np.asarray(values, dtype=float)
 
 
-def flight_series(log: LogContents, path: str | FsPath = "log") -> FlightSeries:
+def flight_series(log: LogFile, path: str | FsPath = "log") -> FlightSeries:
     """The figure's series from a SITL log (``/sitl/truth``) or an autopilot log
-    (``/autopilot/internals`` and the GLOBAL_POSITION_INT it received)."""
-    truth = [r.decoded for r in log.records if r.topic == topics.SITL_TRUTH]
-    if truth:
+    (``/autopilot/internals`` and the GLOBAL_POSITION_INT it received), read as columns."""
+    truth = log.columns(
+        topics.SITL_TRUTH, ("t_s", "x_N_m", "y_E_m", "z_D_m", "brake_left", "brake_right", "thrust_N")
+    )
+    if len(truth):
         t = _column(truth, "t_s")
         return FlightSeries(
             kind="sitl",
@@ -159,50 +160,48 @@ def flight_series(log: LogContents, path: str | FsPath = "log") -> FlightSeries:
             brakes={"left brake": _column(truth, "brake_left"), "right brake": _column(truth, "brake_right")},
             thrust_N=_column(truth, "thrust_N"),
         )
-    internals = [r for r in log.records if r.topic == topics.AUTOPILOT_INTERNALS]
-    positions = [r for r in log.records if r.topic == POSITION_TOPIC]
-    if not internals and not positions:
+    internals = log.columns(topics.AUTOPILOT_INTERNALS, ("alt_ref_m", "cross_track_m", "delta_a", "thrust_N"))
+    positions = log.columns(POSITION_TOPIC, ("lat", "lon", "alt", "relative_alt"))
+    if not len(internals) and not len(positions):
         raise ValueError(
             f"{path}: nothing to plot: no {topics.SITL_TRUTH}, {topics.AUTOPILOT_INTERNALS} "
             "or GLOBAL_POSITION_INT records"
         )
-    homes = [r.decoded for r in log.records if r.topic == HOME_TOPIC]
     north, east, alt = [], [], []
-    if positions:
-        first = homes[0] if homes else positions[0].decoded
-        if homes:
-            home = Home(first["latitude"] / 1e7, first["longitude"] / 1e7, first["altitude"] / 1e3)
+    if len(positions):
+        homes = log.columns(HOME_TOPIC, ("latitude", "longitude", "altitude"))
+        if len(homes):
+            home = Home(homes["latitude"][0] / 1e7, homes["longitude"][0] / 1e7, homes["altitude"][0] / 1e3)
         else:
-            home = Home(first["lat"] / 1e7, first["lon"] / 1e7, first["alt"] / 1e3)
-        for r in positions:
-            d = r.decoded
-            n_m, e_m, _ = home.to_local(d["lat"] / 1e7, d["lon"] / 1e7, d["alt"] / 1e3)
+            home = Home(positions["lat"][0] / 1e7, positions["lon"][0] / 1e7, positions["alt"][0] / 1e3)
+        lat, lon, alt_amsl = (positions[k] / s for k, s in (("lat", 1e7), ("lon", 1e7), ("alt", 1e3)))
+        for lat_deg, lon_deg, alt_m in zip(lat.tolist(), lon.tolist(), alt_amsl.tolist(), strict=True):
+            n_m, e_m, _ = home.to_local(lat_deg, lon_deg, alt_m)
             north.append(n_m)
             east.append(e_m)
-            alt.append(d["relative_alt"] / 1e3)
-    rows = [r.decoded for r in internals]
-    t_int = np.array([r.log_time_ns / _NS_PER_S for r in internals])
-    has = bool(rows)
+        alt = positions["relative_alt"] / 1e3
+    t_int = internals.t_s
+    has = bool(len(internals))
     return FlightSeries(
         kind="autopilot",
         north_m=np.array(north),
         east_m=np.array(east),
-        alt_t_s=np.array([r.log_time_ns / _NS_PER_S for r in positions]),
-        alt_m=np.array(alt),
+        alt_t_s=positions.t_s,
+        alt_m=np.asarray(alt, dtype=float),
         alt_ref_t_s=t_int if has else None,
-        alt_ref_m=_column(rows, "alt_ref_m") if has else None,
+        alt_ref_m=_column(internals, "alt_ref_m") if has else None,
         cross_track_t_s=t_int if has else None,
-        cross_track_m=_column(rows, "cross_track_m") if has else None,
+        cross_track_m=_column(internals, "cross_track_m") if has else None,
         actuator_t_s=t_int,
-        brakes={"δa command": _column(rows, "delta_a")} if has else {},
-        thrust_N=_column(rows, "thrust_N") if has else None,
+        brakes={"δa command": _column(internals, "delta_a")} if has else {},
+        thrust_N=_column(internals, "thrust_N") if has else None,
     )
 
 
 def plot_log(log_path: str | FsPath, out: str | FsPath) -> FsPath:
     """Draw a log's flight into one PNG (track, altitude, cross-track error, brakes and
     thrust); returns the path written."""
-    log = load_log(log_path)
+    log = open_log(log_path)
     series = flight_series(log, log_path)
     title = f"{FsPath(log_path).name} ({log.source or series.kind})"
     if not log.complete:

@@ -12,7 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ppf.telemetry.log import LogContents, load_log
+from ppf.protocol import topics
+from ppf.telemetry.log import LogContents, LogFile, open_log
 from ppf.telemetry.replay import SPEED_MAX, SPEED_MIN, Replay, check_speed, parse_start
 from ppf.transport import check_url
 
@@ -102,16 +103,27 @@ def _register_replay(sub: argparse._SubParsersAction) -> None:
         help="replay into the terminal ground station (play/pause, speed, seek), with the mission "
         "the log's ground station uploaded",
     )
+    p.add_argument(
+        "--export",
+        metavar="OUT.mcap",
+        help="write a copy of the log with every MAVLink frame decoded on its own JSON topic, "
+        "for Foxglove (a log keeps only the frames)",
+    )
     p.set_defaults(handler=run_replay)
 
 
-def load_replay(args: argparse.Namespace, contents: LogContents | None = None) -> Replay:
+def load_replay(args: argparse.Namespace, contents: LogContents | LogFile | None = None) -> Replay:
     """The Replay that ``ppf replay``'s options ask for (``args.log``, ``args.speed``,
     ``args.start``), positioned and paced; every problem is one ValueError line. ``contents``:
-    the log already read."""
+    the log already opened (or read)."""
     speed = _option_speed(args.speed)
     start = parse_start(args.start) if args.start is not None else None
-    replay = Replay.from_log(args.log) if contents is None else Replay.from_contents(contents, args.log)
+    if contents is None:
+        replay = Replay.from_log(args.log)
+    elif isinstance(contents, LogFile):
+        replay = Replay.from_file(contents, args.log)
+    else:
+        replay = Replay.from_contents(contents, args.log)
     replay.speed = speed
     if start is not None:
         start.apply(replay)
@@ -128,10 +140,10 @@ def _option_speed(speed: float) -> float:
 def run_replay(args: argparse.Namespace) -> int:
     if args.gcs:
         return _replay_gcs(args)
-    if args.to is None and args.plot is None:
+    if args.to is None and args.plot is None and args.export is None:
         raise ValueError(
-            "nothing to do: give --gcs (watch it), --to URL (send the frames) and/or --plot OUT.png "
-            "(draw the log)"
+            "nothing to do: give --gcs (watch it), --to URL (send the frames), --plot OUT.png "
+            "(draw the log) and/or --export OUT.mcap (decode it for Foxglove)"
         )
     # Check every option before the (slow) log read.
     _option_speed(args.speed)
@@ -139,6 +151,12 @@ def run_replay(args: argparse.Namespace) -> int:
         parse_start(args.start)
     if args.to is not None:
         check_url(args.to)
+    if args.export is not None:
+        from ppf.telemetry.log import export_log
+
+        counts = export_log(args.log, args.export)
+        cut = "" if counts["complete"] else " (the log was cut short: what it recovers)"
+        print(f"{args.export}: {counts['records']} records, {counts['decoded']} frames decoded{cut}")
     if args.plot is not None:
         from ppf.figures import plot_log
 
@@ -162,12 +180,13 @@ def _replay_gcs(args: argparse.Namespace) -> int:
     from .app import GcsApp
     from .sources import ReplaySource, uploaded_missions
 
-    if args.to is not None or args.plot is not None:
-        raise ValueError("--gcs: on its own (it takes the terminal); run --to or --plot separately")
-    _option_speed(args.speed)  # every option checked before the (slow) log read
+    if args.to is not None or args.plot is not None or args.export is not None:
+        raise ValueError("--gcs: on its own (it takes the terminal); run --to, --plot or --export separately")
+    _option_speed(args.speed)  # every option checked before the log is opened
     if args.start is not None:
         parse_start(args.start)
-    contents = load_log(args.log)
-    replay = load_replay(args, contents)
-    GcsApp(ReplaySource(replay, uploaded_missions(contents)), f"replay {Path(args.log).name}").run()
+    log = open_log(args.log)  # the index only: the replay reads the GCS link's frames, nothing else
+    replay = load_replay(args, log)
+    missions = uploaded_missions(log.contents((topics.GCS_IN, topics.GCS_OUT)))
+    GcsApp(ReplaySource(replay, missions), f"replay {Path(args.log).name}").run()
     return 0

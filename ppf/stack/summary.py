@@ -38,18 +38,19 @@ from ppf.missions.model import MissionItem, mission_path
 from ppf.protocol import topics
 from ppf.sitl.model import default_params
 from ppf.sitl.model.dynamics import STATE_NAMES, velocity_ned_of
-from ppf.telemetry import read_log
+from ppf.telemetry import LogFile
 
 
 def truth_arrays(sitl_log: str | Path) -> dict[str, np.ndarray]:
     """Per tick: time, truth state (16), and the command (δa, 0, T) from the SITL's log."""
-    rows = [r.decoded for r in read_log(sitl_log).records if r.topic == topics.SITL_TRUTH]
-    if not rows:
+    truth = LogFile(sitl_log).columns(
+        topics.SITL_TRUTH, ("t_s", *STATE_NAMES, "command_delta_a", "command_thrust_N")
+    )
+    if not len(truth):
         raise ValueError(f"{sitl_log}: no truth records")
-    t = np.array([r["t_s"] for r in rows])
-    states = np.array([[r[n] for n in STATE_NAMES] for r in rows])
-    commands = np.array([[r["command_delta_a"], 0.0, r["command_thrust_N"]] for r in rows])
-    return {"t_s": t, "states": states, "commands": commands}
+    states = np.column_stack([truth[n] for n in STATE_NAMES])
+    commands = np.column_stack([truth["command_delta_a"], np.zeros(len(truth)), truth["command_thrust_N"]])
+    return {"t_s": truth["t_s"], "states": states, "commands": commands}
 
 
 def tracking(

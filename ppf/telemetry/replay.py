@@ -23,12 +23,17 @@ from pathlib import Path
 
 from ppf.protocol import topics
 
-from .log import MAVLINK2_ENCODING, LogContents, load_log
+from .log import MAVLINK2_ENCODING, LogContents, LogFile, open_log
 
 REPLAY_TOPICS = (topics.GCS_OUT, topics.VEHICLE_OUT)  # tried in this order
 SPEED_MIN = 0.1  # log seconds per wall second
 SPEED_MAX = 100.0
 _NS_PER_S = 1_000_000_000
+
+
+def _no_frames(path: str | Path, complete: bool, stop_reason: str | None) -> str:
+    truncated = "" if complete else f" (the log is cut short: {stop_reason})"
+    return f"{path}: no MAVLink frames on {' or '.join(REPLAY_TOPICS)} to replay{truncated}"
 
 
 def check_speed(speed: object) -> float:
@@ -90,7 +95,16 @@ class Replay:
         """The replayable frames of a ppf MCAP log: ``/mavlink/gcs/out`` (an autopilot log), else
         ``/mavlink/vehicle/out`` (a SITL log). ValueError with one line naming the file if it
         is missing, not MCAP, or has no such frames."""
-        return cls.from_contents(load_log(path), path)
+        return cls.from_file(open_log(path), path)
+
+    @classmethod
+    def from_file(cls, log: LogFile, path: str | Path = "log") -> Replay:
+        """As :meth:`from_log`, from a log already opened: only the frames' topic is read."""
+        for topic in REPLAY_TOPICS:
+            times, frames = log.frames(topic)
+            if frames:
+                return cls(zip(times.tolist(), frames, strict=True), topic=topic, complete=log.complete)
+        raise ValueError(_no_frames(path, log.complete, log.stop_reason))
 
     @classmethod
     def from_contents(cls, log: LogContents, path: str | Path = "log") -> Replay:
@@ -103,9 +117,7 @@ class Replay:
             ]
             if frames:
                 return cls(frames, topic=topic, complete=log.complete)
-        truncated = "" if log.complete else f" (the log is cut short: {log.stop_reason})"
-        topics_text = " or ".join(REPLAY_TOPICS)
-        raise ValueError(f"{path}: no MAVLink frames on {topics_text} to replay{truncated}")
+        raise ValueError(_no_frames(path, log.complete, log.stop_reason))
 
     # -- where we are
 
