@@ -14,16 +14,14 @@ from collections.abc import Sequence
 
 from ppf import __version__
 
+# The ground station's commands: their parsers import neither the model nor the autopilot, so
+# ``ppf replay LOG --gcs`` does not wait a second for modules it never uses.
+GROUND_STATION_COMMANDS = ("gcs", "replay")
 
-def build_parser() -> argparse.ArgumentParser:
-    from ppf.autopilot import app as autopilot_app
-    from ppf.benchmarks import cli as bench_cli
-    from ppf.experiments import cli as experiment_cli
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """Every command's parser; with ``command`` one of GROUND_STATION_COMMANDS, only theirs."""
     from ppf.gcs import cli as gcs_cli
-    from ppf.sitl import app as sitl_app
-    from ppf.sitl import cli as sitl_cli
-    from ppf.stack import fly
-    from ppf.transport import ptypair, signing
 
     parser = argparse.ArgumentParser(
         prog="ppf", description="Powered-parafoil autopilot, simulator and ground station."
@@ -31,6 +29,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ppf {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
+    if command in GROUND_STATION_COMMANDS:
+        gcs_cli.register(sub)
+        return parser
+
+    from ppf.autopilot import app as autopilot_app
+    from ppf.benchmarks import cli as bench_cli
+    from ppf.experiments import cli as experiment_cli
+    from ppf.sitl import app as sitl_app
+    from ppf.sitl import cli as sitl_cli
+    from ppf.stack import fly
+    from ppf.transport import ptypair, signing
+
     sitl_cli.register(sub)
     sitl_app.register(sub)
     autopilot_app.register(sub)
@@ -44,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(argv[0] if argv else None)
     args = parser.parse_args(argv)
     try:
         return int(args.handler(args) or 0)
