@@ -15,10 +15,10 @@ Owns the codecs :mod:`.log` uses (the format itself, topics and channels, is its
   to None, and the log writes it as JSON instead. Decoded, a non-finite float is None, as JSON
   would have it.
 - MAVLink frames decoded on read: :func:`frame_message` (the name from the header's id),
-  :func:`frame_fields` (pymavlink's ``to_dict()`` of the frame through the log's JSON, exactly
-  what the writer once stored), and :func:`frame_columns` (many frames of one message as numpy
-  columns, straight from the payload bytes: the wire's types, MAVLink 2's truncated trailing
-  zeros restored, a float32 field widened to float64 as pymavlink does).
+  :func:`frame_fields` / :func:`frame_json` (pymavlink's ``to_dict()`` of the frame as the log's
+  JSON has it, exactly what the writer once stored), and :func:`frame_columns` (many frames of
+  one message as numpy columns, straight from the payload bytes: the wire's types, MAVLink 2's
+  truncated trailing zeros restored, a float32 field widened to float64 as pymavlink does).
 - :func:`encode_json`: JSON without NaN or infinity (they become ``null``) and with bytes as
   pymavlink renders a char field.
 """
@@ -264,16 +264,39 @@ def message_id(name: str) -> int | None:
     return _IDS.get(name)
 
 
-def frame_fields(frame: bytes) -> tuple[bytes, Any] | None:
-    """``(json bytes, decoded)``: pymavlink's ``to_dict()`` of the frame through the log's JSON
-    (NaN → null, a tuple → a list), exactly the record the writer once stored beside the frame;
+def frame_fields(frame: bytes) -> dict[str, Any] | None:
+    """pymavlink's ``to_dict()`` of the frame as the log's JSON gives it back (NaN and infinity
+    None, bytes as text): exactly the record the writer once stored beside the frame, decoded;
     None if pymavlink cannot decode the frame."""
     try:
         fields = _decoder.decode(bytearray(frame)).to_dict()
     except Exception:  # whatever bytes make pymavlink raise: there is no decoded record
         return None
-    data = encode_json(fields)
-    return data, json.loads(data)
+    return _as_from_json(fields)
+
+
+def frame_json(frame: bytes) -> bytes | None:
+    """The JSON of :func:`frame_fields` (what the writer once stored), None if undecodable."""
+    fields = frame_fields(frame)
+    return None if fields is None else encode_json(fields)
+
+
+def _as_from_json(fields: dict[str, Any]) -> dict[str, Any]:
+    """``json.loads(encode_json(fields))`` for pymavlink's plain values (ints, floats, str and
+    lists of them) without the round trip; anything else takes it."""
+    for key, value in fields.items():
+        kind = type(value)
+        if kind is float:
+            if not math.isfinite(value):
+                fields[key] = None
+        elif kind is list:
+            if any(type(v) is float and not math.isfinite(v) for v in value):
+                fields[key] = [None if type(v) is float and not math.isfinite(v) else v for v in value]
+            elif not all(type(v) in (int, float, str) for v in value):
+                return json.loads(encode_json(fields))
+        elif kind not in (int, str):
+            return json.loads(encode_json(fields))
+    return fields
 
 
 def _payload_dtype(msgid: int) -> tuple[np.dtype, list[str], list[str]]:

@@ -90,6 +90,7 @@ from .codec import (
     encode_json,
     frame_columns,
     frame_fields,
+    frame_json,
     frame_message,
     message_id,
 )
@@ -501,8 +502,9 @@ class LogRecord:
 
     @property
     def data(self) -> bytes:
-        if self._data is None:
-            self._from_frame()
+        if self._data is None:  # a decoded MAVLink record: its JSON
+            value = self.decoded
+            self._data = b"null" if value is None else encode_json(value)
         return self._data
 
     @property
@@ -510,15 +512,10 @@ class LogRecord:
         value = self._decoded
         if value is _UNSET:
             if self._frame is not None:
-                self._from_frame()
+                value = self._decoded = frame_fields(self._frame)
             else:
-                self._decoded = self._decoder(self._data)
-            value = self._decoded
+                value = self._decoded = self._decoder(self._data)
         return value
-
-    def _from_frame(self) -> None:
-        made = frame_fields(self._frame)
-        self._data, self._decoded = (b"null", None) if made is None else made
 
     def _key(self) -> tuple:
         return (self.topic, self.log_time_ns, self.message_encoding, self.schema_name, self.data)
@@ -882,7 +879,7 @@ def export_log(source: str | os.PathLike[str], out: str | os.PathLike[str]) -> d
                     ch = log._channels[cid]
                     if not ch.frames:
                         continue
-                    made = frame_fields(data)
+                    made = frame_json(data)
                     if made is None:
                         continue
                     topic = f"{ch.topic}/{frame_message(data)}"
@@ -891,7 +888,7 @@ def export_log(source: str | os.PathLike[str], out: str | os.PathLike[str]) -> d
                         n_channels += 1
                         channel = json_topics[topic] = n_channels
                         writer.add_channel(channel, topic, JSON_ENCODING)
-                    writer.add_message(channel, t, made[0])
+                    writer.add_message(channel, t, made)
                     counts["decoded"] += 1
             writer.finish()
     return counts
