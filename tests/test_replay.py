@@ -1,5 +1,6 @@
 """``ppf replay``: the replay clock on a real flight's logs, the exact MAVLink bytes over real UDP,
-a log cut short by a killed writer, the figure, and one-line errors.
+a log cut short by a killed writer, the figure, the export, one-line errors; and the log readers
+on those logs (the indexed reader against python-mcap's, decoding on read against pymavlink's).
 
 One real flight (``ppf fly --duration 30``, about 6 s wall) makes the logs for the whole module.
 """
@@ -17,12 +18,15 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
+from mcap.reader import make_reader
 
+from ppf.protocol import topics
 from ppf.protocol.dialect import mavlink
 from ppf.protocol.topics import GCS_OUT as GCS_TOPIC
 from ppf.protocol.topics import VEHICLE_OUT as VEHICLE_TOPIC
-from ppf.telemetry import TelemetryLog, read_log
+from ppf.telemetry import LogFile, TelemetryLog, read_log
 from ppf.telemetry.replay import Replay
 from ppf.transport import free_udp_port
 
@@ -333,8 +337,9 @@ def test_plot_writes_a_png(logs, tmp_path, kind):
         (["{log}", "--to", "udpout:127.0.0.1:9", "--speed", "0"], "--speed"),
         (["{log}", "--to", "udpout:127.0.0.1:9", "--start", "150%"], "--start"),
         (["{log}"], "nothing to do"),
+        (["{log}", "--export", "{log}"], "is the log being exported"),
     ],
-    ids=["missing-file", "text-file", "speed-0", "start-past-the-end", "no-action"],
+    ids=["missing-file", "text-file", "speed-0", "start-past-the-end", "no-action", "export-onto-itself"],
 )
 def test_bad_input_is_one_line_and_exit_2(logs, tmp_path, args, says):
     text = tmp_path / "notes.txt"
@@ -363,3 +368,136 @@ def test_the_operators_lines_stay_in_time_order_after_a_seek_back():
     source.seek(140.0)  # forward: the log's later lines go after the note, not before it
     times = [m.t_s for m in source.session.model.messages]
     assert times == sorted(times) and len(times) > len(notes)
+
+
+# ---- the log readers and the export on the real logs -----------------------------------------------
+
+
+def python_mcap_records(path: Path) -> list[tuple]:
+    """Every message of a file as python-mcap reads it, CRCs checked: the independent reader."""
+    with open(path, "rb") as f:
+        return [
+            (c.topic, m.log_time, c.message_encoding, s.name if s else "", bytes(m.data))
+            for s, c, m in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False)
+        ]
+
+
+def nulls(value):
+    """What JSON keeps of a value: NaN and infinity are null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: nulls(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [nulls(v) for v in value]
+    return value
+
+
+def assert_column(column, expected: list) -> None:
+    """A numpy column (NaN for null) against decoded values (None for null)."""
+    if isinstance(column, list):
+        assert column == expected
+    elif column.dtype.kind == "f":
+        want = np.array([[math.nan if x is None else x for x in v] if isinstance(v, list) else
+                         (math.nan if v is None else v) for v in expected], dtype=float)  # fmt: skip
+        np.testing.assert_array_equal(column, want)
+    else:
+        assert column.tolist() == expected
+
+
+def test_the_indexed_reader_reads_what_python_mcap_reads(logs):
+    old_format = Path(__file__).parent / "data" / "gcs-s-path.mcap"  # written by the writer before
+    for path in (*logs.values(), old_format):
+        log = LogFile(path)
+        stored = [
+            (r.topic, r.log_time_ns, r.message_encoding, r.schema_name, r.data)
+            for r in log.iter_records(log.topics)
+        ]
+        assert stored == python_mcap_records(path) and len(stored) > 200
+    for path, flat in ((logs["sitl"], topics.SITL_TRUTH), (logs["autopilot"], topics.AUTOPILOT_INTERNALS)):
+        everything = read_log(path).records
+        some = [
+            flat,
+            topics.VEHICLE_IN,
+            "/mavlink/vehicle/out/ATTITUDE",
+            "/mavlink/vehicle/in/HIL_ACTUATOR_CONTROLS",
+        ]
+        picked = read_log(path, some).records
+        assert picked == tuple(r for r in everything if r.topic in some)  # a topic read alone: the same
+        assert {r.topic for r in picked} >= {flat, topics.VEHICLE_IN}
+        # A flat topic's columns, straight from its ROS 1 bytes, are its records' values.
+        rows = [r for r in everything if r.topic == flat]
+        columns = LogFile(path).columns(flat)
+        assert columns.t_ns.tolist() == [r.log_time_ns for r in rows] and len(rows) > 1000
+        assert set(columns.values) == set(rows[0].decoded)
+        for name, column in columns.values.items():
+            assert_column(column, [r.decoded[name] for r in rows])
+
+
+def test_frames_decoded_on_read_are_what_pymavlink_decodes(logs):
+    pymav = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    for path in logs.values():
+        records = read_log(path).records
+        decoded_topics: dict[str, list] = {}
+        frames = [i for i, r in enumerate(records) if r.message_encoding == "mavlink2"]
+        assert len(frames) > 1000
+        for i in frames:
+            frame, made = records[i], records[i + 1]  # each frame's decoded record right after it
+            msg = pymav.decode(bytearray(frame.data))
+            assert (made.topic, made.log_time_ns) == (f"{frame.topic}/{msg.get_type()}", frame.log_time_ns)
+            assert made.message_encoding == "json" and made.decoded == nulls(msg.to_dict())
+            assert json.loads(made.data) == made.decoded
+            decoded_topics.setdefault(made.topic, []).append(made)
+        # Many frames at once as numpy columns, from the payload bytes: the same values.
+        log = LogFile(path)
+        for topic, made in decoded_topics.items():
+            columns = log.columns(topic)
+            assert columns.t_ns.tolist() == [r.log_time_ns for r in made]
+            assert set(columns.values) == set(made[0].decoded) - {"mavpackettype"}
+            for name, column in columns.values.items():
+                assert_column(column, [r.decoded[name] for r in made])
+        assert {"/mavlink/vehicle/in/GLOBAL_POSITION_INT", "/mavlink/vehicle/out/ATTITUDE"} & set(
+            decoded_topics
+        )
+
+
+def test_export_writes_every_frame_decoded_for_foxglove(logs, tmp_path):
+    out = tmp_path / "export" / "decoded.mcap"
+    run = ppf("replay", str(logs["autopilot"]), "--export", str(out))
+    assert run.returncode == 0, run.stderr
+    said = re.match(rf"^{re.escape(str(out))}: (\d+) records, (\d+) frames decoded$", run.stdout.strip())
+    assert said, run.stdout
+    with open(out, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        assert {m.name: m.metadata for m in reader.iter_metadata()}["ppf"]["mavlink_decoded"] == "in file"
+        got = list(reader.iter_messages(log_time_order=False))
+    frames = [i for i, (_, c, _) in enumerate(got) if c.message_encoding == "mavlink2"]
+    assert len(got) == int(said[1]) + int(said[2]) and len(frames) == int(said[2]) > 1000
+    for i in frames:  # each frame, then its decoded record on a schemaless json channel
+        _, channel, message = got[i]
+        schema, decoded, record = got[i + 1]
+        assert decoded.topic.startswith(channel.topic + "/") and decoded.message_encoding == "json"
+        assert schema is None and record.log_time == message.log_time
+        assert json.loads(record.data)["mavpackettype"] == decoded.topic.rsplit("/", 1)[1]
+    for _, channel, message in got:
+        if channel.message_encoding == "json":
+            json.loads(message.data)  # Foxglove's json channels: valid JSON, every one
+    # Read back, the export is the log as the reader gives it: the decoded records now stored.
+    assert read_log(out).records == read_log(logs["autopilot"]).records
+
+
+def test_a_real_log_cut_anywhere_recovers_what_came_before(logs, tmp_path):
+    whole = read_log(logs["sitl"]).records
+    truth = LogFile(logs["sitl"]).columns(topics.SITL_TRUTH, ("t_s", "x_N_m"))
+    data = logs["sitl"].read_bytes()
+    cut = tmp_path / "killed.mcap"
+    for size in (int(len(data) * 0.2), int(len(data) * 0.7), len(data) - 40):  # the last: inside the footer
+        cut.write_bytes(data[:size])
+        part = read_log(cut)
+        assert not part.complete and part.stop_reason
+        assert 0 < len(part.records) <= len(whole) and part.records == whole[: len(part.records)]
+        columns = LogFile(cut).columns(topics.SITL_TRUTH, ("t_s", "x_N_m"))
+        n = len(columns)
+        assert n > 0 and columns.t_ns.tolist() == truth.t_ns[:n].tolist()
+        np.testing.assert_array_equal(columns["x_N_m"], truth["x_N_m"][:n])
+    assert len(part.records) == len(whole)  # cut inside the footer: every record is there

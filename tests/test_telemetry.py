@@ -20,7 +20,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 
 from ppf.protocol.dialect import mavlink
-from ppf.telemetry.log import _CHUNK_SIZE_BYTES, TelemetryLog, mavlink_frames, read_log
+from ppf.telemetry.log import _CHUNK_SIZE_BYTES, LogFile, TelemetryLog, mavlink_frames, read_log
 
 ROOT = Path(__file__).resolve().parents[1]
 NS = 1_000_000_000
@@ -370,6 +370,43 @@ def test_messages_of_unknown_ids_share_one_topic(tmp_path):
     records = [r for r in read_log(path).records if r.topic == "/mavlink/gcs/in/UNKNOWN"]
     assert [r.decoded["mavpackettype"] for r in records] == [f"UNKNOWN_{i}" for i in range(60000, 60300)]
     assert read_log(path, ["/mavlink/gcs/in/UNKNOWN"]).records == tuple(records)
+
+
+def test_a_record_that_does_not_fit_its_topics_layout_is_kept_as_json(tmp_path):
+    """A flat topic's layout is its first record's; a later record that does not fit goes as JSON
+    on ``{topic}/json`` and reads back, in order, under the topic's name. None in a number field
+    fits (NaN, read back as None), an int in a float64 field is a float."""
+    path = tmp_path / "misfits.mcap"
+    rows = [
+        {"x": 1.5, "n": 2, "on": True, "mode": "auto"},
+        {"x": None, "n": 3, "on": False, "mode": "hold"},  # fits: None is NaN
+        {"x": 7, "n": 4, "on": True, "mode": "rtl"},  # fits: the int is written as a float
+        {"x": "fast", "n": 5, "on": True, "mode": "auto"},  # a string where a number was
+        {"x": 1.0, "n": 2.5, "on": True, "mode": "auto"},  # a float in the int64 field
+        {"x": 1.0, "n": 6, "on": 1, "mode": "auto"},  # a number in the bool field
+        {"x": 1.0, "n": 7, "on": True},  # a key missing
+        {"x": 1.0, "n": 8, "on": True, "mode": "auto", "extra": 1},  # a key more
+        {"x": 2.0, "n": 2**70, "on": True, "mode": "auto"},  # beyond int64
+        {"x": 3.0, "n": 9, "on": False, "mode": "idle"},
+    ]
+    with TelemetryLog(path, source="misfits") as log:
+        for i, row in enumerate(rows):
+            log.json("/ctl", i, row)
+        log.json("/nested", 0, {"a": [1, 2]})  # not flat from its first record: a JSON topic
+    with open(path, "rb") as f:
+        channels = {c.topic: c for _, c, _ in make_reader(f).iter_messages()}
+    assert channels["/ctl"].message_encoding == "ros1" and channels["/nested"].message_encoding == "json"
+    assert channels["/ctl/json"].message_encoding == "json"
+    assert channels["/ctl/json"].metadata == {"ppf.record_of": "/ctl"}
+    records = read_log(path, ["/ctl"]).records
+    assert [r.log_time_ns for r in records] == list(range(len(rows)))
+    assert [r.message_encoding for r in records] == ["ros1"] * 3 + ["json"] * 6 + ["ros1"]
+    expected = [dict(row) for row in rows]
+    expected[1]["x"], expected[2]["x"] = None, 7.0
+    assert [r.decoded for r in records] == expected
+    assert isinstance(records[2].decoded["x"], float)
+    columns = LogFile(path).columns("/ctl")  # a topic with misfits: from its decoded records
+    assert columns.t_ns.tolist() == list(range(len(rows))) and columns["mode"][-1] == "idle"
 
 
 def test_close_is_idempotent_and_writing_after_close_is_refused(tmp_path):
