@@ -21,6 +21,10 @@ def run_bench(args: argparse.Namespace) -> int:
     latency = {k.removeprefix("autopilot_"): full.pop(k) for k in list(full) if k.startswith("autopilot_")}
     results["fullstack"], results["autopilot"] = full, latency
     results["gcs"] = gcs.run(quick=args.quick)
+
+    from ppf.benchmarks import replay  # issue 14: writing, opening and plotting logs
+
+    results["replay"] = replay.run(quick=args.quick)
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
