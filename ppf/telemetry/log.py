@@ -33,9 +33,11 @@ back as None). Bytes (a char field handed to pymavlink as bytes) become text the
 own ``to_dict`` does it.
 
 Cost. A frame is one Message record appended to the open chunk (no decoding, no JSON); a flat
-record one ``struct.pack``. ``python -m ppf.benchmarks.replay`` measures it per lockstep tick
-beside the writer this replaced (frames decoded and JSON-encoded in flight through python-mcap's
-``Writer``).
+record one ``struct.pack``. On the 400 s circle that is about 14 µs of logging a lockstep tick
+in each process, where the writer this replaced (every frame also decoded with ``to_dict()`` and
+JSON-encoded in flight, every record JSON, python-mcap's ``Writer``) took 160–180 µs, about a
+third of the tick; the log is half the size. ``python -m ppf.benchmarks.replay`` measures both
+on the same records.
 
 Crash safety. The writer holds the open chunk in memory and writes it only when it outgrows
 ``_CHUNK_SIZE_BYTES`` or on a flush, and the summary and footer come only from
@@ -44,9 +46,9 @@ once ``flush_interval_s`` has passed since the last flush, closes the chunk and 
 A process killed with SIGKILL loses only what it wrote since its last flush: the kernel keeps
 what was flushed, no fsync needed (an OS crash or power cut is not covered). With records
 arriving every ``p`` seconds that is at most the last ``flush_interval_s + p`` of wall time.
-Measured (a real process writing every 5 ms, SIGKILLed after 2–2.7 s, 20 runs, default 0.5 s):
-the newest recovered record was 0.02–0.50 s older than the kill, median 0.20 s, and every record
-before it was recovered. The check runs only when a record is written, so a writer that falls
+Measured (a real process writing every 5 ms, SIGKILLed at a random 2–2.7 s, 20 runs, default
+0.5 s): the newest recovered record was 0.01–0.47 s older than the kill, median 0.12 s, and every
+record before it was recovered. The check runs only when a record is written, so a writer that falls
 silent keeps its tail in memory until the next record, :meth:`TelemetryLog.flush` or
 :meth:`TelemetryLog.close`.
 
