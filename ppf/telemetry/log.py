@@ -35,7 +35,7 @@ own ``to_dict`` does it.
 Cost. A frame is one Message record appended to the open chunk (no decoding, no JSON); a flat
 record one ``struct.pack``. On the 400 s circle that is about 14 µs of logging a lockstep tick
 in each process, where the writer this replaced (every frame also decoded with ``to_dict()`` and
-JSON-encoded in flight, every record JSON, python-mcap's ``Writer``) took 160–180 µs, about a
+JSON-encoded in flight, every record JSON, python-mcap's ``Writer``) took 150–180 µs, about a
 third of the tick; the log is half the size. ``python -m ppf.benchmarks.replay`` measures both
 on the same records.
 
