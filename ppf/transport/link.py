@@ -31,6 +31,7 @@ from collections.abc import Iterable
 
 from pymavlink import mavutil
 
+from .fastframe import FastFrames
 from .signing import SigningMAVLink, timestamp_now
 
 _MIN_FRAME = 8  # pymavlink's initial expected length: a MAVLink 1 header + CRC
@@ -122,6 +123,7 @@ class Link:
         self.conn.WIRE_PROTOCOL_VERSION = "2.0"
         self.url = url
         self.mav = self.conn.mav
+        self.fast = FastFrames(self.mav)  # the tick's messages without pymavlink's generic path
         port = getattr(self.conn, "port", None)
         if hasattr(port, "reset_input_buffer"):  # a serial port keeps bytes from before we opened it
             port.reset_input_buffer()
@@ -136,9 +138,9 @@ class Link:
     def pack(self, msgs: Iterable) -> list[bytes]:
         """Frames for ``msgs`` with this link's ids and consecutive sequence numbers."""
         frames = []
-        mav = self.mav
+        mav, pack = self.mav, self.fast.pack
         for m in msgs:
-            frames.append(m.pack(mav))
+            frames.append(pack(m))
             mav.seq = (mav.seq + 1) % 256
             mav.total_packets_sent += 1
         return frames
@@ -210,7 +212,7 @@ class Link:
     def _receive_datagrams(self, budget: int) -> list:
         """UDP: parse each whole datagram on its own (a lockstep bundle is one). A sender becomes
         one of pymavlink's peers (whom its writes reach) only once it has sent a usable frame."""
-        conn, mav, out = self.conn, self.mav, []
+        conn, out = self.conn, []
         while budget > 0:
             try:
                 data, addr = conn.port.recvfrom(65535)
@@ -219,10 +221,24 @@ class Link:
             except ConnectionRefusedError:  # an ICMP error from an earlier send: the peer is not there yet
                 continue
             foreign = self.peer is not None and addr != self.peer  # read, tagged, never answered
+            budget = self._datagram(data, addr, budget, out, foreign)
+        return out
+
+    def _datagram(self, data: bytes, addr, budget: int, out: list, foreign: bool = False) -> int:
+        """One datagram's frames into ``out`` (at most ``budget``); returns the budget left.
+        The tick's messages take the fast path (:mod:`.fastframe`) while they come exactly as
+        expected; pymavlink parses the rest, so every refusal is its, with its reason."""
+        mav = self.mav
+        taken = len(out)
+        fast = self.fast.parse(data, budget, out) if self.fast is not None else 0
+        for msg in out[taken:]:
+            msg.link_source = addr  # fast-path messages are always usable frames (see _take)
+        budget -= len(out) - taken
+        if fast < len(data) and budget > 0:
+            mav.total_bytes_received += fast
             mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, _MIN_FRAME
-            taken = len(out)
             try:
-                msg = mav.parse_char(data)
+                msg = mav.parse_char(data[fast:] if fast else data)
                 while msg is not None:
                     budget -= 1
                     self._take(msg, addr, out)
@@ -232,14 +248,17 @@ class Link:
             except Exception as exc:  # whatever pymavlink raises on a hostile datagram
                 self.last_error = str(exc)
                 self._reject(data, f"{type(exc).__name__}: {exc}")
-                budget -= 1
-                continue
+                return budget - 1
             if mav.buf_len() > 0:  # a frame never spans datagrams: a leftover is torn or unread
                 why = "over the frame budget" if budget <= 0 else "a torn frame at the end of a datagram"
                 self._reject(mav.buf[mav.buf_index :], why)
-            if len(out) > taken and not foreign:
-                self._heard_from(addr)
-        return out
+        else:
+            mav.total_bytes_received += len(data)
+            if fast < len(data):  # the budget ran out within the fast frames
+                self._reject(data[fast:], "over the frame budget")
+        if len(out) > taken and not foreign:
+            self._heard_from(addr)
+        return budget
 
     def _take(self, msg, addr, out: list) -> None:
         """One parsed frame: a message for the caller, or a refusal. On a signed link a message of
