@@ -254,6 +254,7 @@ class Loop:
             self.nmea = NmeaReader(None, NmeaFix())
             autopilot.state.position_from_mavlink = False
         self.last_logged_step = -1
+        self.vehicle_batch: list = []  # (t_ns, frame in, reply, reply frames) to log after the batch
         self.latency_ms = float("nan")  # vehicle datagram read → actuator command sent, last step
         self.stopping = False
         self.next_home_request_s = 0.0
@@ -291,15 +292,28 @@ class Loop:
             for raw, msg in zip(frames, msgs, strict=True):
                 self.log.frame(link_name, "out", t, raw, msg)
 
-    def _log_in(self, link_name: str, msg) -> None:
+    def _log_in(self, link_name: str, msg, t_ns: int | None = None) -> None:
         """Log a received frame (any bytes: a MAVLink 1 frame goes on the raw topic); a fault
         in the log is counted and said, and the frame is still handled."""
         if self.log is None:
             return
         try:
-            self.log.frame(link_name, "in", self.t_ns(), msg.get_msgbuf(), msg)
+            self.log.frame(link_name, "in", self.t_ns() if t_ns is None else t_ns, msg.get_msgbuf(), msg)
         except Exception as exc:
             self._fault("logging", f"{link_name} {msg.get_type()}: {exc}")
+
+    def _log_vehicle_batch(self) -> None:
+        """The vehicle frames of one batch, in and out, logged once the batch is answered: each
+        stamped and ordered as if logged at once, but the command went out first."""
+        batch, self.vehicle_batch = self.vehicle_batch, []
+        for t_ns, msg, reply, frames in batch:
+            if frames:
+                try:
+                    for raw, out in zip(frames, reply, strict=True):
+                        self.log.frame(topics.VEHICLE_LINK, "out", t_ns, raw, out)
+                except Exception as exc:
+                    self._fault("logging", f"{topics.VEHICLE_LINK} {out.get_type()}: {exc}")
+            self._log_in(topics.VEHICLE_LINK, msg, t_ns)
 
     def _rejects(self, link_name: str) -> None:
         """Bytes a link could not use: logged as they came, counted and said per kind."""
@@ -313,13 +327,15 @@ class Loop:
                 self.ap.gcs.say(WARNING, line)
 
     def _vehicle_frame(self, msg, now: float, t_rx: float) -> None:
+        reply, frames = None, None
         try:
             reply = self.ap.on_vehicle(msg, now)
-            if reply:  # answer first, log after: the log is not in the control path
-                self.send(topics.VEHICLE_LINK, reply)
+            if reply:  # answer first, log after the batch: the log is not in the control path
+                frames = self.links.vehicle.send(reply)
                 self.latency_ms = 1000.0 * (time.perf_counter() - t_rx)
         finally:  # a frame whose handling failed is the one most worth having in the log
-            self._log_in(topics.VEHICLE_LINK, msg)
+            if self.log is not None:
+                self.vehicle_batch.append((self.t_ns(), msg, reply, frames))
 
     def _gcs_frame(self, msg, now: float) -> None:
         self._log_in(topics.GCS_LINK, msg)  # first: a replay reads a request before its answer
@@ -371,7 +387,12 @@ class Loop:
         t_rx, now = time.perf_counter(), time.monotonic()
         link = self.links.vehicle
         for msg in link.receive():
-            self._guarded(f"handling vehicle {msg.get_type()}", self._vehicle_frame, msg, now, t_rx)
+            try:  # _guarded, without building its text for every frame
+                self._vehicle_frame(msg, now, t_rx)
+            except Exception as exc:
+                self._fault(f"handling vehicle {msg.get_type()}", f"{type(exc).__name__}: {exc}")
+        if self.vehicle_batch:
+            self._guarded("logging", self._log_vehicle_batch)
         if self.ap.vehicle.peer_source != link.peer:  # locked onto (or back from) its flight controller
             link.lock_peer(self.ap.vehicle.peer_source)
         self._guarded("logging", self._rejects, "vehicle")

@@ -265,6 +265,9 @@ class Loop:
         # we send to; otherwise the first to command an actuator.
         self.autopilot: tuple | None = None
         self.autopilot_heard_s = -math.inf  # wall time of its latest frame
+        # Log records made while a tick is answered, written after the next bundle went out
+        # (the log is not in the control path): (method, args, what for a fault).
+        self.pending: list[tuple[str, tuple, str]] = []
 
     def request_stop(self, signum=None, frame=None) -> None:
         self.stopping = True
@@ -272,12 +275,34 @@ class Loop:
     def t_ns(self) -> int:
         return round(self.vehicle.t_s * 1e9)
 
-    def send(self, msgs: list) -> None:
+    def send(self, msgs: list, truth: bool = False) -> None:
+        """Send ``msgs`` in one write, then log what is pending, the truth (``truth``: a
+        tick's bundle) and the frames sent, in that order."""
         frames = self.link.send(msgs)
         if self.log is not None:
+            self.flush_log()
+            if truth:
+                self.log_truth()
             t = self.t_ns()
             for raw, msg in zip(frames, msgs, strict=True):
                 self.log.frame(topics.VEHICLE_LINK, "out", t, raw, msg)
+
+    def _log_later(self, method: str, what: str, *args) -> None:
+        if self.log is not None:
+            self.pending.append((method, args, what))
+
+    def flush_log(self) -> None:
+        """Write the pending records, in the order they were made, with their stamps; one the
+        log cannot write is said (a fault may add records: they are written too)."""
+        pending, i = self.pending, 0
+        while i < len(pending):
+            method, args, what = pending[i]
+            i += 1
+            try:
+                getattr(self.log, method)(*args)
+            except Exception as exc:  # a log that cannot write: said, the simulation goes on
+                self._drop("fault logging", f"{what} not logged: {exc}")
+        pending.clear()
 
     def receive(self) -> None:
         for msg in self.link.receive():
@@ -286,11 +311,7 @@ class Loop:
             except Exception as exc:
                 self._drop(f"fault {msg.get_type()}", f"{msg.get_type()}: {type(exc).__name__}: {exc}")
         for data, reason in self.link.pop_rejects():
-            try:
-                if self.log is not None:
-                    self.log.raw(topics.VEHICLE_LINK, "in", self.t_ns(), data, reason)
-            except Exception as exc:  # a log that cannot write: said, the simulation goes on
-                self._drop("fault logging", f"raw bytes not logged: {exc}")
+            self._log_later("raw", "raw bytes", topics.VEHICLE_LINK, "in", self.t_ns(), data, reason)
             self._drop(reject_kind(reason), reason)
         self.report()
 
@@ -327,11 +348,9 @@ class Loop:
         return True
 
     def _handle(self, msg) -> None:
-        if self.log is not None:
-            try:  # a frame the log cannot write is still handled
-                self.log.frame(topics.VEHICLE_LINK, "in", self.t_ns(), msg.get_msgbuf(), msg)
-            except Exception as exc:
-                self._drop("fault logging", f"{msg.get_type()} not logged: {exc}")
+        # Logged after the next bundle went out; a frame the log cannot write is still handled.
+        t, raw = self.t_ns(), msg.get_msgbuf()
+        self._log_later("frame", msg.get_type(), topics.VEHICLE_LINK, "in", t, raw, msg)
         if not self._from_autopilot(msg):
             return
         reason = inbound.check(msg)
@@ -354,16 +373,14 @@ class Loop:
         HIL_ACTUATOR_CONTROLS, ground, ...) at most once a second, with how many there were."""
         now = time.monotonic()
         for text in self.vehicle.warnings:
-            if self.log is not None:  # the log keeps every one
-                self.log.json(topics.SITL_EVENTS, self.t_ns(), {"text": text})
+            self._log_later("json", "event", topics.SITL_EVENTS, self.t_ns(), {"text": text})  # every one
             n = self.said.count(("sitl", re.split(r"[\s:]", text, maxsplit=1)[0][:32]), now)
             if n is not None:
                 print(f"ppf sitl: {text}" + (f" ({n} like it so far)" if n > 1 else ""), file=sys.stderr)
         self.vehicle.warnings.clear()
 
     def _say(self, text: str) -> None:
-        if self.log is not None:
-            self.log.json(topics.SITL_EVENTS, self.t_ns(), {"text": text})
+        self._log_later("json", "event", topics.SITL_EVENTS, self.t_ns(), {"text": text})
         print(f"ppf sitl: {text}", file=sys.stderr)
 
     def send_nmea(self) -> None:
@@ -404,11 +421,15 @@ class Loop:
         return self.stopping or v.ground_contact or v.t_s >= self.options.duration_s - 1e-9
 
     def run(self) -> None:
-        if self.options.realtime:
-            self.run_realtime()
-        else:
-            self.run_lockstep()
-        self.report()
+        try:
+            if self.options.realtime:
+                self.run_realtime()
+            else:
+                self.run_lockstep()
+            self.report()
+        finally:
+            if self.log is not None:
+                self.flush_log()
 
     def run_lockstep(self) -> None:
         v, speedup = self.vehicle, self.options.speedup
@@ -416,9 +437,8 @@ class Loop:
         while not self.done():
             bundle = v.bundle()
             self.send_nmea()
-            self.log_truth()
             self.answered = False
-            self.send(bundle)
+            self.send(bundle, truth=True)  # the log after the bundle: the autopilot works meanwhile
             resend_at = time.monotonic() + RESEND_S
             while not self.answered and not self.stopping:
                 self.wait(resend_at - time.monotonic(), until_answered=True)
