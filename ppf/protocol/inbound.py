@@ -34,7 +34,7 @@ REPORT_PERIOD_S = 1.0
 
 
 def _finite(*values: float) -> bool:
-    return all(math.isfinite(v) for v in values)
+    return all(map(math.isfinite, values))  # map, not a generator: this runs on every tick's ATTITUDE
 
 
 def _attitude(m) -> str | None:
