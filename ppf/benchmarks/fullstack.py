@@ -1,9 +1,14 @@
 """Full-stack speed: ``ppf fly``'s 400 s circle (two processes, lockstep over UDP, both logging),
-the processes' start-up, and the autopilot's latency in real-time mode.
+the same without logs, the processes' start-up, and the autopilot's latency in real-time mode.
 
-Targets: circle real-time factor ≥ 100 (wall from upload to the end), start-up (command
-to first heartbeat) ≤ 2 s, latency p99 (vehicle datagram read → actuator command sent,
-measured inside the autopilot and logged per step) ≤ 2 ms.
+Targets: circle real-time factor ≥ 100 with logging on (wall from upload to the end), start-up
+(command to first heartbeat) ≤ 2 s, latency p99 (vehicle datagram read → actuator command sent,
+measured inside the autopilot and logged per step, in real-time mode) ≤ 1 ms.
+
+What a tick costs beyond the wire: ``tick_work_us`` is the wall per 50 Hz tick of the logged
+circle less the loopback UDP round trip measured in the same run (the floor two processes
+taking turns cannot go under), ``tick_work_nolog_us`` the same without logs;
+``python -m ppf.benchmarks.tick_budget`` splits a tick into its parts (docs/performance.md).
 
 Signing (issue 12): the same circle with every link signed (``ppf fly --signing``), and what
 signing costs one lockstep tick in-process: the SITL's bundle packed and parsed, the actuator
@@ -87,11 +92,34 @@ def signing_us_per_tick(ticks: int = 2000) -> tuple[float, float]:
     return results[0], results[1]
 
 
+def circle_without_logs(duration_s: float, out: Path) -> float:
+    """Wall seconds from the upload to the end of ``ppf fly``'s circle with neither process
+    logging (``ppf sitl`` without ``--log``, ``ppf autopilot --no-log``)."""
+    from ppf.missions.formats import load_mission
+    from ppf.protocol.modes import Mode
+    from ppf.stack.launcher import Stack, StackSpec
+
+    items, _ = load_mission(example_path("circle"))
+    sitl = ["--duration", repr(duration_s), "--speedup", "0", "--wind", "1,2,0@200"]
+    spec = StackSpec(out, sitl, ["--controller", "smc", "--lockstep", "--wait-for-auto"], logs=False)
+    with Stack(spec) as stack, stack.start_all().client() as gcs:
+        gcs.connect()
+        t0 = time.monotonic()
+        gcs.upload(items)
+        gcs.set_mode(Mode.AUTO)
+        sitl_proc = stack.procs["sitl"]
+        deadline = t0 + 60.0 + duration_s
+        while sitl_proc.poll() is None and time.monotonic() < deadline:
+            gcs.pump(0.05)
+        return time.monotonic() - t0
+
+
 def run(quick: bool = False) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         duration = 40.0 if quick else 400.0
         lockstep = fly(FlyOptions(example_path("circle"), duration_s=duration, wind=["1,2,0@200"],
                                   out=Path(tmp) / "lockstep", quiet=True))  # fmt: skip
+        nolog_s = circle_without_logs(duration, Path(tmp) / "nolog")
         signed_s = 10.0 if quick else duration
         signed = fly(FlyOptions(example_path("circle"), duration_s=signed_s, wind=["1,2,0@200"],
                                 out=Path(tmp) / "signed", quiet=True, signing=True))  # fmt: skip
@@ -104,8 +132,13 @@ def run(quick: bool = False) -> dict:
         latency = np.array([x for x in latency if x is not None])
     rtt_us = udp_round_trip_us(500 if quick else 3000)
     unsigned_us, signed_us = signing_us_per_tick(200 if quick else 2000)
+    ticks = duration * 50.0  # 50 Hz
     return {
         "circle_realtime_factor": duration / lockstep.wall_s,
+        "circle_nolog_realtime_factor": duration / nolog_s,
+        # Wall per tick less the round trip: what the two processes' work adds to the wire.
+        "tick_work_us": 1e6 * lockstep.wall_s / ticks - rtt_us,
+        "tick_work_nolog_us": 1e6 * nolog_s / ticks - rtt_us,
         "circle_signed_realtime_factor": signed_s / signed.wall_s,
         "tick_link_unsigned_us": unsigned_us,  # the anchor for the next
         "tick_link_signed_us": signed_us,

@@ -60,6 +60,7 @@ class StackSpec:
     state_dir: Path | None = None
     signing_key: Path | None = None  # the GCS link's key file (ppf signing-key); the vehicle link
     # then gets a fresh key of its own (vehicle-signing.key in ``out``), the SITL's too
+    logs: bool = True  # False: neither process logs (ppf sitl without --log, ppf autopilot --no-log)
 
 
 class Stack:
@@ -117,9 +118,9 @@ class Stack:
         return str(self.spec.serial_baud or DEFAULT_BAUD)
 
     def sitl_command(self, log: Path | None = None, *extra: str) -> list[str]:
-        cmd = ppf_command(
-            "sitl", "--link", self.sitl_end, "--baud", self._baud(), "--log", str(log or self.sitl_log)
-        )
+        cmd = ppf_command("sitl", "--link", self.sitl_end, "--baud", self._baud())
+        if self.spec.logs:
+            cmd += ["--log", str(log or self.sitl_log)]
         if self.nmea is not None:
             cmd += ["--nmea", self.nmea.paths[0], "--nmea-baud", str(self.spec.nmea_baud)]
         if self.vehicle_key is not None:
@@ -130,8 +131,8 @@ class Stack:
         cmd = ppf_command(
             "autopilot", "--vehicle", self.autopilot_end, "--baud", self._baud(),
             "--gcs", f"udpout:127.0.0.1:{self.gcs_port}", "--state-dir", str(self.state_dir),
-            "--log", str(self.autopilot_log),
         )  # fmt: skip
+        cmd += ["--log", str(self.autopilot_log)] if self.spec.logs else ["--no-log"]
         if self.nmea is not None:
             cmd += ["--gps-nmea", self.nmea.paths[1], "--gps-nmea-baud", str(self.spec.nmea_baud)]
         if self.spec.signing_key is not None and self.vehicle_key is not None:
