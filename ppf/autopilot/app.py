@@ -149,6 +149,9 @@ def _open_nmea(port: str | None, baud: int):
     return s
 
 
+# The loop's chores (GCS streams, mission timers, requests, the parameter file) run at most this
+# often (a 10 ms stream, the shortest, keeps its period to 2 ms; the other timers are 0.1 s and more).
+CHORES_S = 0.002
 NMEA_WAIT_S = 0.75  # a GGA + RMC pair takes 0.3 s at 4800 baud; past this the fix is lost
 
 
@@ -343,9 +346,15 @@ class Loop:
 
     def run(self) -> None:
         order = {"vehicle": 0, "nmea": 1, "gcs": 2}  # the control path first
+        next_chores_s = -math.inf
         while not self.stopping:
-            self._guarded("chores", self._chores, time.monotonic())
-            ready = sorted(self.selector.select(timeout=0.02), key=lambda kv: order[kv[0].data])
+            now = time.monotonic()
+            if now >= next_chores_s:  # every few ms, not on every datagram: none is due sooner
+                next_chores_s = now + CHORES_S
+                self._guarded("chores", self._chores, now)
+            ready = self.selector.select(timeout=0.02)
+            if len(ready) > 1:
+                ready.sort(key=lambda kv: order[kv[0].data])
             for key, _ in ready:
                 if key.data == "nmea":
                     self._guarded("NMEA", self._read_nmea)
