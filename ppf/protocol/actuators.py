@@ -66,14 +66,21 @@ class OutputMap:
         return (pwm_us - self.pwm_min_us) / (self.pwm_max_us - self.pwm_min_us)
 
 
+def _fraction(v: float) -> float:
+    return min(1.0, max(0.0, v)) if math.isfinite(v) else 0.0
+
+
 def sanitize(left: float, right: float, throttle: float) -> Controls:
     """The three fractions, never NaN (a non-finite value becomes 0), never out of 0..1."""
-    return tuple(min(1.0, max(0.0, v)) if math.isfinite(v) else 0.0 for v in (left, right, throttle))  # type: ignore[return-value]
+    return (_fraction(left), _fraction(right), _fraction(throttle))
+
+
+_UNUSED = (0.0,) * 13
 
 
 def hil_controls(controls: Controls) -> list[float]:
     """The 16 HIL_ACTUATOR_CONTROLS values for ``controls`` (the rest 0)."""
-    return [*controls, *([0.0] * 13)]
+    return [*controls, *_UNUSED]
 
 
 def hil_wire(controls: Controls) -> Controls:

@@ -63,6 +63,7 @@ DEFAULT_INTERVALS_US = {
 MAX_INTERVAL_US = 60_000_000
 # Servos 1, 2, 3 are the left brake, the right brake and the throttle, at PWM 1000–2000 µs.
 OUTPUTS = actuators.OutputMap()
+_ALL_OUTPUTS = (actuators.LEFT, actuators.RIGHT, actuators.THROTTLE)
 
 SIM_PARAMS = {  # name: (default, min, max)
     "SIM_WIND_SPD": (0.0, 0.0, 30.0),
@@ -77,11 +78,12 @@ def command_from_controls(
     """The model's input (δa, δs, T_N) from the three outputs (left brake, right brake, throttle
     in 0..1), and the warnings about them: out of range is clamped. Raises ValueError for a
     non-finite output (the caller keeps its last good command)."""
-    left, right, throttle = (float(c) for c in controls[:3])
-    if not all(math.isfinite(v) for v in (left, right, throttle)):
+    left, right, throttle = float(controls[0]), float(controls[1]), float(controls[2])
+    isfinite = math.isfinite  # every tick: plain code, no generators
+    if not (isfinite(left) and isfinite(right) and isfinite(throttle)):
         raise ValueError(f"{source}: non-finite control ({left}, {right}, {throttle}) ignored")
     warnings = []
-    clamped = tuple(min(1.0, max(0.0, v)) for v in (left, right, throttle))
+    clamped = (min(1.0, max(0.0, left)), min(1.0, max(0.0, right)), min(1.0, max(0.0, throttle)))
     if clamped != (left, right, throttle):
         warnings.append(f"{source}: ({left:.3g}, {right:.3g}, {throttle:.3g}) outside 0..1, clamped")
     left, right, throttle = clamped
@@ -157,14 +159,15 @@ class SitlVehicle:
 
     # ---- outgoing ------------------------------------------------------------------------------
 
-    def _due(self, msg_id: int) -> bool:
+    def _due(self, msg_id: int, now: int | None = None) -> bool:
         if msg_id in self.requested:
             self.requested.discard(msg_id)
             return True
         interval = self.intervals_us.get(msg_id, -1)
         if interval < 0:
             return False
-        now = self.time_us
+        if now is None:
+            now = self.time_us
         if now >= self.next_due_us.get(msg_id, 0):
             self.next_due_us[msg_id] = now + interval
             return True
@@ -173,28 +176,33 @@ class SitlVehicle:
     def bundle(self) -> list:
         """The messages of the current tick, SYSTEM_TIME last (the lockstep end marker)."""
         self.outputs_set.clear()
-        t_s, t_ms, t_us = self.t_s, time_boot_ms(self.t_s), self.time_us
+        t_s = self.sim.t_s
+        t_ms, t_us = time_boot_ms(t_s), round(t_s * 1e6)  # self.time_us, once
         sample = self.sensors.sample(t_s, self.sim.x)
         pos, vel = sample.position_ned_m, sample.velocity_ned_m_s
+        due = self._due
         out = []
-        if self._due(mavlink.MAVLINK_MSG_ID_HEARTBEAT):
+        if due(mavlink.MAVLINK_MSG_ID_HEARTBEAT, t_us):
             out.append(self.heartbeat())
-        if self._due(mavlink.MAVLINK_MSG_ID_HOME_POSITION):
+        if due(mavlink.MAVLINK_MSG_ID_HOME_POSITION, t_us):
             out.append(self.home_position())
-        if self._due(mavlink.MAVLINK_MSG_ID_ATTITUDE):
+        if due(mavlink.MAVLINK_MSG_ID_ATTITUDE, t_us):
             fields = attitude_fields(t_ms, sample.attitude_rad, sample.rates_rad_s)
             out.append(mavlink.MAVLink_attitude_message(**fields))
-        fix = self.cfg.gps_fix and not any(start <= t_s < end for start, end in self.gps_outages)
-        if self._due(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT) and fix:
+        fix = self.cfg.gps_fix and not (self.gps_outages and self._in_outage(t_s))
+        if due(mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, t_us) and fix:
             fields = global_position_fields(t_ms, pos, vel, self.home)
             out.append(mavlink.MAVLink_global_position_int_message(**fields))
-        if self._due(mavlink.MAVLINK_MSG_ID_GPS_RAW_INT):
+        if due(mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, t_us):
             f = gps_raw_fields(t_us, pos, vel, self.home, fix, self.cfg.satellites)
             out.append(mavlink.MAVLink_gps_raw_int_message(**f))
-        if self._due(mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW):
+        if due(mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW, t_us):
             out.append(self.servo_output_raw())
         out.append(mavlink.MAVLink_system_time_message(0, t_ms))
         return out
+
+    def _in_outage(self, t_s: float) -> bool:
+        return any(start <= t_s < end for start, end in self.gps_outages)
 
     def heartbeat(self):
         return mavlink.MAVLink_heartbeat_message(
@@ -224,7 +232,10 @@ class SitlVehicle:
         return len(self.outputs_set) == 3
 
     def apply_hil_controls(self, msg) -> None:
-        self.apply(actuators.decode(msg, OUTPUTS))
+        """HIL_ACTUATOR_CONTROLS, every tick: what ``apply(actuators.decode(msg))`` does, without
+        building the setting (controls[0..2] set and command all three outputs)."""
+        c = msg.controls
+        self._set((float(c[0]), float(c[1]), float(c[2])), _ALL_OUTPUTS, "HIL_ACTUATOR_CONTROLS")
 
     def apply(self, setting: actuators.ActuatorSetting) -> bool:
         """Set the outputs a message commands; NaN → the message is ignored, out of range →
@@ -232,14 +243,19 @@ class SitlVehicle:
         controls = list(self.controls)
         for index, value in setting.values.items():
             controls[index] = value
+        return self._set(controls, setting.commanded, setting.source)
+
+    def _set(self, controls, commanded: tuple[int, ...], source: str) -> bool:
         try:
-            self.command, warnings = command_from_controls(controls, self.params.thrust_max, setting.source)
+            self.command, warnings = command_from_controls(controls, self.params.thrust_max, source)
         except ValueError as exc:
             self.warnings.append(str(exc))
             return False
-        self.controls = tuple(min(1.0, max(0.0, float(c))) for c in controls)
-        self.warnings += warnings
-        self.outputs_set.update(setting.commanded)
+        left, right, throttle = float(controls[0]), float(controls[1]), float(controls[2])
+        self.controls = (min(1.0, max(0.0, left)), min(1.0, max(0.0, right)), min(1.0, max(0.0, throttle)))
+        if warnings:
+            self.warnings += warnings
+        self.outputs_set.update(commanded)
         return True
 
     def handle(self, msg) -> list:
