@@ -91,6 +91,9 @@ def test_bench_json_keys():
     assert e["circle_wall_s"] > 0 and e["monte_carlo_4_wall_s"] > 0
     g = json.loads(out.stdout)["gcs"]
     assert g["cpu_percent_50hz"] > 0 and g["telemetry_messages_per_s"] > 400
+    f = json.loads(out.stdout)["fullstack"]
+    assert f["circle_realtime_factor"] > 0 and f["circle_nolog_realtime_factor"] > 0
+    assert {"tick_work_us", "tick_work_nolog_us", "udp_round_trip_us"} <= set(f)
 
 
 def test_a_second_autopilot_on_a_taken_port_says_so_and_leaves_the_first_alone(tmp_path):

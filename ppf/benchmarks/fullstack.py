@@ -119,7 +119,8 @@ def run(quick: bool = False) -> dict:
         duration = 40.0 if quick else 400.0
         lockstep = fly(FlyOptions(example_path("circle"), duration_s=duration, wind=["1,2,0@200"],
                                   out=Path(tmp) / "lockstep", quiet=True))  # fmt: skip
-        nolog_s = circle_without_logs(duration, Path(tmp) / "nolog")
+        nolog_duration = 10.0 if quick else duration
+        nolog_s = circle_without_logs(nolog_duration, Path(tmp) / "nolog")
         signed_s = 10.0 if quick else duration
         signed = fly(FlyOptions(example_path("circle"), duration_s=signed_s, wind=["1,2,0@200"],
                                 out=Path(tmp) / "signed", quiet=True, signing=True))  # fmt: skip
@@ -135,10 +136,10 @@ def run(quick: bool = False) -> dict:
     ticks = duration * 50.0  # 50 Hz
     return {
         "circle_realtime_factor": duration / lockstep.wall_s,
-        "circle_nolog_realtime_factor": duration / nolog_s,
+        "circle_nolog_realtime_factor": nolog_duration / nolog_s,
         # Wall per tick less the round trip: what the two processes' work adds to the wire.
         "tick_work_us": 1e6 * lockstep.wall_s / ticks - rtt_us,
-        "tick_work_nolog_us": 1e6 * nolog_s / ticks - rtt_us,
+        "tick_work_nolog_us": 1e6 * nolog_s / (nolog_duration * 50.0) - rtt_us,
         "circle_signed_realtime_factor": signed_s / signed.wall_s,
         "tick_link_unsigned_us": unsigned_us,  # the anchor for the next
         "tick_link_signed_us": signed_us,
