@@ -73,7 +73,6 @@ def _spec(cls) -> _Spec:
         get = attrgetter(*names)
         wire = get if len(names) > 1 else (lambda m: (get(m),))
     else:
-
         fields = tuple(zip(names, arrays, strict=True))
 
         def wire(m, fields=fields):
