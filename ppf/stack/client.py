@@ -52,6 +52,10 @@ def _heartbeat(msg) -> bool:
     return msg.get_srcSystem() == SYSID and msg.get_type() == "HEARTBEAT"
 
 
+def _position(msg) -> bool:
+    return msg.get_srcSystem() == SYSID and msg.get_type() == "GLOBAL_POSITION_INT"
+
+
 class MissionRefused(Exception):
     """A mission upload that failed (refused by the vehicle, or the vehicle went silent)."""
 
@@ -73,6 +77,7 @@ class GcsClient:
         self.alive = alive  # raises if a process of the stack has died
         self.texts: list[str] = []  # every STATUSTEXT the vehicle sent, joined
         self.sim_time_ms = -1  # the vehicle's clock in its latest SYSTEM_TIME
+        self.position_seen = False  # the vehicle has reported a position (GLOBAL_POSITION_INT)
         self.speaking = True  # False: listen only (a GCS that has gone silent, for failsafe tests)
         self._pending: list = []  # received, not yet looked at by a wait
         self._texts_seen = 0
@@ -95,6 +100,8 @@ class GcsClient:
             out += self.session.handle(msg, now)
             if msg.get_type() == "SYSTEM_TIME" and msg.get_srcSystem() == SYSID:
                 self.sim_time_ms = msg.time_boot_ms  # the latest (a rebooted vehicle starts again at 0)
+            elif not self.position_seen and _position(msg):
+                self.position_seen = True
         out += self.session.poll(now)
         if out and self.speaking:
             self.link.send(out)
@@ -220,8 +227,10 @@ class GcsClient:
             if time.monotonic() >= deadline:
                 raise Timeout(f"{enum_name('MAV_CMD', command)}: still rejected after {timeout_s:g} s")
             # Not yet (no home or position, say): ask again at the vehicle's next heartbeat, as a
-            # pilot would press again (each refusal is a STATUSTEXT: once a second is plenty).
-            self.wait_for(_heartbeat, max(0.0, deadline - time.monotonic()), "the vehicle's heartbeat")
+            # pilot would press again (each refusal is a STATUSTEXT: once a second is plenty), or
+            # at once when the first position comes, which is what a vehicle just started lacks.
+            again = _heartbeat if self.position_seen else (lambda m: _heartbeat(m) or _position(m))
+            self.wait_for(again, max(0.0, deadline - time.monotonic()), "the vehicle's heartbeat")
 
     def set_param(self, name: str, value: float, timeout_s: float = 10.0) -> float:
         """PARAM_SET; the value the vehicle then has (its answer, accepted or not)."""
