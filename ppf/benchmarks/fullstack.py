@@ -104,6 +104,7 @@ def circle_without_logs(duration_s: float, out: Path) -> float:
     spec = StackSpec(out, sitl, ["--controller", "smc", "--lockstep", "--wait-for-auto"], logs=False)
     with Stack(spec) as stack, stack.start_all().client() as gcs:
         gcs.connect()
+        gcs.until(lambda: gcs.position_seen, 60.0, "the vehicle's first position")  # as ppf fly
         t0 = time.monotonic()
         gcs.upload(items)
         gcs.set_mode(Mode.AUTO)

@@ -59,7 +59,7 @@ class FlightResult:
     controller: str
     metrics: dict
     logs: list[str]
-    wall_s: float  # from the mission upload to the end of the flight
+    wall_s: float  # from the mission upload (once the vehicle has a position) to the end of the flight
     startup_s: float  # from starting the processes to the autopilot's first heartbeat
     plots: list[str] = field(default_factory=list)
 
@@ -174,6 +174,9 @@ def fly(o: FlyOptions) -> FlightResult:
         with Stack(spec) as stack, stack.start_all().client() as gcs:
             gcs.connect()
             startup_s = time.monotonic() - t_start
+            # The flight is timed from a vehicle that is there: the SITL (which starts after
+            # the autopilot) has sent its first position.
+            gcs.until(lambda: gcs.position_seen, 60.0, "the vehicle's first position")
             t_upload = time.monotonic()
             gcs.upload(items)
             gcs.set_mode(
