@@ -18,6 +18,7 @@ their file at most once a second. With ``--signing-key`` the GCS link (and with
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import os
 import selectors
@@ -224,6 +225,10 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, loop.request_stop)  # leave the loop between messages, never mid-write
     signed = " (signed)" if gcs_key is not None else ""
     print(f"ppf autopilot: vehicle {args.vehicle}, GCS {args.gcs}{signed}", file=sys.stderr)
+    # Everything built so far (modules, the model, the parameters) lives as long as the process:
+    # out of the collector's sight, a full collection in flight no longer walks it (a tick's
+    # worth of pause), nor does the one at exit.
+    gc.freeze()
     try:
         loop.run()
     except KeyboardInterrupt:

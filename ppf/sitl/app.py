@@ -31,6 +31,7 @@ link and drops every unsigned frame.
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import re
 import selectors
@@ -239,6 +240,11 @@ def run(args: argparse.Namespace) -> int:
     loop = Loop(vehicle, link, log, options)
     signal.signal(signal.SIGTERM, loop.request_stop)  # leave the loop between ticks, never mid-write
     print(f"ppf sitl: {'real time' if options.realtime else 'lockstep'} on {options.link}", file=sys.stderr)
+    # Everything built so far (modules, the model, the parameters) lives as long as the process:
+    # out of the collector's sight, a full collection in flight no longer walks it (a tick's
+    # worth of pause), nor does the one at exit.
+    vehicle.warm_up()
+    gc.freeze()
     try:
         loop.run()
     except KeyboardInterrupt:

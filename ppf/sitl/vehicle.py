@@ -334,6 +334,16 @@ class SitlVehicle:
 
     # ---- the model -----------------------------------------------------------------------------
 
+    def warm_up(self) -> None:
+        """Run the compiled model once on a scratch copy, so that loading it from numba's cache
+        (a few hundred ms) happens before the flight, not in its first tick. The vehicle, its
+        wind and its sensors are untouched."""
+        from ppf.sitl.model.dynamics import canopy_outputs
+
+        scratch = Simulator(self.params, self.sim.x.copy(), dt_s=self.cfg.dt_s)
+        scratch.hold(self.command, self.steps_per_tick)
+        canopy_outputs(scratch.x, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), self.params)  # the loads' log
+
     def advance(self) -> None:
         """Integrate one tick with the held command."""
         if self.ground_contact:
