@@ -139,7 +139,8 @@ def _install(process: str, timers: _Timers) -> None:
         *path, name = qualname.split(".")
         for attr in path:
             owner = getattr(owner, attr)
-        setattr(owner, name, timers.wrap(getattr(owner, name), part, qualname))
+        if hasattr(owner, name):  # an older tree may lack one (the budget before a change)
+            setattr(owner, name, timers.wrap(getattr(owner, name), part, qualname))
 
 
 def run_process(process: str, out: str, argv: list[str]) -> int:
