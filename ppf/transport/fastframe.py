@@ -151,15 +151,23 @@ class FastFrames:
 
     # ---- receiving -------------------------------------------------------------------------------
 
-    def parse(self, data: bytes, budget: int, out: list) -> int:
-        """Append to ``out`` the messages of ``data``'s leading frames that the fast path takes
-        exactly (at most ``budget``); returns the offset where it stopped, for pymavlink."""
+    def takes(self, data: bytes, i: int) -> bool:
+        """Whether the frame at ``data[i:]`` is one of the fast types, by its header alone."""
+        return (
+            len(data) - i >= HEADER_BYTES
+            and data[i] == STX
+            and (data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16) in self.by_id
+        )
+
+    def parse(self, data: bytes, budget: int, out: list, start: int = 0) -> int:
+        """Append to ``out`` the messages of the frames from ``data[start:]`` on that the fast
+        path takes exactly (at most ``budget``); returns the offset where it stopped."""
         mav, by_id = self.mav, self.by_id
         if _mcrf4xx is None:
-            return 0  # pragma: no cover
+            return start  # pragma: no cover
         signing = mav.signing
         signed_link = signing.secret_key is not None
-        n, i = len(data), 0
+        n, i = len(data), start
         while i < n and budget > 0:
             if n - i < HEADER_BYTES or data[i] != STX:
                 return i

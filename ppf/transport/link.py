@@ -226,36 +226,44 @@ class Link:
 
     def _datagram(self, data: bytes, addr, budget: int, out: list, foreign: bool = False) -> int:
         """One datagram's frames into ``out`` (at most ``budget``); returns the budget left.
-        The tick's messages take the fast path (:mod:`.fastframe`) while they come exactly as
-        expected; pymavlink parses the rest, so every refusal is its, with its reason."""
-        mav = self.mav
-        taken = len(out)
-        fast = self.fast.parse(data, budget, out) if self.fast is not None else 0
-        for msg in out[taken:]:
-            msg.link_source = addr  # fast-path messages are always usable frames (see _take)
-        budget -= len(out) - taken
-        if fast < len(data) and budget > 0:
-            mav.total_bytes_received += fast
-            mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, _MIN_FRAME
-            try:
-                msg = mav.parse_char(data[fast:] if fast else data)
+        The tick's messages take the fast path (:mod:`.fastframe`) when they come exactly as
+        expected; pymavlink parses every other frame, so every refusal is its, with its reason."""
+        mav, fast = self.mav, self.fast
+        taken, n, off = len(out), len(data), 0
+        leftover = b""
+        try:
+            while off < n and budget > 0:
+                if fast is not None:
+                    first = len(out)
+                    off = fast.parse(data, budget, out, off)
+                    for msg in out[first:]:
+                        msg.link_source = addr  # fast-path messages are always usable frames (_take)
+                    budget -= len(out) - first
+                    if off >= n or budget <= 0:
+                        break
+                # pymavlink from here, frame by frame, until a frame the fast path takes
+                mav.buf, mav.buf_index, mav.expected_length = bytearray(), 0, _MIN_FRAME
+                msg = mav.parse_char(data[off:] if off else data)
                 while msg is not None:
                     budget -= 1
                     self._take(msg, addr, out)
-                    if budget <= 0:
+                    off = n - mav.buf_len()
+                    if budget <= 0 or off >= n or (fast is not None and fast.takes(data, off)):
                         break
                     msg = mav.parse_char(b"")
-            except Exception as exc:  # whatever pymavlink raises on a hostile datagram
-                self.last_error = str(exc)
-                self._reject(data, f"{type(exc).__name__}: {exc}")
-                return budget - 1
-            if mav.buf_len() > 0:  # a frame never spans datagrams: a leftover is torn or unread
-                why = "over the frame budget" if budget <= 0 else "a torn frame at the end of a datagram"
-                self._reject(mav.buf[mav.buf_index :], why)
-        else:
-            mav.total_bytes_received += len(data)
-            if fast < len(data):  # the budget ran out within the fast frames
-                self._reject(data[fast:], "over the frame budget")
+                if msg is None or budget <= 0:  # a frame never spans datagrams: a leftover is
+                    leftover = mav.buf[mav.buf_index :]  # torn, or over the budget
+                    break
+        except Exception as exc:  # whatever pymavlink raises on a hostile datagram
+            self.last_error = str(exc)
+            self._reject(data, f"{type(exc).__name__}: {exc}")
+            return budget - 1
+        mav.total_bytes_received += n
+        if not leftover and off < n:  # the budget ran out within the fast frames
+            leftover = data[off:]
+        if leftover:
+            why = "over the frame budget" if budget <= 0 else "a torn frame at the end of a datagram"
+            self._reject(leftover, why)
         if len(out) > taken and not foreign:
             self._heard_from(addr)
         return budget
