@@ -92,6 +92,10 @@ def signing_us_per_tick(ticks: int = 2000) -> tuple[float, float]:
     return results[0], results[1]
 
 
+def _position(msg) -> bool:
+    return msg.get_type() == "GLOBAL_POSITION_INT" and msg.get_srcSystem() == 1
+
+
 def circle_without_logs(duration_s: float, out: Path) -> float:
     """Wall seconds from the upload to the end of ``ppf fly``'s circle with neither process
     logging (``ppf sitl`` without ``--log``, ``ppf autopilot --no-log``)."""
@@ -104,7 +108,7 @@ def circle_without_logs(duration_s: float, out: Path) -> float:
     spec = StackSpec(out, sitl, ["--controller", "smc", "--lockstep", "--wait-for-auto"], logs=False)
     with Stack(spec) as stack, stack.start_all().client() as gcs:
         gcs.connect()
-        gcs.until(lambda: gcs.position_seen, 60.0, "the vehicle's first position")  # as ppf fly
+        gcs.wait_for(_position, 60.0, "the vehicle's first position")  # as ppf fly times it
         t0 = time.monotonic()
         gcs.upload(items)
         gcs.set_mode(Mode.AUTO)
