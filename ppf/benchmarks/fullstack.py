@@ -65,15 +65,20 @@ def udp_round_trip_us(n: int = 3000) -> float:
 
 
 def signing_us_per_tick(ticks: int = 2000) -> tuple[float, float]:
-    """(unsigned, signed) µs for one tick's vehicle-link traffic, both ways, packed and parsed."""
+    """(unsigned, signed) µs for one tick's vehicle-link traffic, both ways, packed and parsed
+    as the links do it (the tick's fast path, ``ppf.transport.fastframe``): a bundle of a tick
+    without the lower-rate streams (ATTITUDE, GLOBAL_POSITION_INT, SYSTEM_TIME) and its
+    HIL_ACTUATOR_CONTROLS."""
     from ppf.missions.geo import DEFAULT_HOME
     from ppf.protocol import actuators
     from ppf.protocol.ids import COMPANION, VEHICLE
     from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
     from ppf.sitl.vehicle import SitlVehicle
+    from ppf.transport.fastframe import FastFrames
     from ppf.transport.signing import SigningMAVLink, key_from_passphrase, timestamp_now
 
     vehicle = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    vehicle.bundle()  # the first has the heartbeat and the home too
     bundle = vehicle.bundle()
     command = actuators.encode("sitl", (0.1, 0.2, 0.5), lockstep=True)
     results = []
@@ -83,11 +88,11 @@ def signing_us_per_tick(ticks: int = 2000) -> tuple[float, float]:
             key, t0 = key_from_passphrase("bench"), timestamp_now(time.time())
             for end in ends:
                 end.enable_signing(key, t0)
-        sitl_out, ap_in, ap_out, sitl_in = ends
+        sitl_out, ap_in, ap_out, sitl_in = (FastFrames(end) for end in ends)
         t_start = time.perf_counter()
         for _ in range(ticks):
-            ap_in.parse_buffer(b"".join(bytes(m.pack(sitl_out)) for m in bundle))
-            sitl_in.parse_buffer(b"".join(bytes(m.pack(ap_out)) for m in command))
+            ap_in.parse(b"".join(sitl_out.pack(m) for m in bundle), 64, [])
+            sitl_in.parse(b"".join(ap_out.pack(m) for m in command), 64, [])
         results.append((time.perf_counter() - t_start) / ticks * 1e6)
     return results[0], results[1]
 
