@@ -240,10 +240,10 @@ def run(args: argparse.Namespace) -> int:
     loop = Loop(vehicle, link, log, options)
     signal.signal(signal.SIGTERM, loop.request_stop)  # leave the loop between ticks, never mid-write
     print(f"ppf sitl: {'real time' if options.realtime else 'lockstep'} on {options.link}", file=sys.stderr)
+    vehicle.warm_up()  # the compiled model loaded now, not in the flight's first tick
     # Everything built so far (modules, the model, the parameters) lives as long as the process:
     # out of the collector's sight, a full collection in flight no longer walks it (a tick's
     # worth of pause), nor does the one at exit.
-    vehicle.warm_up()
     gc.freeze()
     try:
         loop.run()
