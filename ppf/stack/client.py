@@ -143,7 +143,15 @@ class GcsClient:
 
     def connect(self, timeout_s: float = 30.0):
         """The vehicle's first heartbeat (after which the session knows whom to talk to)."""
-        return self.wait_for(_heartbeat, timeout_s, "a heartbeat")
+        msg = self.wait_for(_heartbeat, timeout_s, "a heartbeat")
+        # Our first heartbeat may have gone nowhere: a listening link writes only to a peer it
+        # has heard. Say it again now, so the vehicle knows its ground station from the start
+        # (its GCS-loss failsafe watches only a ground station it has heard).
+        self.session.next_heartbeat_s = 0.0
+        out = self.session.poll(time.monotonic())
+        if out and self.speaking:
+            self.link.send(out)
+        return msg
 
     def wait_sim_time(self, t_s: float, timeout_s: float = 60.0) -> None:
         """Until the vehicle's clock (its SYSTEM_TIME, 1 Hz on the GCS link) reads ``t_s``."""
