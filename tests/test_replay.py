@@ -126,7 +126,11 @@ def test_from_log_takes_what_the_ground_station_saw(logs):
     replay = Replay.from_log(logs["autopilot"])
     original = logged_frames(logs["autopilot"], GCS_TOPIC)
     assert replay.topic == GCS_TOPIC and replay.complete
-    assert len(replay) == len(original) > 100
+    assert len(replay) == len(original)
+    # The GCS streams are paced by wall time and the flight runs many times faster, so how many
+    # frames there are depends on the machine; what the ground station must have seen does not.
+    seen = {m.get_type() for m in parse(b"".join(raw for _, raw in original))}
+    assert {"HEARTBEAT", "MISSION_REQUEST_INT", "MISSION_ACK", "STATUSTEXT", "COMMAND_ACK"} <= seen, seen
     assert replay.start_s == original[0][0] / NS and replay.end_s == original[-1][0] / NS
     assert replay.t_s == replay.start_s and not replay.paused and not replay.done
     replay.speed = 100.0
