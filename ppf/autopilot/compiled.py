@@ -187,7 +187,7 @@ def _length(path, i):
 
 
 @njit(cache=True)
-def _project(path, i, north_m, east_m, progress_m, has_progress):
+def project_segment(path, i, north_m, east_m, progress_m, has_progress):
     """Line.project / Arc.project: (along, cross, course, alt)."""
     r = path[i]
     if r[0] == LINE:
@@ -223,7 +223,7 @@ def _guidance(path, s, gb, k_e_m, north_m, east_m, vn, ve):
     """Guidance.step, its output written to the state's last-guidance block."""
     n_seg = int(s[gb + G_NSEG])
     seg = int(s[gb + G_SEGMENT])
-    along, cross, course_r, alt = _project(
+    along, cross, course_r, alt = project_segment(
         path, seg, north_m, east_m, s[gb + G_PROGRESS], s[gb + G_HAS_PROGRESS] > 0
     )
     switched = False
@@ -233,7 +233,7 @@ def _guidance(path, s, gb, k_e_m, north_m, east_m, vn, ve):
             break
         seg += 1
         switched = True
-        along, cross, course_r, alt = _project(path, seg, north_m, east_m, 0.0, False)
+        along, cross, course_r, alt = project_segment(path, seg, north_m, east_m, 0.0, False)
     s[gb + G_SEGMENT] = seg
     s[gb + G_PROGRESS] = along
     s[gb + G_HAS_PROGRESS] = 1.0

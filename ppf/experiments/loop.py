@@ -22,17 +22,18 @@ import warnings
 import numpy as np
 from numba import njit
 
-from ppf.autopilot.compiled import L_CROSS as _L_CROSS
-from ppf.autopilot.compiled import L_FINISHED as _L_FINISHED
-from ppf.autopilot.compiled import L_SEGMENT as _L_SEGMENT
-from ppf.autopilot.compiled import S_ALT_REF as _S_ALT_REF
-from ppf.autopilot.compiled import S_ALT_TARGET as _S_ALT_TARGET
-from ppf.autopilot.compiled import S_HAS_ALT_TARGET as _S_HAS_ALT_TARGET
-from ppf.autopilot.compiled import S_HAS_LAST as _S_HAS_LAST
-from ppf.autopilot.compiled import S_LAST as _S_LAST
 from ppf.autopilot.compiled import (
+    L_CROSS,
+    L_FINISHED,
+    L_SEGMENT,
+    S_ALT_REF,
+    S_ALT_TARGET,
+    S_HAS_ALT_TARGET,
+    S_HAS_LAST,
+    S_LAST,
     CompiledFlightComputer,
     pack_path,
+    project_segment,
     step_kernel,
 )
 from ppf.protocol.sensors import GPS_FIX_3D, GPS_NO_FIX
@@ -68,19 +69,8 @@ def _velocity_ned(x):
 
 
 @njit(cache=True)
-def _first_cross_track(seg, north_m, east_m):
-    """The runner's cross-track error before control: segment 0's projection (Line/Arc.project)."""
-    if seg[0] == 0.0:
-        L = math.sqrt((seg[3] - seg[1]) * (seg[3] - seg[1]) + (seg[4] - seg[2]) * (seg[4] - seg[2]))
-        un, ue = (seg[3] - seg[1]) / L, (seg[4] - seg[2]) / L
-        return (north_m - seg[1]) * ue - (east_m - seg[2]) * un
-    dn, de = north_m - seg[1], east_m - seg[2]
-    return (math.sqrt(dn * dn + de * de) - seg[3]) * (1.0 if seg[5] > 0 else -1.0)
-
-
-@njit(cache=True)
 def _fly(
-    fc_c, fc_s, mission, owners, own, events, reached, first_segment,
+    fc_c, fc_s, mission, owners, own, events, reached, path,
     x0, act0, cs, dt, steps_per_tick, tick_times, winds,
     period, gps_period, pos_noise, vel_noise, noisy_pos, noisy_vel, outages, thrust_max,
     out_states, out_commands, out_cross, out_alt_ref, out_alt_target, out_segment, out_complete, out_tension,
@@ -160,12 +150,15 @@ def _fly(
             delta_a, thrust = 0.0, 0.0
         out_states[k] = x
         out_commands[k, 0], out_commands[k, 1], out_commands[k, 2] = delta_a, 0.0, thrust
-        has_last = fc_s[_S_HAS_LAST] > 0.0
-        out_cross[k] = fc_s[_S_LAST + _L_CROSS] if has_last else _first_cross_track(first_segment, x[0], x[1])
-        out_alt_ref[k] = fc_s[_S_ALT_REF]
-        out_alt_target[k] = fc_s[_S_ALT_TARGET] if fc_s[_S_HAS_ALT_TARGET] > 0.0 else math.nan
-        out_segment[k] = int(fc_s[_S_LAST + _L_SEGMENT]) if has_last else 0
-        complete = complete or (has_last and fc_s[_S_LAST + _L_FINISHED] > 0.0)
+        has_last = fc_s[S_HAS_LAST] > 0.0
+        if has_last:
+            out_cross[k] = fc_s[S_LAST + L_CROSS]
+        else:  # before control: segment 0's projection, as the runner takes it
+            out_cross[k] = project_segment(path, 0, x[0], x[1], 0.0, False)[1]
+        out_alt_ref[k] = fc_s[S_ALT_REF]
+        out_alt_target[k] = fc_s[S_ALT_TARGET] if fc_s[S_HAS_ALT_TARGET] > 0.0 else math.nan
+        out_segment[k] = int(fc_s[S_LAST + L_SEGMENT]) if has_last else 0
+        complete = complete or (has_last and fc_s[S_LAST + L_FINISHED] > 0.0)
         out_complete[k] = complete
         # Simulator.hold: the command over the control period.
         if not (math.isfinite(delta_a) and math.isfinite(thrust)):
@@ -215,7 +208,7 @@ def fly_compiled(setup, fc: CompiledFlightComputer, sim, sensors, log) -> None:
     segment, complete = np.empty(n_ticks, dtype=np.int64), np.empty(n_ticks, dtype=np.bool_)
     tension = np.empty(n_steps)
     status, k, done = _fly(
-        *fc.kernel_arrays(), pack_path(setup.path)[0],
+        *fc.kernel_arrays(), pack_path(setup.path),
         sim.x, sim.actuators, sim._cs, sim.dt_s, spt, tick_times, winds,
         sensors.period, gps_period, pos_noise, vel_noise, sc.gps_noise_m > 0, sc.gps_velocity_noise_m_s > 0,
         outages, setup.params.thrust_max,
