@@ -241,7 +241,8 @@ def test_a_log_cut_short_still_replays(logs, tmp_path):
     original = logged_frames(logs["autopilot"], GCS_TOPIC)
     data = logs["autopilot"].read_bytes()
     cut = tmp_path / "killed.mcap"
-    cut.write_bytes(data[: int(len(data) * 0.6)])  # as if SIGKILLed 60 % of the way through
+    # As if SIGKILLed 60 % of the way through (and past the first chunk: see _first_chunk_end).
+    cut.write_bytes(data[: max(_first_chunk_end(data) + 10, int(len(data) * 0.6))])
     replay = Replay.from_log(cut)
     assert not replay.complete and replay.topic == GCS_TOPIC
     assert 0 < len(replay) < len(original)
@@ -263,7 +264,7 @@ def test_the_stream_is_the_logged_bytes_in_order(logs, listener, tmp_path, kind,
     if kind == "cut":
         data = logs["autopilot"].read_bytes()
         log = tmp_path / "killed.mcap"
-        log.write_bytes(data[: int(len(data) * 0.6)])
+        log.write_bytes(data[: max(_first_chunk_end(data) + 10, int(len(data) * 0.6))])
         topic = GCS_TOPIC
     else:
         log = logs[kind]
@@ -490,12 +491,25 @@ def test_export_writes_every_frame_decoded_for_foxglove(logs, tmp_path):
     assert read_log(out).records == read_log(logs["autopilot"]).records
 
 
+def _first_chunk_end(data: bytes) -> int:
+    """Where an MCAP file's first Chunk record ends: records are opcode, u64 length, body."""
+    pos = 8  # past the magic
+    while True:
+        opcode, length = data[pos], int.from_bytes(data[pos + 1 : pos + 9], "little")
+        pos += 9 + length
+        if opcode == 0x06:  # Chunk
+            return pos
+
+
 def test_a_real_log_cut_anywhere_recovers_what_came_before(logs, tmp_path):
     whole = read_log(logs["sitl"]).records
     truth = LogFile(logs["sitl"]).columns(topics.SITL_TRUTH, ("t_s", "x_N_m"))
     data = logs["sitl"].read_bytes()
     cut = tmp_path / "killed.mcap"
-    for size in (int(len(data) * 0.2), int(len(data) * 0.7), len(data) - 40):  # the last: inside the footer
+    # A chunk cut short is lost whole, so a cut recovers something only after the first chunk;
+    # how many chunks a 30 s flight makes depends on its wall time (a flush every 0.5 s of it).
+    first = _first_chunk_end(data)
+    for size in (first + 10, max(first + 10, int(len(data) * 0.7)), len(data) - 40):  # last: in the footer
         cut.write_bytes(data[:size])
         part = read_log(cut)
         assert not part.complete and part.stop_reason
