@@ -43,6 +43,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     from ppf.autopilot import app as autopilot_app
     from ppf.benchmarks import cli as bench_cli
     from ppf.experiments import cli as experiment_cli
+    from ppf.gcs import mavproxy
     from ppf.sitl import app as sitl_app
     from ppf.sitl import cli as sitl_cli
     from ppf.stack import fly
@@ -57,6 +58,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     signing.register(sub)
     bench_cli.register(sub)
     gcs_cli.register(sub)
+    mavproxy.register(sub)
     return parser
 
 

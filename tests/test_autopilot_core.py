@@ -71,6 +71,7 @@ def test_wait_for_auto_holds_only_the_first_tick():
     v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
     assert _tick(ap, v) == []  # held: no mission started yet
     assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
+    ap.gcs.arm()  # as a GCS does before a flying mode (ARMING_REQUIRE 1)
     ap.gcs.set_mode(Mode.AUTO)
     assert len(ap.vehicle.resume()) == 1  # the held tick is answered at once
     for _ in range(3):
@@ -93,6 +94,7 @@ def test_command_int_is_acknowledged_and_a_repeated_start_does_not_restart():
     ack = ap.on_gcs(_from_gcs(cmd), 0.0)
     assert ack[0].get_type() == "COMMAND_ACK" and ack[0].result == mavlink.MAV_RESULT_UNSUPPORTED
     assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
+    ap.gcs.arm()  # as a GCS does before a flying mode (ARMING_REQUIRE 1)
     ap.gcs.set_mode(Mode.AUTO)
     path = ap.fc.path
     ap.gcs.set_mode(Mode.AUTO)  # a GCS retry: the same path, not rebuilt
@@ -115,6 +117,7 @@ def _fly_core(ap: Autopilot, v: SitlVehicle, until_s: float, log: list) -> None:
 def _started(ap: Autopilot, v: SitlVehicle, items) -> None:
     _tick(ap, v)
     assert _upload(ap, items) == mavlink.MAV_MISSION_ACCEPTED
+    ap.gcs.arm()  # as a GCS does before a flying mode (ARMING_REQUIRE 1)
     ap.gcs.set_mode(Mode.AUTO)
 
 
@@ -278,6 +281,7 @@ def test_an_nmea_position_before_the_home_does_not_start_a_mission():
     assert ack[0].result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
     assert ap.fc.mode is Mode.IDLE
     _tick(ap, SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME))  # brings HOME_POSITION
+    ap.gcs.arm()  # as a GCS does before a flying mode (ARMING_REQUIRE 1)
     ap.gcs.set_mode(Mode.AUTO)
 
 
@@ -287,6 +291,7 @@ def test_mission_progress_survives_a_restart(tmp_path):
     v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
     assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
     _tick(ap, v)
+    ap.gcs.arm()  # as a GCS does before a flying mode (ARMING_REQUIRE 1)
     ap.gcs.start_mission()
     while ap.missions.current < 2 and v.t_s < 120.0:  # the first 300 m leg and on
         v.advance()

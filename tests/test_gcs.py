@@ -19,11 +19,14 @@ from ppf.gcs.paramfile import read_params
 from ppf.gcs.session import GcsSession
 from ppf.missions.examples import example_path
 from ppf.missions.formats import load_mission
+from ppf.missions.geo import DEFAULT_HOME
 from ppf.missions.geometry import segment_points
 from ppf.missions.model import MissionItem
 from ppf.protocol import statustext
 from ppf.protocol.dialect import mavlink
 from ppf.protocol.modes import Mode
+from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
+from ppf.sitl.vehicle import SitlVehicle
 
 VEHICLE = mavlink.MAVLink(None, 1, 1)
 GCS = mavlink.MAVLink(None, 255, 190)
@@ -342,7 +345,7 @@ def test_modes_in_each_autopilots_numbering():
         mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 1, 0, mavlink.MAV_STATE_ACTIVE, 3
     )
     session.model.handle(_wire(plane, VEHICLE), 0.0)
-    start, hold = session.start_mission(0.0)[0], session.pause(0.0)[0]
+    start, hold = session.set_mode(Mode.AUTO, "start", 0.0)[0], session.pause(0.0)[0]
     assert (start.param1, start.param2) == (1.0, 10.0)  # ArduPlane AUTO
     assert (hold.param1, hold.param2) == (1.0, 12.0)  # ArduPlane LOITER
     other = GcsSession()
@@ -355,7 +358,26 @@ def test_modes_in_each_autopilots_numbering():
         mavlink.MAV_TYPE_FIXED_WING, mavlink.MAV_AUTOPILOT_GENERIC, 1, 0, mavlink.MAV_STATE_ACTIVE, 3
     )
     other.model.handle(_wire(generic, VEHICLE), 0.0)
-    assert other.start_mission(0.0) == [] and "mode numbers are unknown" in other.status
+    assert other.set_mode(Mode.AUTO, "start", 0.0) == [] and "mode numbers are unknown" in other.status
+
+
+def test_start_arms_a_disarmed_vehicle_first_then_asks_for_auto():
+    """As QGroundControl's "start mission": ARM, and DO_SET_MODE auto once the arming is taken."""
+    ap, session = Autopilot(), GcsSession()
+    vehicle = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    for m in vehicle.bundle():  # the flight controller's telemetry: home, position, attitude
+        ap.on_vehicle(_wire(m, vehicle.mav))
+    items, _ = load_mission(example_path("circle"))
+    session.items = items
+    _exchange(session, ap, session.start_upload(0.0))
+    session.model.handle(_wire(ap.gcs.heartbeat(), VEHICLE), 0.0)
+    assert not session.model.armed
+    sent = session.start_mission(0.0)
+    assert [(m.command, m.param1) for m in sent] == [(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)]
+    follow = [r for m in ap.on_gcs(_wire(sent[0], GCS), 0.0) for r in session.handle(_wire(m, VEHICLE), 0.0)]
+    assert [m.command for m in follow] == [mavlink.MAV_CMD_DO_SET_MODE]
+    _exchange(session, ap, follow)
+    assert ap.gcs.armed and ap.mode is Mode.AUTO and session.status == "start: accepted"
 
 
 def test_the_canvas_draws_a_mission_to_fit():

@@ -13,10 +13,8 @@ Every wait is on a message (a deadline only fails a test that hangs).
 
 from __future__ import annotations
 
-import contextlib
 import os
 import select
-import shutil
 import socket
 import subprocess
 import sys
@@ -26,6 +24,7 @@ from pathlib import Path
 
 import pytest
 from fullstack import CIRCLE, TARGET, running_stack
+from mavproxy_console import MavProxyConsole
 
 from ppf.gcs.transfer import MissionUpload
 from ppf.missions.examples import example_path
@@ -302,67 +301,12 @@ def test_a_forged_heartbeat_or_system_time_on_the_vehicle_link_changes_nothing(t
             forger.close()
 
 
-class _MavProxy:
-    """MAVProxy as its user runs it, typed at on stdin; its output lines gathered by a thread."""
-
-    def __init__(self, master: str, cwd: Path) -> None:
-        mavproxy = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent))
-        if mavproxy is None:
-            pytest.skip("MAVProxy is not installed (pip install '.[test]' installs it)")
-        env = dict(os.environ, HOME=str(cwd))  # its ~/.mavproxy and logs stay in the test's directory
-        command = [sys.executable, mavproxy, "--master", master, "--nowait"]
-        command += ["--default-modules", "signing,wp,cmdlong"]
-        self.proc = subprocess.Popen(
-            command, cwd=cwd, env=env, text=True,
-            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        )  # fmt: skip
-        self.lines: list[str] = []
-        self.changed = threading.Condition()
-        threading.Thread(target=self._read, daemon=True).start()
-
-    def _read(self) -> None:
-        for line in self.proc.stdout:
-            with self.changed:
-                self.lines.append(line.rstrip())
-                self.changed.notify_all()
-
-    def type(self, command: str) -> int:
-        """Type ``command``; the number of lines before it (for :meth:`wait_line`)."""
-        with self.changed:
-            mark = len(self.lines)
-        self.proc.stdin.write(command + "\n")
-        self.proc.stdin.flush()
-        return mark
-
-    def wait_line(self, part: str, after: int = 0, timeout_s: float = 30.0) -> str:
-        deadline = time.monotonic() + timeout_s
-        with self.changed:
-            while True:
-                found = [line for line in self.lines[after:] if part in line]
-                if found:
-                    return found[0]
-                left = deadline - time.monotonic()
-                assert left > 0 and self.proc.poll() is None, (
-                    f"MAVProxy never said {part!r}: {self.lines[-20:]}"
-                )
-                self.changed.wait(left)
-
-    def close(self) -> None:
-        with contextlib.suppress(OSError):
-            self.type("exit")
-        try:
-            self.proc.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
-
-
 def test_mavproxy_with_the_same_passphrase_flies_the_vehicle(tmp_path):
     passphrase = "swordfish"
     key_file = _key_file(tmp_path / "signing.key", passphrase)  # ppf signing-key FILE --passphrase
     mission = example_path("circle").with_suffix(".waypoints")  # WPL 110, home first (MAVProxy's)
     with running_stack(tmp_path, ("--speedup", "1"), signing_key=key_file) as s:
-        mavproxy = _MavProxy(s.gcs_url, tmp_path)
+        mavproxy = MavProxyConsole(s.gcs_url, tmp_path)
         try:
             mavproxy.wait_line("Detected vehicle 1:1")
             # Without the key its frames are dropped (and the vehicle says so, signed: MAVProxy
@@ -372,6 +316,8 @@ def test_mavproxy_with_the_same_passphrase_flies_the_vehicle(tmp_path):
             mavproxy.type(f"signing key {passphrase}")
             mark = mavproxy.type(f"wp load {mission}")
             mavproxy.wait_line("AP: mission accepted", after=mark)
+            mark = mavproxy.type("arm throttle")
+            mavproxy.wait_line("AP: armed", after=mark)
             mark = mavproxy.type("long MISSION_START 0 0")
             mavproxy.wait_line("MISSION_START: ACCEPTED", after=mark)
             mavproxy.wait_line("AP: mission started", after=mark)

@@ -310,7 +310,7 @@ BAD_PLANS = {
         "mission.items[2].params[4]: must be a number",
     ),
     "autoContinue": (plan_text(mission__items__0__autoContinue=1), "autoContinue: must be true or false"),
-    "unsupported command": (plan_text(mission__items__3__command=177), "command 177 is not supported"),
+    "unsupported command": (plan_text(mission__items__3__command=177), "DO_JUMP (177) is not supported"),
     "unsupported frame": (
         plan_text(mission__items__0__frame=1),
         "mission.items[0].frame: frame 1 is not supported",
@@ -341,7 +341,7 @@ BAD_WPLS = {
     "underscores": (WPL_GOOD.replace("160.0", "1_60.0", 1), "altitude: must be a number"),
     "unsupported command": (
         WPL_GOOD + "5\t0\t6\t177\t1\t0\t0\t0\t0\t0\t0\t1\n",
-        "command: command 177 is not supported",
+        "command: DO_JUMP (177) is not supported",
     ),
     "unsupported frame": (
         WPL_GOOD.replace("\t0\t6\t16\t", "\t0\t2\t16\t", 1),
@@ -420,7 +420,7 @@ def test_unreadable_empty_and_unknown_files(tmp_path: Path) -> None:
 def test_writers_refuse_what_would_not_read_back(tmp_path: Path) -> None:
     good = MissionItem(NAV_WAYPOINT, 49.1, 8.7, 160.0)
     cases = [
-        ([good, MissionItem(177, 49.1, 8.7, 160.0)], "item 1: command: command 177 is not supported"),
+        ([good, MissionItem(177, 49.1, 8.7, 160.0)], "item 1: command: DO_JUMP (177) is not supported"),
         ([MissionItem(NAV_WAYPOINT, 49.1, 8.7, 160.0, autocontinue=2)], "autocontinue: must be 0 or 1"),
     ]
     for mission, needle in cases:

@@ -222,7 +222,7 @@ def test_a_lost_refusal_is_said_again_not_taken_for_the_previous_acceptance():
         out = send(item_message(VEHICLE, seq, good[seq]), 0.1 * seq)
     assert out[0].type == mavlink.MAV_MISSION_ACCEPTED
     # A second upload whose item 3 (the seq that ended the first) is refused; that ACK is lost.
-    bad = [*good[:3], MissionItem(22, 49.1, 8.7, 50.0)]  # NAV_TAKEOFF: unsupported
+    bad = [*good[:3], MissionItem(177, 0.0, 0.0, 0.0, param1=1.0)]  # DO_JUMP: unsupported
     send(mavlink.MAVLink_mission_count_message(*VEHICLE, 4, 0), 1.0)
     for seq in range(4):
         out = send(item_message(VEHICLE, seq, bad[seq]), 1.1 + 0.1 * seq)

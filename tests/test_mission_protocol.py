@@ -119,12 +119,12 @@ def test_items_outside_the_count_and_a_count_too_large_are_refused(gcs):
 
 def test_unsupported_command_is_rejected_and_the_old_mission_kept(gcs):
     gcs.upload(CIRCLE)
-    takeoff = MissionItem(22, 49.1, 8.7, 50.0)  # MAV_CMD_NAV_TAKEOFF: a parafoil does not take off
+    jump = MissionItem(177, 0.0, 0.0, 0.0, param1=1.0, param2=3.0)  # MAV_CMD_DO_JUMP: not flown by ppf
     with pytest.raises(MissionRefused, match="MAV_MISSION_UNSUPPORTED"):
-        gcs.upload([S_PATH[0], takeoff])
+        gcs.upload([S_PATH[0], jump])
     assert gcs.download() == CIRCLE
     said = gcs.wait_text("refused, previous mission kept")  # long texts arrive in 50-byte chunks
-    assert "command 22 is not supported" in said
+    assert "DO_JUMP (177) is not supported" in said
 
 
 def _upload_raw(gcs: GcsClient, items) -> MissionUpload:

@@ -136,7 +136,7 @@ def test_mission_to_path_lines_circles_arcs():
 @pytest.mark.parametrize(
     ("item", "result"),
     [
-        (MissionItem(22, 49.1, 8.7, 100.0), 3),  # takeoff: unsupported command
+        (MissionItem(177, 49.1, 8.7, 100.0), 3),  # DO_JUMP: unsupported command
         (MissionItem(16, 49.1, 8.7, 100.0, frame=1), 2),  # local frame: unsupported
         (MissionItem(16, 95.0, 8.7, 100.0), 10),  # MAV_MISSION_INVALID_PARAM5_X
         (MissionItem(36, 49.101, 8.7, 100.0, param1=0.0), 6),  # MAV_MISSION_INVALID_PARAM1

@@ -905,6 +905,9 @@ class CompiledFlightComputer:
     def restart_channels(self, applied: Command) -> None:
         self._via_reference("restart_channels", applied)
 
+    def restart_start_delay(self) -> None:
+        self._via_reference("restart_start_delay")
+
     def reconfigure(self, config: FlightConfig) -> None:
         self._via_reference("reconfigure", config)
 

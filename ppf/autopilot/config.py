@@ -138,6 +138,9 @@ class FlightConfig:
     # MAVSDK's 245 to the 255 of QGroundControl, MAVProxy, Mission Planner and ppf gcs.
     gcs_sysid_min: int = 245
     gcs_sysid_max: int = 255
+    # Whether AUTO, HOLD and RTL need the vehicle armed first (ArduPlane's ARMING_REQUIRE): with
+    # False such a mode change arms it, after the same arming checks.
+    arming_require: bool = True
 
     def __post_init__(self) -> None:
         if self.controller not in CONTROLLERS:

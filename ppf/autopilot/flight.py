@@ -150,6 +150,13 @@ class FlightComputer:
         self.failsafes.clock_restarted()
         self.mode = mode if (mode is not Mode.AUTO or self.path is not None) else Mode.IDLE
 
+    def restart_start_delay(self) -> None:
+        """The start-up delay (``startup_delay_s``, zero inputs) counts from the next measurement
+        instead of the first one: the autopilot calls this when the vehicle is first armed, so a
+        mission started long after boot still gets its delay, and one started at once is not
+        flown uncontrolled for the time left over from boot."""
+        self.t0_s = None
+
     def pop_events(self) -> list[tuple[float, int, str]]:
         """What happened since the last call: (t_s, MAV_SEVERITY, text)."""
         events = self.events + [(math.nan, sev, text) for sev, text in self.failsafes.events]

@@ -2,12 +2,24 @@
 
 Owns the GCS link's side of the conversation (sysid 1, compid 1, MAV_TYPE_PARAFOIL):
 
-- the heartbeat, with the mode in PX4's custom-mode encoding (:mod:`ppf.protocol.modes`);
+- the heartbeat, with the mode in PX4's custom-mode encoding (:mod:`ppf.protocol.modes`) and
+  the armed flag;
+- arming, as PX4 and ArduPilot arm: disarmed is motor off and brakes neutral (mode idle);
+  arming runs the checks of :meth:`GcsServer.arming_problem` and a failing one is named;
+  AUTO, HOLD and RTL from disarmed are refused unless ARMING_REQUIRE is 0 (then they arm);
+  disarming is refused in flight unless forced. The first arming starts START_DELAY;
 - COMMAND_LONG / COMMAND_INT: mode changes (DO_SET_MODE, MISSION_START, NAV_LOITER_UNLIM = hold,
-  NAV_RETURN_TO_LAUNCH), DO_SET_MISSION_CURRENT, forced disarm, SET_MESSAGE_INTERVAL,
-  REQUEST_MESSAGE; every command addressed to the vehicle gets a COMMAND_ACK, and a refusal's
-  MAV_RESULT is the one its :class:`~ppf.protocol.results.Refused` carries;
-- parameters (PARAM_REQUEST_LIST / READ / SET, applied to the flight computer in flight);
+  NAV_RETURN_TO_LAUNCH), DO_SET_MISSION_CURRENT, ARM_DISARM, SET_MESSAGE_INTERVAL,
+  REQUEST_MESSAGE, GET_HOME_POSITION; every command addressed to the vehicle gets a COMMAND_ACK,
+  a refusal's MAV_RESULT is the one its :class:`~ppf.protocol.results.Refused` carries, and the
+  STATUSTEXT that says why names the command; the legacy SET_MODE message is honoured too;
+- the status ground stations judge a vehicle by: SYS_STATUS's sensor bits (GPS, attitude, the
+  GCS link as the RC receiver, motor outputs, pre-arm check) and EXTENDED_SYS_STATE's landed
+  state, so MAVSDK's health, ``is_armable`` and ``in_air`` tell the truth;
+- FILE_TRANSFER_PROTOCOL: answered with a NAK (ppf has no MAVLink FTP), so a ground station that
+  tries it first (MAVProxy's parameter download) falls back at once instead of timing out;
+- parameters (PARAM_REQUEST_LIST / READ / SET, applied to the flight computer in flight; a
+  refused value is answered with PARAM_ERROR and the value still in force);
 - the mission protocol (:class:`~ppf.autopilot.mission_server.MissionServer`), and what a new,
   cleared or re-pointed mission does to the flight;
 - the periodic streams (position, attitude, GPS, VFR_HUD, outputs, controller internals as
@@ -30,11 +42,11 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from ppf.missions.model import MissionError
+from ppf.missions.model import MissionError, command_label
 from ppf.protocol import inbound, statustext
 from ppf.protocol.dialect import mavlink, republish
 from ppf.protocol.ids import COMPID, SYSID
-from ppf.protocol.modes import Mode, custom_mode, decode_set_mode
+from ppf.protocol.modes import FLYING_MODES, FORCE_DISARM, Mode, custom_mode, decode_set_mode
 from ppf.protocol.parameters import param_name, param_value_message
 from ppf.protocol.results import Denied, Refused, Unsupported
 from ppf.protocol.sensors import GPS_FIX_3D, home_position_message
@@ -68,6 +80,7 @@ STREAMS_S = {
     "VFR_HUD": 0.25,
     "SERVO_OUTPUT_RAW": 0.25,
     "NAMED_VALUE_FLOAT": 0.2,
+    "EXTENDED_SYS_STATE": 1.0,
 }
 MIN_STREAM_PERIOD_S = 0.01  # 100 Hz per stream at most: a GCS link is not a firehose
 INTERNALS = {  # NAMED_VALUE_FLOAT name (≤ 10 chars): FlightComputer.internals() key
@@ -84,18 +97,48 @@ INTERNALS = {  # NAMED_VALUE_FLOAT name (≤ 10 chars): FlightComputer.internals
     "wind_n": "wind_n_m_s",
     "wind_e": "wind_e_m_s",
 }
-FORCE_DISARM = 21196  # MAV_CMD_COMPONENT_ARM_DISARM param2: disarm even in flight
+# On the ground: lower than this above home and slower than this (3-D). A parafoil in flight
+# cannot stand still: it flies at its airspeed (about 13 m/s, docs/model.md) and sinks at
+# 1-2 m/s without thrust, so below 2 m/s near home's height it has landed.
+LANDED_HEIGHT_M = 5.0
+LANDED_SPEED_M_S = 2.0
+# SYS_STATUS: what ppf has. The flight controller's attitude stands for its gyro, accelerometer
+# and compass (its AHRS); the GCS link is the only pilot input, so it is the RC receiver.
+ATTITUDE_SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink.MAV_SYS_STATUS_AHRS
+)
+SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_GPS
+    | ATTITUDE_SENSORS
+    | mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+)
+FTP_NAK, FTP_FILE_NOT_FOUND = 129, 10  # MAVLink FTP: the NAK opcode and its "no such file" error
 # What only the vehicle's own ground station may send: everything that changes something.
 MISSION_WRITES = (
     "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_CLEAR_ALL",
     "MISSION_SET_CURRENT", "MISSION_WRITE_PARTIAL_LIST",
 )  # fmt: skip
-READ_COMMANDS = (mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES)
+READ_COMMANDS = (
+    mavlink.MAV_CMD_REQUEST_MESSAGE,
+    mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+    mavlink.MAV_CMD_GET_HOME_POSITION,
+)
 
 
 class _NotAvailable(Denied):
-    """A message or stream the vehicle does not have: DENIED, without a STATUSTEXT (ground
+    """A message or stream the vehicle does not have yet: DENIED, without a STATUSTEXT (ground
     stations ask for many, as a matter of course)."""
+
+
+class _NotSent(Unsupported, _NotAvailable):
+    """A message ppf never sends: UNSUPPORTED, without a STATUSTEXT."""
+
+    result = mavlink.MAV_RESULT_UNSUPPORTED
 
 
 class GcsServer:
@@ -122,6 +165,10 @@ class GcsServer:
         self.stream_period_override: dict[str, float] = {}
         self.held_for_gcs = False  # the GCS-loss failsafe holds: a GCS that is back resumes
         self.command: Command = NEUTRAL  # the last command sent to the vehicle
+        self.armed = False  # a restarted autopilot starts disarmed, as PX4 and ArduPilot do
+        self.armed_once = False  # START_DELAY counts from the first arming
+        self.unsupported_said: set[int] = set()  # commands said to be unsupported (once each)
+        self.wall_unix_us = 0  # the wall clock at the last streams() (for SYSTEM_TIME on request)
         for note in params.warnings:
             self.say(WARNING, note)
         self._mission_notes()
@@ -179,7 +226,44 @@ class GcsServer:
             return self._command(msg)
         if kind.startswith("PARAM_"):
             return self._param(msg)
+        if kind == "SET_MODE":
+            return self._set_mode_message(msg)
+        if kind == "FILE_TRANSFER_PROTOCOL":
+            return self._ftp_nak(msg)
         return []
+
+    def _set_mode_message(self, msg) -> list:
+        """The legacy SET_MODE: honoured as DO_SET_MODE, and acknowledged as ArduPilot does
+        (a COMMAND_ACK whose command is SET_MODE's message id)."""
+        mode = decode_set_mode(msg.base_mode, msg.custom_mode, 0)
+        result = mavlink.MAV_RESULT_ACCEPTED
+        try:
+            if mode is None:
+                raise Denied(f"custom mode {msg.custom_mode} is not one of ppf's")
+            self.set_mode(mode)
+        except MissionError as exc:
+            result = Refused.result
+            self.say(WARNING, f"SET_MODE refused: {exc}")
+        except Refused as exc:
+            result = exc.result
+            self.say(WARNING, f"SET_MODE refused: {exc}")
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        return [mavlink.MAVLink_command_ack_message(mavlink.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, *src)]
+
+    def _ftp_nak(self, msg) -> list:
+        """MAVLink FTP: ppf has no file system to serve, so every request is answered "no such
+        file" at once (a ground station then uses the plain protocols)."""
+        if msg.target_system not in (0, SYSID) or msg.target_component not in (0, COMPID):
+            return []
+        request = bytes(msg.payload)
+        seq = int.from_bytes(request[0:2], "little")
+        reply = bytearray(251)
+        reply[0:2] = ((seq + 1) & 0xFFFF).to_bytes(2, "little")
+        reply[2] = request[2]  # the session
+        reply[3], reply[4], reply[5] = FTP_NAK, 1, request[3]  # opcode, data size, the request's opcode
+        reply[12] = FTP_FILE_NOT_FOUND
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        return [mavlink.MAVLink_file_transfer_protocol_message(0, *src, list(reply))]
 
     def _writes(self, msg) -> bool:
         """Whether ``msg`` would change anything (only the vehicle's own GCS may send it)."""
@@ -281,11 +365,85 @@ class GcsServer:
         if not self.missions.items:
             raise Refused("no mission loaded")
         m = self._position()
+        self._armed_for(Mode.AUTO)
         self.fc.start_mission(self.missions.items, self.state.home, first, m)
         self.missions.progress(first)
 
+    # ---- arming ------------------------------------------------------------------------------------
+
+    def arming_problem(self) -> str | None:
+        """Why the vehicle cannot be armed now (the first failing check), or None: a flight
+        controller that talks, a home, a 3D GPS fix with a fresh position, an attitude."""
+        v, cfg = self.state, self.fc.config
+        if v.time_ms < 0:
+            return "no telemetry from the flight controller"
+        if self.watch.vehicle_lost:
+            return "vehicle link lost"
+        if v.home is None:
+            return "no home position"
+        if v.gps_fix_type < GPS_FIX_3D:
+            return f"GPS: no 3D fix (fix type {v.gps_fix_type})"
+        m = v.measurement()
+        if m is None:
+            return "no position" if v.position_ned_m is None else "no attitude from the flight controller"
+        if not m.finite():
+            return "position or attitude not a number"
+        if m.position_age_s > cfg.fs_gps_timeout_s:
+            return f"GPS: position {m.position_age_s:.1f} s old (FS_GPS_TIMEOUT {cfg.fs_gps_timeout_s:g} s)"
+        return None
+
+    def arm(self) -> None:
+        """Arm after the checks; Refused naming the failing one. The first arming starts the
+        START_DELAY; the mode stays what it was (idle until a mode is chosen)."""
+        if self.armed:
+            return
+        problem = self.arming_problem()
+        if problem is not None:
+            raise Refused(f"arming refused: {problem}")
+        self.armed = True
+        delay = self.fc.config.startup_delay_s
+        if self.armed_once or not delay:
+            self.say(INFO, "armed")
+        else:
+            self.say(INFO, f"armed: control starts {delay:g} s from now (START_DELAY)")
+        if not self.armed_once:
+            self.armed_once = True
+            self.fc.restart_start_delay()
+        self.stream_now("HEARTBEAT")
+
+    def disarm(self, force: bool = False) -> None:
+        """Disarm: motor off, brakes neutral (idle). In flight only ``force``d, as PX4 and
+        ArduPilot: a vehicle in the air stays armed unless the pilot insists."""
+        if not self.armed:
+            return
+        if not force and self.landed_state() == mavlink.MAV_LANDED_STATE_IN_AIR:
+            raise Denied(f"in flight: disarming needs force (param2 = {FORCE_DISARM})")
+        self.fc.set_mode(Mode.IDLE)
+        self.armed = False
+        self.say(INFO if not force else WARNING, "disarmed" + (" (forced)" if force else ""))
+        self.stream_now("HEARTBEAT")
+
+    def landed_state(self) -> int:
+        """MAV_LANDED_STATE from the height above home and the speed (UNDEFINED without them)."""
+        m = self.state.measurement()
+        if m is None or not m.finite():
+            return mavlink.MAV_LANDED_STATE_UNDEFINED
+        speed = math.sqrt(sum(v * v for v in m.velocity_ned_m_s))
+        if -m.position_ned_m[2] < LANDED_HEIGHT_M and speed < LANDED_SPEED_M_S:
+            return mavlink.MAV_LANDED_STATE_ON_GROUND
+        return mavlink.MAV_LANDED_STATE_IN_AIR
+
+    def _armed_for(self, mode: Mode) -> None:
+        """A flying mode from disarmed: refused while ARMING_REQUIRE is 1, else arm first."""
+        if self.armed or mode not in FLYING_MODES:
+            return
+        if self.fc.config.arming_require:
+            raise Denied(f"{mode.value}: disarmed, arm first (or ARMING_REQUIRE 0)")
+        self.arm()
+
     def set_mode(self, mode: Mode) -> None:
         """Switch to ``mode``; Refused (with its MAV_RESULT) if it cannot begin."""
+        self._armed_for(mode)
         if mode is Mode.AUTO:  # resume at the current item; a finished mission starts over
             if self.fc.mode is Mode.AUTO and not self.fc.mission_done:
                 return  # already flying it (a GCS retry): do not restart the item
@@ -309,11 +467,17 @@ class GcsServer:
             result = mavlink.MAV_RESULT_ACCEPTED
         except MissionError as exc:  # a mission that cannot be flown from here (yet)
             result = Refused.result
-            self.say(WARNING, f"command {c} refused: {exc}")
+            self.say(WARNING, f"{command_label(c)} refused: {exc}")
         except Refused as exc:
             result = exc.result
-            if not isinstance(exc, (Unsupported, _NotAvailable)):
-                self.say(WARNING, f"command {c} refused: {exc}")
+            if isinstance(exc, _NotAvailable):
+                pass  # asked for as a matter of course: the ACK says it all
+            elif isinstance(exc, Unsupported):
+                if c not in self.unsupported_said:  # once each: ground stations try many on connect
+                    self.unsupported_said.add(c)
+                    self.say(INFO, f"{command_label(c)} is not supported")
+            else:
+                self.say(WARNING, f"{command_label(c)} refused: {exc}")
         ack = mavlink.MAVLink_command_ack_message(
             c, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
         )
@@ -327,10 +491,9 @@ class GcsServer:
                 wanted = mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION
             else:
                 wanted = int(msg.param1) if math.isfinite(msg.param1) else -1
-            reply = self._requested_message(wanted)
-            if reply is None:
-                raise _NotAvailable(f"message {msg.param1:g}")
-            return [reply]
+            return self._requested_message(wanted)
+        if c == mavlink.MAV_CMD_GET_HOME_POSITION:  # deprecated, still sent by MAVProxy
+            return self._requested_message(mavlink.MAVLINK_MSG_ID_HOME_POSITION)
         if c == mavlink.MAV_CMD_DO_SET_MODE:
             mode = decode_set_mode(msg.param1, msg.param2, msg.param3)
             if mode is None:
@@ -350,14 +513,16 @@ class GcsServer:
         elif c == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self.set_mode(Mode.RTL)
         elif c == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            if msg.param1 == 0 and msg.param2 == FORCE_DISARM:  # forced disarm: neutral outputs
-                self.set_mode(Mode.IDLE)
+            if msg.param1 == 1:
+                self.arm()
             elif msg.param1 == 0:
-                raise Refused(f"disarming in flight needs force (param2 = {FORCE_DISARM})")
+                self.disarm(force=msg.param2 == FORCE_DISARM)
+            else:
+                raise Denied(f"param1 {msg.param1:g}: 1 arms, 0 disarms")
         elif c == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             self._set_interval(msg.param1, msg.param2)
         else:
-            raise Unsupported(f"command {c}")
+            raise Unsupported(command_label(c))
         return []
 
     def _set_interval(self, msg_id: float, interval_us: float) -> None:
@@ -376,16 +541,23 @@ class GcsServer:
         else:
             raise _NotAvailable(f"interval {interval_us:g} µs")
 
-    def _requested_message(self, msg_id: int):
+    def _requested_message(self, msg_id: int) -> list:
+        """The message REQUEST_MESSAGE asks for: UNSUPPORTED for one ppf never sends, DENIED
+        (quietly) for one it has nothing for yet (HOME_POSITION before a home)."""
         if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return mavlink.MAVLink_autopilot_version_message(
-                CAPABILITIES, VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0
-            )
-        if msg_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
-            return self.home_position()
-        if msg_id == mavlink.MAVLINK_MSG_ID_MISSION_CURRENT:
-            return self.missions.mission_current()
-        return None
+            return [
+                mavlink.MAVLink_autopilot_version_message(
+                    CAPABILITIES, VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0
+                )
+            ]
+        cls = mavlink.mavlink_map.get(msg_id)
+        name = cls.msgname if cls is not None else None
+        if name not in STREAMS_S:
+            raise _NotSent(f"message {msg_id}" + (f" ({name})" if name else "") + " is not sent by ppf")
+        reply = self._stream(name, self.wall_unix_us)
+        if not reply:
+            raise _NotAvailable(f"no {name} yet")
+        return reply[:1] if name != "NAMED_VALUE_FLOAT" else reply
 
     # ---- parameters --------------------------------------------------------------------------------
 
@@ -403,19 +575,29 @@ class GcsServer:
             return [self._param_value(name)] if name in p.names else []
         if kind == "PARAM_SET":
             name = param_name(msg.param_id)
+            src = (msg.get_srcSystem(), msg.get_srcComponent())
             if name not in p.names:
                 self.say(WARNING, f"PARAM_SET {name}: no such parameter")
-                return []
+                return [self._param_error(src, name, -1, mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST)]
+            out = []
             try:
                 config = p.set(name, msg.param_value)
                 self.fc.reconfigure(config)
             except (ParamError, ValueError) as exc:
                 self.say(WARNING, f"parameter refused: {exc}")
+                error = mavlink.MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+                out.append(self._param_error(src, name, p.index(name), error))
             for note in p.warnings:
                 self.say(WARNING, note)
             p.warnings.clear()
-            return [self._param_value(name)]  # the value now in force, accepted or not
+            return [*out, self._param_value(name)]  # the value now in force, accepted or not
         return []
+
+    @staticmethod
+    def _param_error(src: tuple[int, int], name: str, index: int, error: int):
+        """PARAM_ERROR: a PARAM_SET refused, said at once (MAVSDK reports it instead of waiting
+        for a value that will not come)."""
+        return mavlink.MAVLink_param_error_message(*src, name.encode(), index, error)
 
     def _param_value(self, name: str):
         p = self.params
@@ -427,13 +609,37 @@ class GcsServer:
         mode = self.fc.mode
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
         if mode is not Mode.IDLE:
-            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_AUTO_ENABLED
-        state = mavlink.MAV_STATE_ACTIVE if mode is not Mode.IDLE else mavlink.MAV_STATE_STANDBY
+            base |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED
+        if self.armed:
+            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        state = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
         if self.watch.vehicle_lost:  # flying blind: say so in every heartbeat
             state = mavlink.MAV_STATE_CRITICAL
         return mavlink.MAVLink_heartbeat_message(
             mavlink.MAV_TYPE_PARAFOIL, mavlink.MAV_AUTOPILOT_GENERIC, base, custom_mode(mode), state, 3
         )
+
+    def sys_status(self):
+        """SYS_STATUS: every sensor ppf has is present; motor outputs are enabled while armed;
+        health from the telemetry (GPS: a 3D fix, fresh; attitude: one that is a number; RC: the
+        own GCS heard within FS_GCS_TIMEOUT; motors: the flight controller heard; pre-arm: the
+        arming checks pass)."""
+        v, cfg = self.state, self.fc.config
+        enabled = SENSORS if self.armed else SENSORS & ~mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        # No geofence, so none is breached: MAVProxy reads a clear health bit as a breach.
+        healthy = mavlink.MAV_SYS_STATUS_GEOFENCE
+        m = v.measurement()
+        if m is not None and v.gps_fix_type >= GPS_FIX_3D and m.position_age_s <= cfg.fs_gps_timeout_s:
+            healthy |= mavlink.MAV_SYS_STATUS_SENSOR_GPS
+        if v.attitude_rad is not None and all(map(math.isfinite, v.attitude_rad)):
+            healthy |= ATTITUDE_SENSORS
+        if self.watch.last_gcs_s is not None and not self.watch.gcs_lost:
+            healthy |= mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+        if v.time_ms >= 0 and not self.watch.vehicle_lost:
+            healthy |= mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+        if self.armed or self.arming_problem() is None:
+            healthy |= mavlink.MAV_SYS_STATUS_PREARM_CHECK
+        return mavlink.MAVLink_sys_status_message(SENSORS, enabled, healthy, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)
 
     def home_position(self):
         h = self.state.home
@@ -446,6 +652,7 @@ class GcsServer:
 
     def streams(self, now_s: float, wall_unix_us: int) -> list:
         """The periodic GCS messages due at wall time ``now_s``."""
+        self.wall_unix_us = wall_unix_us
         target = self.watch.check(self.fc.config, now_s, self.fc.mode)
         if target is not None:
             error = self._try(self.set_mode, target)
@@ -475,13 +682,10 @@ class GcsServer:
         if name == "HEARTBEAT":
             return [self.heartbeat()]
         if name == "SYS_STATUS":
-            sensors = mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-            healthy = sensors if v.gps_fix_type >= GPS_FIX_3D else mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-            # No geofence, so none is breached: MAVProxy reads a clear health bit as a breach.
-            healthy |= mavlink.MAV_SYS_STATUS_GEOFENCE
-            return [
-                mavlink.MAVLink_sys_status_message(sensors, sensors, healthy, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)
-            ]
+            return [self.sys_status()]
+        if name == "EXTENDED_SYS_STATE":
+            vtol = mavlink.MAV_VTOL_STATE_UNDEFINED
+            return [mavlink.MAVLink_extended_sys_state_message(vtol, self.landed_state())]
         if name == "SYSTEM_TIME":
             return [mavlink.MAVLink_system_time_message(wall_unix_us, t_ms)]
         if name == "MISSION_CURRENT":

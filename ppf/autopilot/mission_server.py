@@ -39,7 +39,14 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from ppf.missions.geo import DEFAULT_HOME, Home
-from ppf.missions.model import MissionError, MissionItem, mission_path
+from ppf.missions.model import (
+    DO_CHANGE_SPEED,
+    NAV_TAKEOFF,
+    SPEED_NOTE,
+    MissionError,
+    MissionItem,
+    mission_path,
+)
 from ppf.protocol.dialect import mavlink
 from ppf.protocol.missions import MISSION, item_from_message, item_message
 
@@ -121,6 +128,17 @@ class MissionServer:
             return
         self.items, self.current = items, current if 0 <= current < max(1, len(items)) else 0
         self.notes.append((mavlink.MAV_SEVERITY_INFO, f"stored mission loaded: {len(items)} items"))
+        self._item_notes()
+
+    def _item_notes(self) -> None:
+        """Say once per mission how the items that are not legs are flown."""
+        commands = {i.command for i in self.items}
+        if DO_CHANGE_SPEED in commands:
+            self.notes.append((mavlink.MAV_SEVERITY_INFO, SPEED_NOTE))
+        if NAV_TAKEOFF in commands:
+            self.notes.append(
+                (mavlink.MAV_SEVERITY_INFO, "NAV_TAKEOFF flown as a climb to its altitude (already flying)")
+            )
 
     # ---- public operations ---------------------------------------------------------------------
 
@@ -266,6 +284,7 @@ class MissionServer:
         self._save()
         self.events.append("uploaded")
         self.notes.append((mavlink.MAV_SEVERITY_INFO, f"mission accepted: {len(self.items)} items"))
+        self._item_notes()
         return [self._ack(up.system, up.component, mavlink.MAV_MISSION_ACCEPTED)]
 
     def _say_again(self, src: tuple[int, int], seq: int, now_s: float) -> list:

@@ -114,6 +114,10 @@ def _accessors() -> dict[str, tuple[Getter, Setter]]:
             f"{prefix}_PHI_E": smc("boundary_layer_e1"),
             f"{prefix}_WC": ladrc(),
         }
+    table["ARMING_REQUIRE"] = (
+        lambda c: float(c.arming_require),
+        lambda c, v: replace(c, arming_require=bool(int(v))),
+    )
     if tuple(table) != NAMES:  # the schema and this mapping describe the same parameters, in order
         raise AssertionError(f"parameter mapping and schema differ: {set(table) ^ set(NAMES)}")
     return table

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import struct
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -39,7 +39,7 @@ from ppf.missions.model import (
 from ppf.protocol.dialect import enum_name, mavlink
 from ppf.protocol.ids import GCS
 from ppf.protocol.missions import result_name
-from ppf.protocol.modes import Mode, set_mode_params
+from ppf.protocol.modes import FORCE_DISARM, Mode, set_mode_params
 from ppf.protocol.parameters import BY_NAME as PPF_PARAMS
 from ppf.protocol.parameters import FLOAT32_MAX, INTEGER_TYPES, param_name, param_to_wire
 
@@ -47,6 +47,7 @@ from .model import Param, VehicleModel
 from .paramfile import ParamFileError, read_params, write_params
 from .transfer import MissionDownload, MissionUpload
 
+ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 COMMAND_TIMEOUT_S = 1.5
 COMMAND_RETRIES = 3
 PARAM_TIMEOUT_S = 1.0
@@ -83,6 +84,7 @@ class GcsSession:
         self.download: MissionDownload | None = None
         self.commands: dict[int, PendingCommand] = {}
         self.results: dict[int, int | None] = {}  # command → its last MAV_RESULT (None: no answer)
+        self.after_arm: Callable[[float], list] | None = None  # what "start" sends once armed
         self.param_sets: dict[str, PendingParam] = {}
         self.param_queue: deque[tuple[str, float]] = deque()  # a file's values, not yet sent
         self.next_heartbeat_s = 0.0
@@ -124,7 +126,7 @@ class GcsSession:
         if not from_target:
             return out
         if kind == "COMMAND_ACK":
-            self._command_ack(msg, now_s)
+            out += self._command_ack(msg, now_s)
         elif kind == "MISSION_ACK" and self.clearing_since is not None:
             self.clearing_since = None
             if msg.type == mavlink.MAV_MISSION_ACCEPTED:
@@ -137,20 +139,24 @@ class GcsSession:
             out += self._send_queued_params(now_s)  # an answer frees a place for the next
         return out
 
-    def _command_ack(self, msg, now_s: float) -> None:
+    def _command_ack(self, msg, now_s: float) -> list:
+        """An answer to a command we sent; what follows from it (the mode after an arming)."""
         pending = self.commands.get(msg.command)
         target = (getattr(msg, "target_system", 0), getattr(msg, "target_component", 0))
         if pending is None or target not in ((0, 0), self.model.gcs_ids):
-            return  # not for us, or not something we are waiting for
+            return []  # not for us, or not something we are waiting for
         if msg.result == mavlink.MAV_RESULT_IN_PROGRESS:
             pending.sent_s = now_s  # still working on it: a final answer follows
-            return
+            return []
         del self.commands[msg.command]
         self.results[msg.command] = msg.result
+        then, self.after_arm = (self.after_arm, None) if msg.command == ARM_DISARM else (None, self.after_arm)
         if msg.result == mavlink.MAV_RESULT_ACCEPTED:
             self.status = f"{pending.label}: accepted"
-        else:  # the model has logged the refusal; the panel says it too
-            self.status = f"{pending.label}: refused ({enum_name('MAV_RESULT', msg.result, prefix='')})"
+            return then(now_s) if then is not None else []
+        # the model has logged the refusal; the panel says it too
+        self.status = f"{pending.label}: refused ({enum_name('MAV_RESULT', msg.result, prefix='')})"
+        return []
 
     def _param_value(self, msg, now_s: float) -> None:
         if self.fetch is not None:
@@ -394,7 +400,21 @@ class GcsSession:
     # ---- modes ------------------------------------------------------------------------------
 
     def start_mission(self, now_s: float) -> list:
-        return self.set_mode(Mode.AUTO, "start", now_s)
+        """Start (auto), arming first if the vehicle is disarmed, as QGroundControl's "start
+        mission" does: the mode is asked for once the arming is accepted."""
+        if self.model.armed:
+            return self.set_mode(Mode.AUTO, "start", now_s)
+        self.after_arm = lambda t: self.set_mode(Mode.AUTO, "start", t)
+        return self.arm(now_s)
+
+    def arm(self, now_s: float) -> list:
+        return self.command(ARM_DISARM, "arm", now_s, 1.0)
+
+    def disarm(self, now_s: float, force: bool = False) -> list:
+        """Disarm (motor off, brakes neutral); in flight the vehicle takes it only ``force``d."""
+        return self.command(
+            ARM_DISARM, "force disarm" if force else "disarm", now_s, 0.0, FORCE_DISARM if force else 0.0
+        )
 
     def pause(self, now_s: float) -> list:
         return self.set_mode(Mode.HOLD, "pause (hold)", now_s)

@@ -8,6 +8,13 @@ Supported items (the navigation subset a parafoil flies):
   about the item's position, radius |param3| (positive clockwise), entered at the point nearest
   the previous point (with a straight leg to it when that point is off the circle). Loiter time
   is converted to turns at ``NOMINAL_GROUND_SPEED_M_S``.
+- MAV_CMD_NAV_TAKEOFF (22): the vehicle is already flying (a parafoil is launched by hand or by
+  tow, not by its autopilot), so a takeoff item means "climb to this altitude": the next leg
+  starts at it. Its latitude and longitude are not used.
+- MAV_CMD_DO_CHANGE_SPEED (178): accepted and not flown. A parafoil's airspeed is set by its
+  wing loading, not by its autopilot, so there is no speed to change (:data:`SPEED_NOTE`). It
+  has no position, so its frame and coordinates are not checked (MAVSDK sends it in
+  MAV_FRAME_MISSION with NaN altitude; QGC with nulls).
 Frames: 0/5 (global, altitude AMSL), 3/6 (relative to home), 10 (terrain: flat ground at the
 home altitude is assumed). Altitudes in the path are heights above home (h = −down).
 Anything else is rejected with the MAV_MISSION_RESULT a mission server would send.
@@ -24,6 +31,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from pymavlink.dialects.v20.common import enums as _mavlink_enums
+
 from .geo import Home
 from .geometry import Line, Path, arc_through, circle_entry
 
@@ -31,8 +40,16 @@ NAV_WAYPOINT = 16
 NAV_LOITER_UNLIM = 17
 NAV_LOITER_TURNS = 18
 NAV_LOITER_TIME = 19
+NAV_TAKEOFF = 22
 NAV_ARC_WAYPOINT = 36
-SUPPORTED_COMMANDS = (NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_ARC_WAYPOINT)
+DO_CHANGE_SPEED = 178
+SUPPORTED_COMMANDS = (
+    NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_TAKEOFF, NAV_ARC_WAYPOINT,
+    DO_CHANGE_SPEED,
+)  # fmt: skip
+NO_POSITION = (DO_CHANGE_SPEED,)  # items without coordinates: never flown to
+NO_LEG = (NAV_TAKEOFF, DO_CHANGE_SPEED)  # items that make no leg of the path
+SPEED_NOTE = "DO_CHANGE_SPEED ignored: a parafoil's airspeed is set by its wing, not its autopilot"
 
 FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT = 0, 3, 5, 6
 FRAME_GLOBAL_TERRAIN_ALT = 10
@@ -45,12 +62,22 @@ MISSION_NO_SPACE, MISSION_INVALID = 4, 5
 MISSION_INVALID_PARAM1, MISSION_INVALID_PARAM3 = 6, 8
 MISSION_INVALID_PARAM5_X, MISSION_INVALID_PARAM6_Y, MISSION_INVALID_PARAM7 = 10, 11, 12
 MISSION_INVALID_SEQUENCE, MISSION_DENIED, MISSION_OPERATION_CANCELLED = 13, 14, 15
+_MAV_CMD = _mavlink_enums["MAV_CMD"]  # the names only: the numbers above are the model's own
 
 NOMINAL_GROUND_SPEED_M_S = 8.0
 DEFAULT_LOITER_RADIUS_M = 60.0
 MIN_LEG_M = 1.0  # legs shorter than this are skipped (e.g. a start already on the circle)
 MIN_LOITER_RADIUS_M = 20.0  # the tightest loiter flown (HOLD_RADIUS's least); 0 means the default
 MAX_HEIGHT_M = 10_000.0  # above home: twice a powered parafoil's ceiling; more is a typing slip
+
+
+def command_label(command: int) -> str:
+    """A MAV_CMD as an operator reads it: ``"DO_JUMP (177)"`` (the number alone if MAVLink's
+    common set has no such command)."""
+    entry = _MAV_CMD.get(command)
+    if entry is None or entry.name.endswith("_ENUM_END"):
+        return f"command {command}"
+    return f"{entry.name.removeprefix('MAV_CMD_')} ({command})"
 
 
 class MissionError(ValueError):
@@ -79,9 +106,15 @@ class MissionItem:
 
     def validate(self, seq: int | None = None) -> None:
         if self.command not in SUPPORTED_COMMANDS:
-            raise MissionError(f"command {self.command} is not supported", MISSION_UNSUPPORTED, seq)
+            raise MissionError(f"{command_label(self.command)} is not supported", MISSION_UNSUPPORTED, seq)
+        if self.command in NO_POSITION:
+            return
         if self.frame not in AMSL_FRAMES + RELATIVE_FRAMES:
             raise MissionError(f"frame {self.frame} is not supported", MISSION_UNSUPPORTED_FRAME, seq)
+        if self.command == NAV_TAKEOFF:  # climb where it is: only the altitude counts
+            if not math.isfinite(self.z):
+                raise MissionError(f"altitude {self.z!r} is invalid", MISSION_INVALID_PARAM7, seq)
+            return
         if not (math.isfinite(self.x) and -90.0 <= self.x <= 90.0):
             raise MissionError(f"latitude {self.x!r} is invalid", MISSION_INVALID_PARAM5_X, seq)
         if not (math.isfinite(self.y) and -180.0 <= self.y <= 180.0):
@@ -142,19 +175,25 @@ def mission_path(
     segments = []
     owners: list[int] = []
     prev = start_ne
-    first = items[1] if len(items) > 1 and is_home_placeholder(items[0], home) else items[0]
-    prev_alt = first.height_above_home_m(home) if start_alt_m is None else start_alt_m
+    skip_home = len(items) > 1 and is_home_placeholder(items[0], home)
+    flown = [i for i in items[int(skip_home) :] if i.command not in NO_POSITION]
+    prev_alt = start_alt_m
+    if prev_alt is None:
+        prev_alt = flown[0].height_above_home_m(home) if flown else 0.0
     for seq, item in enumerate(items):
         item.validate(seq)
-        if seq == 0 and len(items) > 1 and is_home_placeholder(item, home):
+        if (seq == 0 and skip_home) or item.command in NO_POSITION:
             continue
-        n, e, _ = home.to_local(item.x, item.y, home.alt_m)
         alt = item.height_above_home_m(home)
         if not 0.0 <= alt <= MAX_HEIGHT_M:
             where = (
                 f"{-alt:g} m below home" if alt < 0 else f"{alt:g} m above home (at most {MAX_HEIGHT_M:g})"
             )
             raise MissionError(f"altitude {item.z:g} m is {where}", MISSION_INVALID_PARAM7, seq)
+        if item.command == NAV_TAKEOFF:  # already flying: the next leg starts at this altitude
+            prev_alt = alt
+            continue
+        n, e, _ = home.to_local(item.x, item.y, home.alt_m)
         if item.command == NAV_WAYPOINT:
             if math.hypot(n - prev[0], e - prev[1]) >= MIN_LEG_M:
                 segments.append(Line(prev, (n, e), prev_alt, alt))

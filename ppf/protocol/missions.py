@@ -7,6 +7,8 @@ The ground station's transfers (``ppf.gcs.transfer``) and the vehicle's mission 
 
 from __future__ import annotations
 
+import math
+
 from ppf.missions.model import MissionItem
 
 from .dialect import mavlink
@@ -18,8 +20,8 @@ def item_message(
     target: tuple[int, int], seq: int, item: MissionItem, current: int = 0, integer: bool = True
 ):
     """MISSION_ITEM_INT (``integer``) or MISSION_ITEM for ``item`` at ``seq``, addressed to ``target``."""
-    if integer:
-        x, y = round(item.x * 1e7), round(item.y * 1e7)
+    if integer:  # an item without a position (NaN from a plan file's null) has 0, 0 on the wire
+        x, y = (round(v * 1e7) if math.isfinite(v) else 0 for v in (item.x, item.y))
         cls = mavlink.MAVLink_mission_item_int_message
     else:
         x, y = item.x, item.y

@@ -77,7 +77,7 @@ SCHEMA: tuple[ParamSchema, ...] = (
     ParamSchema("GUID_KE", 1.0, 500.0, "m", "guidance length k_e"),
     ParamSchema("HOLD_RADIUS", MIN_LOITER_RADIUS_M, 1000.0, "m", "hold and RTL loiter radius"),
     ParamSchema("RTL_ALT", 0.0, 5000.0, "m", "RTL height above home (0 = the height when RTL began)"),
-    ParamSchema("START_DELAY", 0.0, 600.0, "s", "zero inputs for this long after the first measurement"),
+    ParamSchema("START_DELAY", 0.0, 600.0, "s", "zero inputs for this long after the first arming"),
     ParamSchema("THR_MAX", 1.0, 2000.0, "N", "thrust at full throttle"),
     ParamSchema("THR_RATE", 1.0, 10000.0, "N/s", "thrust command rate limit"),
     ParamSchema("BRK_RATE", 0.05, 100.0, "1/s", "brake command rate limit"),
@@ -104,6 +104,9 @@ SCHEMA: tuple[ParamSchema, ...] = (
     ),
     *_channel("LAT", "heading", "rad"),
     *_channel("ALT", "altitude", "m"),
+    ParamSchema(
+        "ARMING_REQUIRE", 0, 1, "", "1 = auto, hold and RTL need arming first; 0 = they arm the vehicle", True
+    ),
 )
 BY_NAME: dict[str, ParamSchema] = {s.name: s for s in SCHEMA}
 NAMES: tuple[str, ...] = tuple(BY_NAME)

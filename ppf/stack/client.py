@@ -28,10 +28,11 @@ from ppf.gcs.session import GcsSession
 from ppf.missions.model import MissionItem
 from ppf.protocol.dialect import enum_name, mavlink
 from ppf.protocol.ids import GCS, SYSID
-from ppf.protocol.modes import Mode
+from ppf.protocol.modes import FLYING_MODES, FORCE_DISARM, Mode
 from ppf.protocol.parameters import param_name
 from ppf.transport import Link
 
+ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 POLL_S = 0.05  # the longest a wait blocks without looking at the clock and the processes
 
 
@@ -202,8 +203,27 @@ class GcsClient:
         self._answered(lambda now: self.session.command(command, enum_name("MAV_CMD", command), now, *params),
                        command, retry_rejected, timeout_s)  # fmt: skip
 
+    @property
+    def armed(self) -> bool:
+        """Whether the vehicle's last heartbeat said armed."""
+        return self.session.model.armed
+
+    def arm(self, timeout_s: float = 30.0) -> None:
+        """MAV_CMD_COMPONENT_ARM_DISARM 1, asked again while the arming checks fail for a reason
+        that passes (no position yet: TEMPORARILY_REJECTED); CommandRefused otherwise."""
+        self.command(ARM_DISARM, 1.0, timeout_s=timeout_s)
+
+    def disarm(self, force: bool = False, timeout_s: float = 10.0) -> None:
+        """Disarm; in flight the vehicle takes it only ``force``d (CommandRefused DENIED)."""
+        self.command(
+            ARM_DISARM, 0.0, FORCE_DISARM if force else 0.0, retry_rejected=False, timeout_s=timeout_s
+        )
+
     def set_mode(self, mode: Mode, retry_rejected: bool = True, timeout_s: float = 30.0) -> None:
-        """MAV_CMD_DO_SET_MODE in the vehicle's own mode numbers (the session knows them)."""
+        """MAV_CMD_DO_SET_MODE in the vehicle's own mode numbers (the session knows them); a
+        flying mode (auto, hold, rtl) arms a disarmed vehicle first, as a pilot would."""
+        if mode in FLYING_MODES and not self.armed:
+            self.arm(timeout_s)
         label = f"mode {mode.value}"
         self._answered(
             lambda now: self.session.set_mode(mode, label, now),
@@ -213,7 +233,10 @@ class GcsClient:
         )
 
     def start_mission(self, timeout_s: float = 30.0) -> None:
-        """MAV_CMD_MISSION_START, repeated while the vehicle has no position to start from."""
+        """MAV_CMD_MISSION_START (arming first if disarmed), repeated while the vehicle has no
+        position to start from."""
+        if not self.armed:
+            self.arm(timeout_s)
         self.command(mavlink.MAV_CMD_MISSION_START, timeout_s=timeout_s)
 
     def _answered(self, send: Callable[[float], list], command: int, retry: bool, timeout_s: float) -> None:
