@@ -394,3 +394,95 @@ def test_the_vehicle_link_locks_onto_its_flight_controller():
         assert ap.on_vehicle(mavlink.MAVLink(None, 255, 191).decode(bytearray(m.pack(rogue))), 0.1) == []
     assert ap.vehicle.peer == (1, 1) and ap.state.time_ms == 0
     assert ap.drops.counts[("vehicle", "stranger's")] == 3
+
+
+def test_arming_is_checked_named_and_needed_for_a_flying_mode():
+    from ppf.protocol.results import Denied, Refused
+
+    ap = Autopilot()
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    try:
+        ap.gcs.arm()
+        raise AssertionError("armed without telemetry")
+    except Refused as exc:
+        assert "arming refused: no telemetry from the flight controller" in str(exc)
+    assert not ap.gcs.sys_status().onboard_control_sensors_health & mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    _tick(ap, v)
+    assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
+    status = ap.gcs.sys_status()
+    for bit in ("SENSOR_GPS", "SENSOR_3D_GYRO", "SENSOR_3D_ACCEL", "SENSOR_3D_MAG", "PREARM_CHECK"):
+        flag = getattr(mavlink, f"MAV_SYS_STATUS_{bit}")
+        assert status.onboard_control_sensors_present & status.onboard_control_sensors_health & flag, bit
+    start = mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
+    ack = ap.on_gcs(_from_gcs(start), 0.0)[0]
+    assert ack.result == mavlink.MAV_RESULT_DENIED and ap.mode is Mode.IDLE
+    assert any("MISSION_START (300) refused: auto: disarmed, arm first" in t for _, t in ap.gcs.status)
+    assert not ap.gcs.heartbeat().base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    arm = mavlink.MAVLink_command_long_message(
+        1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0
+    )
+    assert ap.on_gcs(_from_gcs(arm), 0.0)[0].result == mavlink.MAV_RESULT_ACCEPTED
+    heartbeat = ap.gcs.heartbeat()
+    assert (
+        heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        and heartbeat.system_status == mavlink.MAV_STATE_ACTIVE
+    )
+    assert ap.on_gcs(_from_gcs(start), 0.0)[0].result == mavlink.MAV_RESULT_ACCEPTED and ap.mode is Mode.AUTO
+    # In the air (the paper's start, 230 m up): a disarm is refused unless forced.
+    assert ap.gcs.landed_state() == mavlink.MAV_LANDED_STATE_IN_AIR
+    disarm = mavlink.MAVLink_command_long_message(
+        1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0
+    )
+    assert ap.on_gcs(_from_gcs(disarm), 0.0)[0].result == mavlink.MAV_RESULT_DENIED and ap.gcs.armed
+    forced = mavlink.MAVLink_command_long_message(
+        1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 21196, 0, 0, 0, 0, 0
+    )
+    assert ap.on_gcs(_from_gcs(forced), 0.0)[0].result == mavlink.MAV_RESULT_ACCEPTED
+    assert not ap.gcs.armed and ap.mode is Mode.IDLE
+    # ARMING_REQUIRE 0: a flying mode arms the vehicle itself (after the same checks).
+    set_param = mavlink.MAVLink_param_set_message(1, 1, b"ARMING_REQUIRE", 0.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    ap.on_gcs(_from_gcs(set_param), 0.0)
+    ap.gcs.set_mode(Mode.HOLD)
+    assert ap.gcs.armed and ap.mode is Mode.HOLD
+    try:
+        ap.gcs.disarm()
+        raise AssertionError("disarmed in flight")
+    except Denied as exc:
+        assert "needs force" in str(exc)
+
+
+def test_a_vehicle_on_the_ground_disarms_without_force():
+    ap = Autopilot()
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    _tick(ap, v)
+    ap.gcs.arm()
+    h = DEFAULT_HOME  # at rest at home's height: landed
+    still = mavlink.MAVLink_global_position_int_message(
+        60, round(h.lat_deg * 1e7), round(h.lon_deg * 1e7), round(h.alt_m * 1000), 0, 0, 0, 0, 0
+    )
+    ap.on_vehicle(_from_vehicle(still))
+    assert ap.gcs.landed_state() == mavlink.MAV_LANDED_STATE_ON_GROUND
+    ap.gcs.disarm()
+    assert not ap.gcs.armed
+
+
+def test_start_delay_counts_from_the_first_arming_not_from_boot():
+    """A mission started 30 s after boot still gets the paper's 20 s of zero inputs, from the
+    arming; before, control began 20 s after boot, whatever was left of the delay."""
+    ap = Autopilot()
+    v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
+    _tick(ap, v)
+    assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
+    said: list[tuple[float, str]] = []
+    while v.t_s < 60.0:
+        if abs(v.t_s - 30.0) < 1e-9:
+            ap.gcs.arm()
+            ap.gcs.set_mode(Mode.AUTO)
+        for reply in _tick(ap, v):
+            v.apply_hil_controls(mavlink.MAVLink(None, 1, 1).decode(bytearray(reply.pack(GCS))))
+        said += [(v.t_s, text) for _, text in ap.gcs.status]
+        ap.gcs.status.clear()
+        v.advance()
+    active = [t for t, text in said if text == "control active"]
+    assert active and abs(active[0] - 50.0) < 0.03  # one 50 Hz tick: when the step sees 20 s elapsed
+    assert any("armed: control starts 20 s from now" in text for _, text in said)
