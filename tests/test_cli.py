@@ -80,7 +80,7 @@ def test_user_mistakes_are_one_line_errors(args, message):
 
 
 def test_bench_json_keys():
-    """The figures themselves are benchmarks (README); this checks the contract's keys only."""
+    """The figures themselves are benchmarks (docs/performance.md); this checks the contract's keys only."""
     out = ppf("bench", "--json", "--quick", timeout=600)
     assert out.returncode == 0, out.stderr
     m = json.loads(out.stdout)["model"]
