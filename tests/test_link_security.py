@@ -316,7 +316,7 @@ def test_mavproxy_with_the_same_passphrase_flies_the_vehicle(tmp_path):
             mavproxy.type(f"signing key {passphrase}")
             mark = mavproxy.type(f"wp load {mission}")
             mavproxy.wait_line("AP: mission accepted", after=mark)
-            mark = mavproxy.type("arm throttle")
+            mark = mavproxy.type("long COMPONENT_ARM_DISARM 1")  # its arm module is not loaded here
             mavproxy.wait_line("AP: armed", after=mark)
             mark = mavproxy.type("long MISSION_START 0 0")
             mavproxy.wait_line("MISSION_START: ACCEPTED", after=mark)

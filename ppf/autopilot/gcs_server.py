@@ -98,8 +98,8 @@ INTERNALS = {  # NAMED_VALUE_FLOAT name (≤ 10 chars): FlightComputer.internals
     "wind_e": "wind_e_m_s",
 }
 # On the ground: lower than this above home and slower than this (3-D). A parafoil in flight
-# cannot stand still: it flies at its airspeed (about 13 m/s, docs/model.md) and sinks at
-# 1-2 m/s without thrust, so below 2 m/s near home's height it has landed.
+# cannot stand still: it flies at its airspeed (trim 8.1 m/s, docs/model.md) and sinks 1.5 m/s
+# without thrust, so below 2 m/s near home's height it has landed.
 LANDED_HEIGHT_M = 5.0
 LANDED_SPEED_M_S = 2.0
 # SYS_STATUS: what ppf has. The flight controller's attitude stands for its gyro, accelerometer
@@ -278,8 +278,9 @@ class GcsServer:
         ids = self.fc.config.gcs_sysids
         allowed = f"{ids[0]}..{ids[-1]}"
         self.drop("stranger's write", f"{kind} from sysid {src[0]} (GCS_SYSID {allowed})", now_s)
-        if kind in ("COMMAND_LONG", "COMMAND_INT"):
-            return [mavlink.MAVLink_command_ack_message(msg.command, mavlink.MAV_RESULT_DENIED, 0, 0, *src)]
+        if kind in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE"):
+            command = msg.command if kind != "SET_MODE" else mavlink.MAVLINK_MSG_ID_SET_MODE
+            return [mavlink.MAVLink_command_ack_message(command, mavlink.MAV_RESULT_DENIED, 0, 0, *src)]
         if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             return []  # no transfer of theirs to answer (their MISSION_COUNT was refused)
         if kind in MISSION_WRITES:
