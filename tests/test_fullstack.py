@@ -72,10 +72,13 @@ def test_logs_open_with_the_standard_reader_and_survive_sigkill(tmp_path):
     assert not killed.complete and killed.records
     stamps = [r.log_time_ns for r in killed.records]
     assert stamps == sorted(stamps)  # sim-time stamps are monotonic
-    # The SITL (stopped cleanly with SIGTERM) has a complete log the standard reader opens.
+    # The SITL (stopped cleanly with SIGTERM) has a complete log the standard reader opens; its
+    # log times are Unix times, the flight's start (in the metadata) and the sim time.
     with open(stack.sitl_log, "rb") as f:
-        truth = [m for _, c, m in make_reader(f).iter_messages() if c.topic == topics.SITL_TRUTH]
-    last_tick_ns = truth[-1].log_time
+        reader = make_reader(f)
+        epoch = int({m.name: m.metadata for m in reader.iter_metadata()}["ppf"]["start_epoch_ns"])
+        truth = [m for _, c, m in reader.iter_messages() if c.topic == topics.SITL_TRUTH]
+    last_tick_ns = truth[-1].log_time - epoch
     # The autopilot asked the vehicle for attitude and position at its control rate (20 ms).
     command_topic = topics.mavlink_topic(topics.VEHICLE_LINK, "in", "COMMAND_LONG")
     asked = [r.decoded for r in read_log(stack.sitl_log).records if r.topic == command_topic]

@@ -379,11 +379,14 @@ def test_the_operators_lines_stay_in_time_order_after_a_seek_back():
 
 
 def python_mcap_records(path: Path) -> list[tuple]:
-    """Every message of a file as python-mcap reads it, CRCs checked: the independent reader."""
+    """Every message of a file as python-mcap reads it, CRCs checked: the independent reader.
+    Its log times less the ``ppf`` metadata's start epoch (0 in a log from before) are sim time."""
     with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        epoch = int({m.name: m.metadata for m in reader.iter_metadata()}["ppf"].get("start_epoch_ns", 0))
         return [
-            (c.topic, m.log_time, c.message_encoding, s.name if s else "", bytes(m.data))
-            for s, c, m in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False)
+            (c.topic, m.log_time - epoch, c.message_encoding, s.name if s else "", bytes(m.data))
+            for s, c, m in reader.iter_messages(log_time_order=False)
         ]
 
 
@@ -478,13 +481,17 @@ def test_export_writes_every_frame_decoded_for_foxglove(logs, tmp_path):
         got = list(reader.iter_messages(log_time_order=False))
     frames = [i for i, (_, c, _) in enumerate(got) if c.message_encoding == "mavlink2"]
     assert len(got) == int(said[1]) + int(said[2]) and len(frames) == int(said[2]) > 1000
-    for i in frames:  # each frame, then its decoded record on a schemaless json channel
+    for i in frames:  # each frame, then its decoded record on a json channel with its schema
         _, channel, message = got[i]
         schema, decoded, record = got[i + 1]
-        assert decoded.topic.startswith(channel.topic + "/") and decoded.message_encoding == "json"
-        assert schema is None and record.log_time == message.log_time
-        assert json.loads(record.data)["mavpackettype"] == decoded.topic.rsplit("/", 1)[1]
-    for _, channel, message in got:
+        name = decoded.topic.rsplit("/", 1)[1]
+        assert decoded.topic == f"{channel.topic}/{name}" and decoded.message_encoding == "json"
+        assert (schema.name, schema.encoding) == (f"mavlink.{name}", "jsonschema")
+        assert record.log_time == message.log_time
+        fields = json.loads(record.data)
+        assert fields["mavpackettype"] == name and set(fields) == set(json.loads(schema.data)["properties"])
+    for schema, channel, message in got:
+        assert schema is not None and channel.schema_id == schema.id  # every channel has a schema
         if channel.message_encoding == "json":
             json.loads(message.data)  # Foxglove's json channels: valid JSON, every one
     # Read back, the export is the log as the reader gives it: the decoded records now stored.

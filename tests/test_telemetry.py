@@ -24,6 +24,7 @@ from ppf.telemetry.log import _CHUNK_SIZE_BYTES, LogFile, TelemetryLog, mavlink_
 
 ROOT = Path(__file__).resolve().parents[1]
 NS = 1_000_000_000
+EPOCH_NS = 1_767_225_600_123_456_789  # 2026-01-01T00:00:00.123456789Z: the sample logs' sim time 0
 
 
 class ManualClock:
@@ -79,7 +80,7 @@ def sample_frames() -> list[tuple[str, str, int, bytes, mavlink.MAVLink_message]
 
 def write_sample_log(target, clock=time.monotonic) -> list[tuple[str, str, int, bytes, object]]:
     frames = sample_frames()
-    with TelemetryLog(target, source="ppf autopilot", clock=clock) as log:
+    with TelemetryLog(target, source="ppf autopilot", clock=clock, start_epoch_ns=EPOCH_NS) as log:
         for link, direction, t_ns, raw, msg in frames:
             log.frame(link, direction, t_ns, raw, msg)
         log.location("/vehicle/fix", 3 * NS + 5, 47.397742, 8.545594, 500.0)
@@ -102,6 +103,9 @@ def test_bytesio_log_opens_with_the_standard_reader_as_foxglove_expects_it():
     assert "ppf autopilot" in reader.get_header().library
     metadata = {m.name: m.metadata for m in reader.iter_metadata()}
     assert metadata["ppf"]["source"] == "ppf autopilot"
+    # Log time is Unix time: the flight's start, from the metadata, plus each record's sim time.
+    assert metadata["ppf"]["start_epoch_ns"] == str(EPOCH_NS)
+    assert metadata["ppf"]["start_utc"] == "2026-01-01T00:00:00Z"
 
     got = list(reader.iter_messages(log_time_order=False))
     topics = [channel.topic for _, channel, _ in got]
@@ -110,11 +114,16 @@ def test_bytesio_log_opens_with_the_standard_reader_as_foxglove_expects_it():
     expected_topics += ["/vehicle/fix", "/controller/lateral", "/controller/step", "/mavlink/vehicle/in"]
     assert topics == expected_topics
 
+    stamps = [f[2] for f in frames] + [3 * NS + 5, 3 * NS + 6, 3 * NS + 7, 4 * NS]
+    assert [m.log_time for _, _, m in got] == [EPOCH_NS + t for t in stamps]
     for schema, channel, message in got:
         assert message.log_time == message.publish_time
+        assert schema is not None and channel.schema_id == schema.id  # every channel has a schema
         if channel.topic.count("/") == 3:
             assert channel.message_encoding == "mavlink2"
-            assert schema is None
+            # The frame's bytes described (no reader decodes mavlink2; the export has them as JSON).
+            assert (schema.name, schema.encoding) == ("ppf/MavlinkFrame", "ros1msg")
+            assert b"uint8[] payload" in schema.data and message.data[0] == 0xFD
         elif channel.topic == "/controller/step":
             # ROS 1 as Foxglove reads it: the definition in the schema, the fields packed little-endian.
             assert channel.message_encoding == "ros1"
@@ -144,12 +153,17 @@ def test_bytesio_log_opens_with_the_standard_reader_as_foxglove_expects_it():
             assert props["position_covariance"]["minItems"] == props["position_covariance"]["maxItems"] == 9
             fix = json.loads(message.data)
             assert set(fix) == set(props)
-            assert fix["timestamp"] == {"sec": 3, "nsec": 5}
+            assert fix["timestamp"] == {"sec": (EPOCH_NS + 3 * NS + 5) // NS, "nsec": 123_456_794}
             assert (fix["latitude"], fix["longitude"], fix["altitude"]) == (47.397742, 8.545594, 500.0)
             assert fix["position_covariance"] == [0.0] * 9 and fix["position_covariance_type"] == 0
-        else:
-            assert channel.message_encoding == "json"
-            assert schema is None  # schemaless JSON: self-describing
+        else:  # a record that is not flat: JSON, with a JSON schema of its first record's fields
+            assert channel.topic == "/controller/lateral" and channel.message_encoding == "json"
+            assert (schema.name, schema.encoding) == ("ppf.ControllerLateral", "jsonschema")
+            assert json.loads(schema.data)["properties"] == {
+                "e1": {"type": "number"},
+                "z3": {"type": "number"},
+                "gains": {"type": "array", "items": {"type": "number"}},
+            }
 
 
 def test_file_round_trip_keeps_frames_byte_exact_and_decodes_them(tmp_path):
@@ -163,7 +177,8 @@ def test_file_round_trip_keeps_frames_byte_exact_and_decodes_them(tmp_path):
     assert [r.data for r in raw_records] == [f[3] for f in frames] + [frames[0][3]]
     assert [r.log_time_ns for r in raw_records] == [f[2] for f in frames] + [4 * NS]
     for record in raw_records:
-        assert record.decoded is None and record.schema_name == ""
+        assert record.decoded is None and record.schema_name == "ppf/MavlinkFrame"
+    assert log.start_epoch_ns == EPOCH_NS  # the readers give sim time back
 
     # Replay gets the exact bytes: header ids, sequence and signature survive.
     replayed = list(mavlink_frames(path))
@@ -281,7 +296,7 @@ def test_bad_stamps_are_refused_and_nothing_is_written(stamp):
             log.location("/fix", stamp, 47.0, 8.0, 400.0)
         log.json("/x", np.int64(7), {"a": 1})  # numpy integers are integers
     got = [(c.topic, m.log_time) for _, c, m in make_reader(io.BytesIO(buf.getvalue())).iter_messages()]
-    assert got == [("/x", 7)]
+    assert got == [("/x", log.start_epoch_ns + 7)]
 
 
 def test_bad_arguments_raise_value_error(tmp_path):

@@ -65,6 +65,7 @@ from ppf.telemetry.log import (
     _frame_problem,
     _raw_record,
 )
+from ppf.telemetry.schemas import GEOJSON, LOG
 
 # ``ppf replay LOG --gcs`` through ppf's own command line, its app drawn headless, timed from the
 # interpreter's start to the first screen drawn; argv: the log (or "-" for the imports only).
@@ -176,6 +177,13 @@ class LegacyLog:
         )
         self._maybe_flush()
 
+    def text(self, topic: str, t_ns: int, message: str, level: int = 2, name: str = "") -> None:
+        """What it had for a line of text: a JSON record (it wrote no foxglove.Log)."""
+        self.json(topic, t_ns, {"message": message, "level": level, "name": name})
+
+    def geojson(self, topic: str, t_ns: int, geojson: Mapping[str, Any]) -> None:
+        self.json(topic, t_ns, {"geojson": json.dumps(geojson)})
+
     def close(self) -> None:
         self._writer.finish()
 
@@ -216,6 +224,11 @@ def logged_calls(path: Path) -> tuple[list[tuple[str, tuple]], int]:
         elif r.schema_name == LOCATION_FIX_SCHEMA_NAME:
             d = r.decoded
             calls.append(("location", (r.topic, r.log_time_ns, d["latitude"], d["longitude"], d["altitude"])))
+        elif r.schema_name == LOG.name:
+            d = r.decoded
+            calls.append(("text", (r.topic, r.log_time_ns, d["message"], d["level"], d["name"])))
+        elif r.schema_name == GEOJSON.name:
+            calls.append(("geojson", (r.topic, r.log_time_ns, json.loads(r.decoded["geojson"]))))
         else:
             row = {k: math.nan if v is None else v for k, v in r.decoded.items()}  # as the process had it
             calls.append(("json", (r.topic, r.log_time_ns, row)))
@@ -228,13 +241,16 @@ class _Null:
     def json(self, *args: Any) -> None: ...
     def location(self, *args: Any) -> None: ...
     def raw(self, *args: Any) -> None: ...
+    def text(self, *args: Any) -> None: ...
+    def geojson(self, *args: Any) -> None: ...
     def close(self) -> None: ...
 
 
 def _write_s(calls: list[tuple[str, tuple]], make: Callable[[IO[bytes]], Any], out: Path) -> float:
     with open(out, "wb") as f:
         log = make(f)
-        methods = {name: getattr(log, name) for name in ("frame", "json", "location", "raw")}
+        kinds = ("frame", "json", "location", "raw", "text", "geojson")
+        methods = {name: getattr(log, name) for name in kinds}
         t0 = time.perf_counter()
         for name, args in calls:
             methods[name](*args)

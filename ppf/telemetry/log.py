@@ -1,19 +1,27 @@
 """MCAP flight logs: the writer every ppf process logs through, and the readers replay uses.
 
-Owns the log format. Every record is stamped with **sim time** in integer nanoseconds, passed
-by the caller (log_time = publish_time = ``t_ns``); the writer reads a clock only to decide
-when to flush, never for a stamp. The file is standard MCAP (zstd chunks, message indexes, a
-summary) written by :mod:`.mcapio`; Foxglove opens it as it is. Topics:
+Owns the log format (docs/logs.md is the user's view of it). Time: the caller passes each
+record's **sim time** in integer nanoseconds (``t_ns``); the file stamps it at ``log_time =
+publish_time = start_epoch_ns + t_ns``, ``start_epoch_ns`` being the Unix time the flight's log
+started (the wall clock when it opened, or what the caller gives: ``ppf fly`` gives both
+processes one), written in the ``ppf`` metadata record. So Foxglove shows the flight at the
+date and time it was flown, and every reader here (:class:`LogFile`, :func:`read_log`, replay,
+the plots) subtracts the epoch again: ``LogRecord.log_time_ns`` and ``Columns.t_ns`` are sim
+time, and two identical flights give identical records but for their log times. The writer
+reads a clock only for the epoch and to decide when to flush, never for a stamp. The file is
+standard MCAP (zstd chunks, message indexes, a summary) written by :mod:`.mcapio`; Foxglove
+opens it as it is. Every channel has a schema (:mod:`.schemas`). Topics:
 
-- ``/mavlink/{link}/{in|out}``: the exact MAVLink 2 frame, message_encoding ``mavlink2``, no
-  schema. Replay re-sends these bytes unchanged, so sysid, compid, seq and signature survive.
+- ``/mavlink/{link}/{in|out}``: the exact MAVLink 2 frame, message_encoding ``mavlink2``, the
+  ``ros1msg`` schema ``ppf/MavlinkFrame`` that describes its bytes. Replay re-sends these bytes
+  unchanged, so sysid, compid, seq and signature survive.
 - ``/mavlink/{link}/{in|out}/{MSG_NAME}``: the same frame decoded (pymavlink ``to_dict()``) as
-  JSON. **Not written in flight**: the readers make these records from the frames when a log is
-  read (:func:`read_log`, :class:`LogFile`), and ``ppf replay LOG --export OUT.mcap``
-  (:func:`export_log`) writes a copy of the log with them as schemaless ``json`` channels, for
-  Foxglove to plot any field. Messages of ids the dialect lacks are all ``.../UNKNOWN``. The
-  ``ppf`` metadata record says ``mavlink_decoded: on read``; a log without it (written before,
-  or exported) carries its decoded channels, and they are read as they are.
+  JSON, schema ``mavlink.{MSG_NAME}``. **Not written in flight**: the readers make these records
+  from the frames when a log is read (:func:`read_log`, :class:`LogFile`), and ``ppf replay LOG
+  --export OUT.mcap`` (:func:`export_log`) writes a copy of the log with them as ``json``
+  channels, for Foxglove to plot any field. Messages of ids the dialect lacks are all
+  ``.../UNKNOWN``. The ``ppf`` metadata record says ``mavlink_decoded: on read``; a log without
+  it (written before, or exported) carries its decoded channels, and they are read as they are.
 - ``/mavlink/{link}/{in|out}/raw``: whatever a link delivered that is not one whole MAVLink 2
   frame (a MAVLink 1 frame, a torn frame, garbage), as ``json`` with the bytes in hex and why.
   A log takes any bytes: what a link brings in never makes a writer raise. Such a frame, when
@@ -22,11 +30,14 @@ summary) written by :mod:`.mcapio`; Foxglove opens it as it is. Topics:
   topic whose first record is flat (names that are ROS 1 field names, values that are numbers,
   booleans, strings or None) is written as a compact ROS 1 message (``ros1`` encoding, a
   ``ros1msg`` schema named ``ppf/...`` from the topic, see :class:`.codec.FlatLayout`), which
-  Foxglove decodes and plots like JSON; any other topic as schemaless ``json``. A later record
-  that does not fit its topic's layout goes, as ``json``, on ``{topic}/json`` (its channel's
-  metadata ``ppf.record_of`` names the topic; the readers give its records the topic's name).
-- any topic through :meth:`TelemetryLog.location`: ``foxglove.LocationFix`` as ``json`` with its
-  ``jsonschema`` schema, which Foxglove's Map panel draws as the track.
+  Foxglove decodes and plots like JSON; any other topic as ``json`` with a JSON schema of its
+  first record's fields (``ppf....``). A later record that does not fit its topic's layout goes,
+  as ``json``, on ``{topic}/json`` (its channel's metadata ``ppf.record_of`` names the topic;
+  the readers give its records the topic's name).
+- through :meth:`TelemetryLog.location`, :meth:`TelemetryLog.text` and
+  :meth:`TelemetryLog.geojson`: ``foxglove.LocationFix`` (the Map panel's track),
+  ``foxglove.Log`` (the Log panel's lines) and ``foxglove.GeoJSON`` (shapes on the Map panel), as
+  ``json`` with Foxglove's JSON schemas; their ``timestamp`` fields are the record's log time.
 
 JSON has no NaN or infinity: they are written as ``null`` (a ROS 1 record keeps NaN, and reads
 back as None). Bytes (a char field handed to pymavlink as bytes) become text the way pymavlink's
@@ -98,14 +109,27 @@ from .codec import (
 )
 from .mcapio import MAGIC as _MAGIC
 from .mcapio import McapReader, McapWriter, Segment
+from .schemas import (
+    GEOJSON,
+    LOCATION_FIX,
+    LOG,
+    LOG_LEVELS,
+    MAVLINK_FRAME,
+    RAW_BYTES,
+    ROS1_SCHEMA_ENCODING,
+    Schema,
+    json_record,
+    mavlink_message,
+    mavlink_schema_name,
+)
 
 MAVLINK2_ENCODING = "mavlink2"
 JSON_ENCODING = "json"
 ROS1_ENCODING = "ros1"
-ROS1_SCHEMA_ENCODING = "ros1msg"
-LOCATION_FIX_SCHEMA_NAME = "foxglove.LocationFix"
+LOCATION_FIX_SCHEMA_NAME = LOCATION_FIX.name
 METADATA_NAME = "ppf"
 DECODED_KEY = "mavlink_decoded"  # in the ppf metadata: "on read" (this writer) or "in file"
+EPOCH_KEY = "start_epoch_ns"  # in the ppf metadata: the Unix time (ns) of sim time 0
 RECORD_OF_KEY = "ppf.record_of"  # channel metadata: the topic a misfit channel's records are of
 RAW = "raw"  # the sub-topic of bytes that are not a MAVLink 2 frame
 MISFIT = "json"  # the sub-topic of a flat topic's records that do not fit its layout
@@ -118,6 +142,8 @@ LIBRARY = "ppf telemetry"
 # flush interval's count; a torn chunk still costs at most 0.5 s.
 _CHUNK_SIZE_BYTES = 1024 * 1024
 _MAX_STAMP_NS = 2**64 - 1
+_MAX_EPOCH_NS = 2**63 - 1  # a Unix time in ns: leaves 292 years of sim time below 2**64
+_NS_PER_S = 1_000_000_000
 _MAX_CHANNEL_ID = 2**16 - 1
 
 # MAVLink 2 framing: STX, 9 more header bytes, payload, 2-byte checksum, 13-byte signature when
@@ -130,46 +156,6 @@ _MAVLINK2_SIGNATURE_BYTES = 13
 _MAVLINK_IFLAG_SIGNED = 0x01
 _MAVLINK2_MIN_BYTES = _MAVLINK2_HEADER_BYTES + _MAVLINK2_CHECKSUM_BYTES
 
-# foxglove.LocationFix as Foxglove's JSON schema defines it (github.com/foxglove/schemas,
-# schemas/jsonschema/LocationFix.json).
-_LOCATION_FIX_SCHEMA: dict[str, Any] = {
-    "title": LOCATION_FIX_SCHEMA_NAME,
-    "description": "A navigation satellite fix for any Global Navigation Satellite System",
-    "type": "object",
-    "properties": {
-        "timestamp": {
-            "type": "object",
-            "title": "time",
-            "properties": {
-                "sec": {"type": "integer", "minimum": 0},
-                "nsec": {"type": "integer", "minimum": 0, "maximum": 999_999_999},
-            },
-            "description": "Timestamp of the message",
-        },
-        "frame_id": {"type": "string", "description": "Frame for the sensor"},
-        "latitude": {"type": "number", "description": "Latitude in degrees"},
-        "longitude": {"type": "number", "description": "Longitude in degrees"},
-        "altitude": {"type": "number", "description": "Altitude in meters"},
-        "position_covariance": {
-            "type": "array",
-            "items": {"type": "number"},
-            "minItems": 9,
-            "maxItems": 9,
-            "description": "Position covariance (m^2), ENU tangent plane, row-major",
-        },
-        "position_covariance_type": {
-            "title": "foxglove.PositionCovarianceType",
-            "description": "Type of position_covariance",
-            "oneOf": [
-                {"title": "UNKNOWN", "const": 0},
-                {"title": "APPROXIMATED", "const": 1},
-                {"title": "DIAGONAL_KNOWN", "const": 2},
-                {"title": "KNOWN", "const": 3},
-            ],
-        },
-    },
-}
-_LOCATION_FIX_SCHEMA_BYTES = json.dumps(_LOCATION_FIX_SCHEMA).encode()
 _ZERO_COVARIANCE_JSON = encode_json([0.0] * 9)
 
 
@@ -180,10 +166,14 @@ class TelemetryLog:
         :meth:`close`) or a binary stream such as ``io.BytesIO`` (flushed by :meth:`close`, left
         open for its owner).
     :param source: who writes the log (e.g. ``"ppf autopilot"``); goes into the MCAP header's
-        library field and the ``ppf`` metadata record.
+        library field and the ``ppf`` metadata record, and names the process in its
+        foxglove.Log records.
     :param flush_interval_s: wall time between flushes to the file; bounds what a killed
         process loses (see the module docstring).
     :param clock: monotonic wall clock in seconds, used only for the flush interval.
+    :param start_epoch_ns: the Unix time in nanoseconds that sim time 0 is stamped as (each
+        record's log time is this plus its sim time); None: the wall clock when the log opens.
+        Two processes of one flight given the same line up in Foxglove.
 
     Every ``t_ns`` is sim time in integer nanoseconds, not wall time.
     """
@@ -195,6 +185,7 @@ class TelemetryLog:
         source: str,
         flush_interval_s: float = 0.5,
         clock: Callable[[], float] = time.monotonic,
+        start_epoch_ns: int | None = None,
     ) -> None:
         if not isinstance(source, str) or not source:
             raise ValueError(f"source must be a non-empty string, got {source!r}")
@@ -207,6 +198,7 @@ class TelemetryLog:
             raise ValueError(f"flush_interval_s must be a finite number > 0, got {flush_interval_s!r}")
         if not callable(clock):
             raise ValueError("clock must be callable")
+        epoch = time.time_ns() if start_epoch_ns is None else check_epoch(start_epoch_ns)
         if isinstance(path_or_stream, (str, os.PathLike)):
             path = Path(path_or_stream)
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -217,17 +209,27 @@ class TelemetryLog:
             self._owns_stream = False
         else:
             raise ValueError(f"path_or_stream must be a path or a binary stream, got {path_or_stream!r}")
+        self.source = source
+        self.start_epoch_ns = epoch
+        self._max_stamp_ns = _MAX_STAMP_NS - epoch  # a sim time whose log time still fits a u64
         self._clock = clock
         self._flush_interval_s = float(flush_interval_s)
         self._channels: dict[str, tuple[int, str, str]] = {}  # topic → (id, encoding, schema name)
         self._frame_channels: dict[tuple[str, str], int] = {}  # (link, direction) → frame channel
         self._flat: dict[str, tuple[int, FlatLayout]] = {}  # flat topics: channel and layout
+        self._json_topics: set[str] = set()  # topics of ppf records as JSON
         self._schema_ids: dict[tuple[str, bytes], int] = {}
         self._closed = False
         self._writer = McapWriter(self._stream, library=f"{source} ({LIBRARY})", chunk_size=_CHUNK_SIZE_BYTES)
         self._writer.add_metadata(
             METADATA_NAME,
-            {"source": source, "timestamps": "sim time, integer nanoseconds", DECODED_KEY: "on read"},
+            {
+                "source": source,
+                "timestamps": "log time = start_epoch_ns + sim time, integer nanoseconds (Unix epoch)",
+                EPOCH_KEY: str(epoch),
+                "start_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(epoch // _NS_PER_S)),
+                DECODED_KEY: "on read",
+            },
         )
         # The header reaches the file now, so a writer killed before its first flush still
         # leaves a file that reads as an (empty) MCAP log.
@@ -244,7 +246,7 @@ class TelemetryLog:
         """
         if self._closed:
             raise ValueError("the telemetry log is closed")
-        stamp = t_ns if type(t_ns) is int and 0 <= t_ns <= _MAX_STAMP_NS else _check_stamp(t_ns)
+        stamp = t_ns if type(t_ns) is int and 0 <= t_ns <= self._max_stamp_ns else self._stamp(t_ns)
         channel_id = self._frame_channels.get((link, direction))
         if channel_id is None:
             channel_id = self._frame_channel(link, direction)
@@ -256,14 +258,14 @@ class TelemetryLog:
             and raw[0] == _MAVLINK2_STX
             and n == _MAVLINK2_MIN_BYTES + raw[1] + (_MAVLINK2_SIGNATURE_BYTES if raw[2] & 1 else 0)
         ):
-            self._writer.add_message(channel_id, stamp, raw)
+            self._writer.add_message(channel_id, stamp + self.start_epoch_ns, raw)
         else:
             self._other_frame(channel_id, link, direction, stamp, raw, msg)
         if self._clock() - self._last_flush_s >= self._flush_interval_s:
             self.flush()
 
     def _frame_channel(self, link: str, direction: str) -> int:
-        channel_id = self._channel(mavlink_topic(link, direction), MAVLINK2_ENCODING)
+        channel_id = self._channel(mavlink_topic(link, direction), MAVLINK2_ENCODING, MAVLINK_FRAME)
         self._frame_channels[(link, direction)] = channel_id
         return channel_id
 
@@ -271,28 +273,31 @@ class TelemetryLog:
         self, channel_id: int, link: str, direction: str, stamp: int, raw: Any, msg: Any
     ) -> None:
         """Anything but a whole MAVLink 2 frame as bytes: on the raw topic, never replayed."""
+        log_time = stamp + self.start_epoch_ns
         reason = _frame_problem(raw)
         if reason is None:  # a whole frame, in a memoryview
-            self._writer.add_message(channel_id, stamp, bytes(raw))
+            self._writer.add_message(channel_id, log_time, bytes(raw))
             return
-        records = [
-            (self._channel(mavlink_topic(link, direction, RAW), JSON_ENCODING), _raw_record(raw, reason))
-        ]
+        records = [(self._raw_channel(link, direction), _raw_record(raw, reason))]
         if msg is not None:  # the reader decodes only MAVLink 2 frames: this one is decoded now
             decoded = _decoded(msg)
             if decoded is not None:
-                topic = mavlink_topic(link, direction, _decoded_topic_name(msg.get_type()))
-                records.append((self._channel(topic, JSON_ENCODING), decoded))
+                name = _decoded_topic_name(msg.get_type())
+                topic = mavlink_topic(link, direction, name)
+                records.append((self._channel(topic, JSON_ENCODING, mavlink_message(name)), decoded))
         for channel, data in records:
-            self._writer.add_message(channel, stamp, data)
+            self._writer.add_message(channel, log_time, data)
+
+    def _raw_channel(self, link: str, direction: str) -> int:
+        return self._channel(mavlink_topic(link, direction, RAW), JSON_ENCODING, RAW_BYTES)
 
     def raw(self, link: str, direction: str, t_ns: int, data: bytes, reason: str) -> None:
         """Log bytes a link delivered that are not a frame pymavlink could use (garbage, a frame
         that failed its CRC or its signature), on ``/mavlink/{link}/{direction}/raw``."""
         self._check_open()
-        stamp = _check_stamp(t_ns)
-        channel_id = self._channel(mavlink_topic(link, direction, RAW), JSON_ENCODING)
-        self._writer.add_message(channel_id, stamp, _raw_record(data, str(reason)))
+        stamp = self._stamp(t_ns)
+        channel_id = self._raw_channel(link, direction)
+        self._writer.add_message(channel_id, stamp + self.start_epoch_ns, _raw_record(data, str(reason)))
         self._maybe_flush()
 
     def json(self, topic: str, t_ns: int, data: Mapping[str, Any]) -> None:
@@ -300,12 +305,12 @@ class TelemetryLog:
         as compact ROS 1 messages, anything else as JSON (see the module docstring)."""
         if self._closed:
             raise ValueError("the telemetry log is closed")
-        stamp = t_ns if type(t_ns) is int and 0 <= t_ns <= _MAX_STAMP_NS else _check_stamp(t_ns)
+        stamp = t_ns if type(t_ns) is int and 0 <= t_ns <= self._max_stamp_ns else self._stamp(t_ns)
         flat = self._flat.get(topic)
         if flat is not None:
             payload = flat[1].encode(data)
             if payload is not None:
-                self._writer.add_message(flat[0], stamp, payload)
+                self._writer.add_message(flat[0], stamp + self.start_epoch_ns, payload)
                 if self._clock() - self._last_flush_s >= self._flush_interval_s:
                     self.flush()
                 return
@@ -318,17 +323,34 @@ class TelemetryLog:
             raise ValueError(f"data must be a mapping, got {type(data).__name__}")
         if topic in self._flat:  # a record that does not fit its topic's layout
             payload = encode_json(data)
-            channel_id = self._channel(f"{topic}/{MISFIT}", JSON_ENCODING, metadata={RECORD_OF_KEY: topic})
-        elif topic not in self._channels and (layout := FlatLayout.of(data)) is not None:
-            channel_id = self._channel(
-                topic, ROS1_ENCODING, _flat_schema_name(topic), layout.schema(), ROS1_SCHEMA_ENCODING
+            misfit = f"{topic}/{MISFIT}"
+            channel_id = self._json_channel(
+                misfit, data, f"records of {topic} that do not fit its ROS 1 layout", {RECORD_OF_KEY: topic}
             )
+        elif topic not in self._channels and (layout := FlatLayout.of(data)) is not None:
+            schema = Schema(_schema_name(topic, "/"), ROS1_SCHEMA_ENCODING, layout.schema())
+            channel_id = self._channel(topic, ROS1_ENCODING, schema)
             self._flat[topic] = (channel_id, layout)
             payload = layout.encode(data)
         else:
             payload = encode_json(data)
-            channel_id = self._channel(topic, JSON_ENCODING)
-        self._writer.add_message(channel_id, stamp, payload)
+            channel_id = self._json_channel(topic, data, f"records of {topic}")
+        self._writer.add_message(channel_id, stamp + self.start_epoch_ns, payload)
+
+    def _json_channel(
+        self,
+        topic: str,
+        first: Mapping[str, Any],
+        description: str,
+        metadata: Mapping[str, str] | None = None,
+    ) -> int:
+        """A JSON channel of ppf records; its schema (made once) has the fields of its first."""
+        if topic in self._json_topics:
+            return self._channels[topic][0]
+        schema = json_record(_schema_name(topic, "."), first, description)
+        channel_id = self._channel(topic, JSON_ENCODING, schema, metadata)
+        self._json_topics.add(topic)
+        return channel_id
 
     def location(
         self,
@@ -342,13 +364,14 @@ class TelemetryLog:
         position_covariance: tuple[float, ...] | None = None,
         position_covariance_type: int = 0,
     ) -> None:
-        """Log a ``foxglove.LocationFix`` (WGS-84 degrees, altitude in metres) on ``topic``.
+        """Log a ``foxglove.LocationFix`` (WGS-84 degrees, altitude in metres) on ``topic``,
+        its timestamp the record's log time.
 
         :param position_covariance: 9 values (m², ENU, row-major); zeros if not given.
         :param position_covariance_type: 0 unknown, 1 approximated, 2 diagonal known, 3 known.
         """
         self._check_open()
-        stamp = _check_stamp(t_ns)
+        stamp = self._stamp(t_ns)
         _check_topic(topic)
         lat = _finite(lat_deg, "lat_deg")
         lon = _finite(lon_deg, "lon_deg")
@@ -370,16 +393,58 @@ class TelemetryLog:
             covariance = encode_json(values)
         if position_covariance_type not in (0, 1, 2, 3) or isinstance(position_covariance_type, bool):
             raise ValueError(f"position_covariance_type must be 0..3, got {position_covariance_type!r}")
+        log_time = stamp + self.start_epoch_ns
         # The JSON json.dumps would write (finite floats are written as their repr), built directly.
         payload = b'{"timestamp":{"sec":%d,"nsec":%d},"frame_id":%s,"latitude":%r,"longitude":%r,' % (
-            stamp // 1_000_000_000, stamp % 1_000_000_000, encode_json(frame_id), lat, lon,
+            log_time // _NS_PER_S, log_time % _NS_PER_S, encode_json(frame_id), lat, lon,
         ) + b'"altitude":%r,"position_covariance":%s,"position_covariance_type":%d}' % (
             alt, covariance, int(position_covariance_type),
         )  # fmt: skip
-        channel_id = self._channel(
-            topic, JSON_ENCODING, LOCATION_FIX_SCHEMA_NAME, _LOCATION_FIX_SCHEMA_BYTES, "jsonschema"
+        channel_id = self._channel(topic, JSON_ENCODING, LOCATION_FIX)
+        self._writer.add_message(channel_id, log_time, payload)
+        self._maybe_flush()
+
+    def text(self, topic: str, t_ns: int, message: str, level: int = 2, name: str | None = None) -> None:
+        """Log a line of text as a ``foxglove.Log`` on ``topic`` (Foxglove's Log panel), its
+        timestamp the record's log time.
+
+        :param level: a foxglove.LogLevel, 0 unknown .. 5 fatal (2 info);
+            :func:`.schemas.foxglove_level` makes one of a MAV_SEVERITY.
+        :param name: the process or node that said it; the log's ``source`` if None.
+        """
+        self._check_open()
+        stamp = self._stamp(t_ns)
+        _check_topic(topic)
+        if not isinstance(message, str):
+            raise ValueError(f"message must be a string, got {type(message).__name__}")
+        if isinstance(level, bool) or level not in range(len(LOG_LEVELS)):
+            raise ValueError(f"level must be a foxglove.LogLevel 0..{len(LOG_LEVELS) - 1}, got {level!r}")
+        who = self.source if name is None else name
+        if not isinstance(who, str):
+            raise ValueError(f"name must be a string, got {who!r}")
+        log_time = stamp + self.start_epoch_ns
+        payload = encode_json(
+            {
+                "timestamp": {"sec": log_time // _NS_PER_S, "nsec": log_time % _NS_PER_S},
+                "level": int(level),
+                "message": message,
+                "name": who,
+            }
         )
-        self._writer.add_message(channel_id, stamp, payload)
+        self._writer.add_message(self._channel(topic, JSON_ENCODING, LOG), log_time, payload)
+        self._maybe_flush()
+
+    def geojson(self, topic: str, t_ns: int, geojson: Mapping[str, Any]) -> None:
+        """Log GeoJSON (a FeatureCollection, WGS-84, [longitude, latitude]) as a
+        ``foxglove.GeoJSON`` on ``topic`` (Foxglove's Map panel)."""
+        self._check_open()
+        stamp = self._stamp(t_ns)
+        _check_topic(topic)
+        if not isinstance(geojson, Mapping) or not isinstance(geojson.get("type"), str):
+            raise ValueError("geojson must be a GeoJSON object (a mapping with a 'type')")
+        payload = encode_json({"geojson": encode_json(geojson).decode()})
+        channel_id = self._channel(topic, JSON_ENCODING, GEOJSON)
+        self._writer.add_message(channel_id, stamp + self.start_epoch_ns, payload)
         self._maybe_flush()
 
     def flush(self) -> None:
@@ -414,49 +479,57 @@ class TelemetryLog:
         if self._closed:
             raise ValueError("the telemetry log is closed")
 
+    def _stamp(self, t_ns: object) -> int:
+        return _check_stamp(t_ns, self._max_stamp_ns)
+
     def _maybe_flush(self) -> None:
         if self._clock() - self._last_flush_s >= self._flush_interval_s:
             self.flush()
 
     def _channel(
-        self,
-        topic: str,
-        encoding: str,
-        schema_name: str = "",
-        schema_data: bytes = b"",
-        schema_encoding: str = "",
-        metadata: Mapping[str, str] | None = None,
+        self, topic: str, encoding: str, schema: Schema, metadata: Mapping[str, str] | None = None
     ) -> int:
         known = self._channels.get(topic)
         if known is not None:
             channel_id, known_encoding, known_schema = known
-            if (known_encoding, known_schema) != (encoding, schema_name):
+            if (known_encoding, known_schema) != (encoding, schema.name):
                 raise ValueError(
-                    f"topic {topic!r} is already {known_encoding!r}/{known_schema or 'no schema'}, "
-                    f"not {encoding!r}/{schema_name or 'no schema'}"
+                    f"topic {topic!r} is already {known_encoding!r}/{known_schema}, "
+                    f"not {encoding!r}/{schema.name}"
                 )
             return channel_id
         channel_id = len(self._channels) + 1
         if channel_id > _MAX_CHANNEL_ID:
             raise ValueError(f"a log has at most {_MAX_CHANNEL_ID} topics")
-        schema_id = 0
-        if schema_name:
-            # LocationFix and the flat records carry a schema; the other JSON channels are
-            # schemaless, which the MCAP spec allows for self-describing json.
-            schema_id = self._schema_ids.get((schema_name, schema_data), 0)
-            if schema_id == 0:
-                schema_id = len(self._schema_ids) + 1
-                self._writer.add_schema(schema_id, schema_name, schema_encoding, schema_data)
-                self._schema_ids[(schema_name, schema_data)] = schema_id
+        schema_id = _schema_id(self._writer, self._schema_ids, schema)
         self._writer.add_channel(channel_id, topic, encoding, schema_id, metadata)
-        self._channels[topic] = (channel_id, encoding, schema_name)
+        self._channels[topic] = (channel_id, encoding, schema.name)
         return channel_id
 
 
-def _flat_schema_name(topic: str) -> str:
-    """``/autopilot/internals`` → ``ppf/AutopilotInternals``: a ROS 1 message type name."""
+def _schema_id(writer: McapWriter, known: dict[tuple[str, bytes], int], schema: Schema) -> int:
+    """The id of ``schema`` in ``writer``'s file; its Schema record is written the first time."""
+    schema_id = known.get((schema.name, schema.data), 0)
+    if schema_id == 0:
+        schema_id = known[(schema.name, schema.data)] = len(known) + 1
+        writer.add_schema(schema_id, schema.name, schema.encoding, schema.data)
+    return schema_id
+
+
+def _schema_name(topic: str, separator: str) -> str:
+    """``/autopilot/internals`` → ``ppf/AutopilotInternals`` (a ROS 1 message type name, with
+    ``separator`` "/") or ``ppf.AutopilotInternals`` (a JSON schema's, with ".")."""
     words = "".join(c if c.isalnum() else " " for c in topic).split()
-    return "ppf/" + ("".join(w[:1].upper() + w[1:] for w in words) or "Record")
+    return f"ppf{separator}" + ("".join(w[:1].upper() + w[1:] for w in words) or "Record")
+
+
+def check_epoch(start_epoch_ns: object) -> int:
+    """``start_epoch_ns`` as an int if it is a Unix time in ns (0 ..  2**63 - 1), else ValueError."""
+    if isinstance(start_epoch_ns, bool) or not isinstance(start_epoch_ns, numbers.Integral):
+        raise ValueError(f"start_epoch_ns must be an integer Unix time in ns, got {start_epoch_ns!r}")
+    if not 0 <= start_epoch_ns <= _MAX_EPOCH_NS:
+        raise ValueError(f"start_epoch_ns must be in [0, 2**63), got {start_epoch_ns}")
+    return int(start_epoch_ns)
 
 
 # ---- reading ---------------------------------------------------------------------------------------
@@ -465,7 +538,8 @@ _UNSET = object()
 
 
 class LogRecord:
-    """One message of a log. ``decoded`` is the record's value — the parsed JSON on json
+    """One message of a log, stamped ``log_time_ns``: its sim time (the file's log time less
+    the log's start epoch). ``decoded`` is the record's value — the parsed JSON on json
     channels, the dict of a flat ROS 1 record, the ``to_dict()`` fields of a decoded MAVLink
     record — else None; it is made when first asked for. A decoded MAVLink record made from a
     frame on reading has its JSON ``data`` made then too."""
@@ -541,18 +615,20 @@ class LogContents:
     """Records of a log, in file order.
 
     ``complete`` is False for a file without footer (its writer died); ``stop_reason`` then says
-    where the recovery scan stopped. ``source`` is the writer's ``source``, if the log has it.
+    where the recovery scan stopped. ``source`` is the writer's ``source``, if the log has it;
+    ``start_epoch_ns`` the Unix time its sim time 0 is stamped as (0 in a log from before).
     """
 
     records: tuple[LogRecord, ...]
     complete: bool
     source: str | None
     stop_reason: str | None
+    start_epoch_ns: int = 0
 
 
 @dataclass(frozen=True)
 class Columns:
-    """A topic's records as columns: ``t_ns`` (log time, int64) and a numpy array per field
+    """A topic's records as columns: ``t_ns`` (sim time, int64) and a numpy array per field
     (a list for text). Missing or null numbers are NaN."""
 
     t_ns: np.ndarray
@@ -611,6 +687,7 @@ class LogFile:
         self.source: str | None = None
         self.library: str | None = None
         self.metadata: list[tuple[str, dict[str, str]]] = []
+        self.start_epoch_ns = 0  # a log from before epoch stamps: its log times are sim times
         self._decode_on_read = False
         self._channels: dict[int, _Channel] = {}
         self._by_topic: dict[str, list[int]] = {}
@@ -626,6 +703,13 @@ class LogFile:
             if name == METADATA_NAME:
                 self.source = values.get("source")
                 self._decode_on_read = values.get(DECODED_KEY) == "on read"
+                if EPOCH_KEY in values:
+                    try:
+                        self.start_epoch_ns = check_epoch(int(values[EPOCH_KEY]))
+                    except ValueError:
+                        raise McapError(
+                            f"the ppf metadata's {EPOCH_KEY} is no Unix time in ns: {values[EPOCH_KEY]!r}"
+                        ) from None
         for cid, info in self._mcap.channels.items():
             schema = self._mcap.schemas.get(info.schema_id)
             layout = None
@@ -662,8 +746,20 @@ class LogFile:
         return [cid for cid in self._by_topic.get(base, ()) if self._channels[cid].frames]
 
     def _segments(self, channel_ids: Iterable[int]) -> list[Segment]:
+        """The segments of ``channel_ids``, their log times made sim times again."""
         ids = set(channel_ids)
-        return self._mcap.segments(ids) if ids and self._mcap is not None else []
+        if not ids or self._mcap is None:
+            return []
+        segments = self._mcap.segments(ids)
+        epoch = self.start_epoch_ns
+        if not epoch:
+            return segments
+        out = []
+        for seg in segments:
+            if len(seg) and int(seg.log_time.min()) < epoch:
+                raise McapError(f"a record is stamped before the log's {EPOCH_KEY} ({epoch})")
+            out.append(Segment(seg.records, seg.channel, seg.log_time - np.uint64(epoch), seg.offset))
+        return out
 
     def iter_records(self, topics: Iterable[str] | None = None) -> Iterator[LogRecord]:
         """The records of ``topics`` (every topic if None) in file order; a frame's decoded
@@ -691,14 +787,19 @@ class LogFile:
                     names = synth[cid]
                     name = frame_message(data)
                     if names is None or name in names:
-                        yield LogRecord(f"{ch.topic}/{name}", t, JSON_ENCODING, "", None, _UNSET, frame=data)
+                        yield LogRecord(
+                            f"{ch.topic}/{name}", t, JSON_ENCODING, mavlink_schema_name(name), None, _UNSET,
+                            frame=data,
+                        )  # fmt: skip
 
     def records(self, topics: Iterable[str] | None = None) -> tuple[LogRecord, ...]:
         return tuple(self.iter_records(topics))
 
     def contents(self, topics: Iterable[str] | None = None) -> LogContents:
         """:class:`LogContents` of ``topics`` (every topic if None)."""
-        return LogContents(self.records(topics), self.complete, self.source, self.stop_reason)
+        return LogContents(
+            self.records(topics), self.complete, self.source, self.stop_reason, self.start_epoch_ns
+        )
 
     def frames(self, topic: str) -> tuple[np.ndarray, list[bytes]]:
         """``(log times ns, frames)`` of a frame topic such as ``/mavlink/gcs/out``, in file order."""
@@ -857,26 +958,31 @@ def export_log(source: str | os.PathLike[str], out: str | os.PathLike[str]) -> d
                     values = {**values, DECODED_KEY: "in file"}
                 writer.add_metadata(name, values)
             mcap = log._mcap
+            epoch = log.start_epoch_ns
             new_ids: dict[int, int] = {}  # source channel → export channel
             json_topics: dict[str, int] = {}  # topic → export json channel (decoded records too)
-            schema_ids: dict[int, int] = {}
+            schema_ids: dict[tuple[str, bytes], int] = {}
             if mcap is not None:
                 for cid, info in sorted(mcap.channels.items()):
-                    sid = 0
-                    if info.schema_id:
-                        sid = schema_ids.get(info.schema_id, 0)
-                        schema = mcap.schemas.get(info.schema_id)
-                        if schema is not None and not sid:
-                            sid = schema_ids[info.schema_id] = len(schema_ids) + 1
-                            writer.add_schema(sid, schema.name, schema.encoding, schema.data)
+                    stored = mcap.schemas.get(info.schema_id) if info.schema_id else None
+                    schema = (
+                        Schema(stored.name, stored.encoding, stored.data)
+                        if stored is not None
+                        else _schema_for(info.topic, info.message_encoding)
+                    )
+                    sid = 0 if schema is None else _schema_id(writer, schema_ids, schema)
                     new_ids[cid] = len(new_ids) + 1
                     writer.add_channel(new_ids[cid], info.topic, info.message_encoding, sid, info.metadata)
-                    if info.message_encoding == JSON_ENCODING and not sid and not info.metadata:
-                        json_topics[info.topic] = new_ids[cid]
+                    if (
+                        info.message_encoding == JSON_ENCODING
+                        and _decoded_name(info.topic)
+                        and not info.metadata
+                    ):
+                        json_topics[info.topic] = new_ids[cid]  # a log from before: decoded in flight
             n_channels = len(new_ids)
             for seg in log._segments(new_ids):
                 for cid, t, data in seg.messages():
-                    writer.add_message(new_ids[cid], t, data)
+                    writer.add_message(new_ids[cid], t + epoch, data)
                     counts["records"] += 1
                     ch = log._channels[cid]
                     if not ch.frames:
@@ -884,25 +990,53 @@ def export_log(source: str | os.PathLike[str], out: str | os.PathLike[str]) -> d
                     made = frame_json(data)
                     if made is None:
                         continue
-                    topic = f"{ch.topic}/{frame_message(data)}"
+                    name = frame_message(data)
+                    topic = f"{ch.topic}/{name}"
                     channel = json_topics.get(topic)
                     if channel is None:
                         n_channels += 1
                         channel = json_topics[topic] = n_channels
-                        writer.add_channel(channel, topic, JSON_ENCODING)
-                    writer.add_message(channel, t, made)
+                        sid = _schema_id(writer, schema_ids, mavlink_message(name))
+                        writer.add_channel(channel, topic, JSON_ENCODING, sid)
+                    writer.add_message(channel, t + epoch, made)
                     counts["decoded"] += 1
             writer.finish()
     return counts
 
 
-def _check_stamp(t_ns: object) -> int:
+def _decoded_name(topic: str) -> str | None:
+    """``ATTITUDE`` for a decoded MAVLink topic ``/mavlink/{link}/{dir}/ATTITUDE``, else None."""
+    parts = topic.split("/")
+    if len(parts) == 5 and parts[1] == "mavlink" and parts[4] and parts[4] not in (RAW, MISFIT):
+        return parts[4]
+    return None
+
+
+def _schema_for(topic: str, encoding: str) -> Schema | None:
+    """The schema a channel of ``topic`` stored without one (a log from before) is exported
+    with; None for an encoding ppf does not write."""
+    if encoding == MAVLINK2_ENCODING:
+        return MAVLINK_FRAME
+    if encoding != JSON_ENCODING:
+        return None
+    name = _decoded_name(topic)
+    if name is not None:
+        return mavlink_message(name)
+    if topic.endswith(f"/{RAW}"):
+        return RAW_BYTES
+    return json_record(_schema_name(topic, "."), None, f"records of {topic}")
+
+
+def _check_stamp(t_ns: object, limit_ns: int = _MAX_STAMP_NS) -> int:
+    """``t_ns`` as an int if it is a sim time in [0, ``limit_ns``] (what a u64 log time holds
+    after the log's start epoch), else ValueError."""
     # numpy integers are Integral but not int; bool is an int but never a stamp.
     if isinstance(t_ns, bool) or not isinstance(t_ns, numbers.Integral):
         raise ValueError(f"t_ns must be an integer number of sim-time nanoseconds, got {t_ns!r}")
     stamp = int(t_ns)
-    if not 0 <= stamp <= _MAX_STAMP_NS:
-        raise ValueError(f"t_ns must be in [0, 2**64), got {stamp}")
+    if not 0 <= stamp <= limit_ns:
+        bound = "2**64)" if limit_ns == _MAX_STAMP_NS else f"{limit_ns}] (2**64 less the start epoch)"
+        raise ValueError(f"t_ns must be in [0, {bound}, got {stamp}")
     return stamp
 
 
