@@ -3,8 +3,10 @@
 Owns the process: the two links (vehicle: the SITL or a flight controller; GCS: MAVProxy,
 MAVSDK, QGroundControl or ``ppf gcs``), one selector loop over both, the state directory
 (parameters and the mission persist there and survive a restart), and the MCAP log: every
-frame in and out on both links, decoded, plus the controller internals per control step and
-the track as foxglove.LocationFix, all stamped with vehicle (sim) time.
+frame in and out on both links, decoded, plus the controller internals per control step, the
+track as foxglove.LocationFix, every STATUSTEXT as a foxglove.Log and the stored mission as a
+foxglove.GeoJSON (at start and whenever a GCS replaces or clears it), all stamped with vehicle
+(sim) time (docs/logs.md).
 
 The decisions are :class:`ppf.autopilot.core.Autopilot`'s; this module only moves bytes. Every
 received frame is handled under one guard — decoded, checked, acted on, answered and logged —
@@ -28,11 +30,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from ppf.missions.geojson import mission_geojson
 from ppf.protocol import ids, topics
 from ppf.protocol.actuators import BACKENDS, OutputMap, frame_bytes
 from ppf.protocol.nmea import NmeaFix, NmeaReader
 from ppf.protocol.severity import ERROR, WARNING
 from ppf.telemetry import TelemetryLog
+from ppf.telemetry.schemas import foxglove_level
 from ppf.transport import Link, LinkError, reject_kind
 from ppf.transport.signing import load_key, write_key
 
@@ -88,6 +92,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--log", metavar="MCAP", help="log file (default: STATE_DIR/logs/autopilot-<time>.mcap)")
     p.add_argument("--no-log", action="store_true", help="do not write a log")
+    p.add_argument(
+        "--log-epoch-ns",
+        type=int,
+        metavar="NS",
+        help="the Unix time (ns) the log stamps sim time 0 as (default: when the log opens; ppf fly "
+        "gives the SITL the same, so both logs line up)",
+    )
     p.add_argument(
         "--lockstep",
         action=argparse.BooleanOptionalAction,
@@ -218,9 +229,13 @@ def run(args: argparse.Namespace) -> int:
     log = None
     if not args.no_log:
         path = Path(args.log) if args.log else state / "logs" / time.strftime("autopilot-%Y%m%d-%H%M%S.mcap")
-        log = TelemetryLog(path, source="ppf autopilot")
+        try:
+            log = TelemetryLog(path, source="ppf autopilot", start_epoch_ns=args.log_epoch_ns)
+        except ValueError as exc:
+            raise ValueError(f"--log-epoch-ns: {exc}") from None
         print(f"ppf autopilot: logging to {path}", file=sys.stderr)
     loop = Loop(autopilot, Links(vehicle, gcs, _open_nmea(args.gps_nmea, args.gps_nmea_baud)), log)
+    autopilot.gcs.echo = loop.said
     loop.key_file = Path(args.signing_key) if args.signing_key else None
     signal.signal(signal.SIGTERM, loop.request_stop)  # leave the loop between messages, never mid-write
     signed = " (signed)" if gcs_key is not None else ""
@@ -270,6 +285,11 @@ class Loop:
         self._rate_probe: tuple[int, int] | None = None  # (ATTITUDE count, vehicle ms) at the last check
         self.next_param_save_s = 0.0
         self.key_file: Path | None = None  # where a key set by SETUP_SIGNING is kept
+        self.logged_mission: tuple | None = None  # (items, home) of the mission last logged
+        if log is not None:
+            for severity, text in autopilot.gcs.status:  # said before the log opened, not yet sent
+                self._log_text(severity, text)
+            self._guarded("logging", self._log_mission)  # the mission from the state directory
 
     def request_stop(self, signum=None, frame=None) -> None:
         self.stopping = True
@@ -290,6 +310,34 @@ class Loop:
 
     def t_ns(self) -> int:
         return max(0, self.ap.state.time_ms) * 1_000_000
+
+    def said(self, severity: int, text: str) -> None:
+        """Every STATUSTEXT the autopilot says (GcsServer's echo): on stderr when it is a
+        warning or worse, and in the log as a foxglove.Log."""
+        _echo(severity, text)
+        self._log_text(severity, text)
+
+    def _log_text(self, severity: int, text: str) -> None:
+        if self.log is None:
+            return
+        try:
+            self.log.text(topics.AUTOPILOT_LOG, self.t_ns(), text, foxglove_level(severity))
+        except Exception as exc:  # said on stderr only: saying it to the GCS would come back here
+            print(f"ppf autopilot: {text!r} not logged: {exc}", file=sys.stderr)
+
+    def _log_mission(self) -> None:
+        """The stored mission as GeoJSON, when it is not the one last logged (a GCS uploaded or
+        cleared one, or the vehicle's home moved the mission server's)."""
+        missions = self.ap.missions
+        last = self.logged_mission
+        if last is not None and (
+            (last[0] is missions.items or not (last[0] or missions.items))  # the same, or none still
+            and (last[1] == missions.home or not missions.items)
+        ):
+            return
+        self.logged_mission = (missions.items, missions.home)
+        geojson = mission_geojson(missions.items, missions.home)
+        self.log.geojson(topics.AUTOPILOT_MISSION, self.t_ns(), geojson)
 
     def send(self, link_name: str, msgs: list) -> None:
         if not msgs:
@@ -348,6 +396,8 @@ class Loop:
     def _gcs_frame(self, msg, now: float) -> None:
         self._log_in(topics.GCS_LINK, msg)  # first: a replay reads a request before its answer
         self.send(topics.GCS_LINK, self.ap.on_gcs(msg, now))
+        if self.log is not None:
+            self._guarded("logging", self._log_mission)
 
     def run(self) -> None:
         order = {"vehicle": 0, "nmea": 1, "gcs": 2}  # the control path first

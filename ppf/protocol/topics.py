@@ -4,7 +4,9 @@
   ``gcs``), its exact bytes; ``/mavlink/{link}/{in|out}/{MESSAGE}``: the same frame decoded.
 - The SITL's truth: the state of both bodies with wind and actuators per tick, joint loads and
   line tension, the track (foxglove.LocationFix), its events.
-- The autopilot's controller internals per control step and its track.
+- The autopilot's controller internals per control step, its track, what it says
+  (STATUSTEXT, as foxglove.Log) and its mission (foxglove.GeoJSON); the SITL's events as
+  foxglove.Log too.
 """
 
 from __future__ import annotations
@@ -15,8 +17,11 @@ SITL_TRUTH = "/sitl/truth"
 SITL_LOADS = "/sitl/loads"
 SITL_TRACK = "/sitl/track"
 SITL_EVENTS = "/sitl/events"
+SITL_LOG = "/sitl/log"
 AUTOPILOT_INTERNALS = "/autopilot/internals"
 AUTOPILOT_TRACK = "/autopilot/track"
+AUTOPILOT_LOG = "/autopilot/log"
+AUTOPILOT_MISSION = "/autopilot/mission"
 
 
 def mavlink_topic(link: str, direction: str, message: str | None = None) -> str:

@@ -15,7 +15,8 @@ modes, the truth log, and shutting down cleanly.
 The truth log (MCAP, sim-time stamps) holds every frame in and out (and, on the raw topic,
 whatever came in that was not a frame), the truth state of both bodies with wind and actuators
 per tick (``/sitl/truth``), joint loads, line tension and canopy air data (``/sitl/loads``) and
-the track as foxglove.LocationFix, both at 1/5 of the tick rate.
+the track as foxglove.LocationFix, both at 1/5 of the tick rate, and its events (warnings, the
+autopilot it locked onto) on ``/sitl/events`` and as foxglove.Log on ``/sitl/log``.
 
 The link has one autopilot. With ``udpout`` (the default) it is whoever speaks from the address
 the SITL sends to; on a listening or serial link, the first to send an actuator command. From
@@ -50,6 +51,7 @@ from ppf.protocol.nmea import sentences
 from ppf.sitl.model import PAPER_INITIAL_STATE, default_params, load_params
 from ppf.sitl.wind import Gust1Cos, parse_wind
 from ppf.telemetry import TelemetryLog
+from ppf.telemetry.schemas import LOG_INFO, LOG_WARNING
 from ppf.transport import Link, LinkError, reject_kind
 from ppf.transport.signing import load_key
 
@@ -157,6 +159,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--log", metavar="MCAP", help="truth log (default: none)")
     p.add_argument(
+        "--log-epoch-ns",
+        type=int,
+        metavar="NS",
+        help="the Unix time (ns) the log stamps sim time 0 as (default: when the log opens)",
+    )
+    p.add_argument(
         "--signing-key", metavar="FILE", help="sign the link with this key file and drop unsigned frames"
     )
     p.set_defaults(handler=run)
@@ -236,7 +244,12 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(str(exc)) from None
     if options.signing_key is not None:
         link.enable_signing(options.signing_key)
-    log = TelemetryLog(options.log, source="ppf sitl") if options.log else None
+    log = None
+    if options.log:
+        try:
+            log = TelemetryLog(options.log, source="ppf sitl", start_epoch_ns=args.log_epoch_ns)
+        except ValueError as exc:
+            raise ValueError(f"--log-epoch-ns: {exc}") from None
     loop = Loop(vehicle, link, log, options)
     signal.signal(signal.SIGTERM, loop.request_stop)  # leave the loop between ticks, never mid-write
     print(f"ppf sitl: {'real time' if options.realtime else 'lockstep'} on {options.link}", file=sys.stderr)
@@ -324,7 +337,7 @@ class Loop:
     def _drop(self, kind: str, reason: str) -> None:
         line = self.drops.drop(topics.VEHICLE_LINK, kind, reason, time.monotonic())  # once a second per kind
         if line is not None:
-            self._say(line)
+            self._say(line, LOG_WARNING)
 
     def _from_autopilot(self, msg) -> bool:
         """Whether ``msg`` is the autopilot's; locks onto it (module docstring)."""
@@ -379,15 +392,21 @@ class Loop:
         HIL_ACTUATOR_CONTROLS, ground, ...) at most once a second, with how many there were."""
         now = time.monotonic()
         for text in self.vehicle.warnings:
-            self._log_later("json", "event", topics.SITL_EVENTS, self.t_ns(), {"text": text})  # every one
+            self._log_event(text, LOG_WARNING)  # every one
             n = self.said.count(("sitl", re.split(r"[\s:]", text, maxsplit=1)[0][:32]), now)
             if n is not None:
                 print(f"ppf sitl: {text}" + (f" ({n} like it so far)" if n > 1 else ""), file=sys.stderr)
         self.vehicle.warnings.clear()
 
-    def _say(self, text: str) -> None:
-        self._log_later("json", "event", topics.SITL_EVENTS, self.t_ns(), {"text": text})
+    def _say(self, text: str, level: int = LOG_INFO) -> None:
+        self._log_event(text, level)
         print(f"ppf sitl: {text}", file=sys.stderr)
+
+    def _log_event(self, text: str, level: int) -> None:
+        """An event on /sitl/events and, for Foxglove's Log panel, as a foxglove.Log."""
+        t = self.t_ns()
+        self._log_later("json", "event", topics.SITL_EVENTS, t, {"text": text})
+        self._log_later("text", "event", topics.SITL_LOG, t, text, level)
 
     def send_nmea(self) -> None:
         nmea, v = self.options.nmea, self.vehicle

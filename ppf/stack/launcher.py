@@ -5,7 +5,9 @@ Owns the wiring a user would otherwise type: the vehicle link (UDP, or a virtual
 as a USB lead would join them), the optional NMEA GPS line (a second pty pair: ``ppf sitl
 --nmea`` → ``ppf autopilot --gps-nmea``), the GCS link the autopilot sends to (a free UDP port a
 :class:`~ppf.stack.client.GcsClient` listens on), the state directory, both MCAP logs and one
-``processes.log`` with both processes' output. :meth:`Stack.check` turns a process that died
+``processes.log`` with both processes' output. Both logs stamp sim time 0 as the same Unix time
+(``--log-epoch-ns``: when the stack was made), so they line up when opened together, and a
+restarted process goes on in the same time base. :meth:`Stack.check` turns a process that died
 into a :class:`ProcessExited` naming it and that file; leaving the context stops both with
 SIGTERM (so their logs are closed), then SIGKILL if they do not go within 10 s.
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import subprocess
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,6 +64,7 @@ class StackSpec:
     signing_key: Path | None = None  # the GCS link's key file (ppf signing-key); the vehicle link
     # then gets a fresh key of its own (vehicle-signing.key in ``out``), the SITL's too
     logs: bool = True  # False: neither process logs (ppf sitl without --log, ppf autopilot --no-log)
+    log_epoch_ns: int | None = None  # the Unix time both logs stamp sim time 0 as; None: now
 
 
 class Stack:
@@ -73,6 +77,7 @@ class Stack:
         self.autopilot_log = spec.autopilot_log or out / "autopilot.mcap"
         self.state_dir = spec.state_dir or out / "state"
         self.output = out / "processes.log"
+        self.log_epoch_ns = time.time_ns() if spec.log_epoch_ns is None else spec.log_epoch_ns
         self.gcs_port = spec.gcs_port or free_udp_port()
         self.procs: dict[str, subprocess.Popen] = {}
         self.vehicle_key: Path | None = None  # the vehicle link's key file, when signing
@@ -120,7 +125,7 @@ class Stack:
     def sitl_command(self, log: Path | None = None, *extra: str) -> list[str]:
         cmd = ppf_command("sitl", "--link", self.sitl_end, "--baud", self._baud())
         if self.spec.logs:
-            cmd += ["--log", str(log or self.sitl_log)]
+            cmd += ["--log", str(log or self.sitl_log), "--log-epoch-ns", str(self.log_epoch_ns)]
         if self.nmea is not None:
             cmd += ["--nmea", self.nmea.paths[0], "--nmea-baud", str(self.spec.nmea_baud)]
         if self.vehicle_key is not None:
@@ -132,7 +137,10 @@ class Stack:
             "autopilot", "--vehicle", self.autopilot_end, "--baud", self._baud(),
             "--gcs", f"udpout:127.0.0.1:{self.gcs_port}", "--state-dir", str(self.state_dir),
         )  # fmt: skip
-        cmd += ["--log", str(self.autopilot_log)] if self.spec.logs else ["--no-log"]
+        if self.spec.logs:
+            cmd += ["--log", str(self.autopilot_log), "--log-epoch-ns", str(self.log_epoch_ns)]
+        else:
+            cmd += ["--no-log"]
         if self.nmea is not None:
             cmd += ["--gps-nmea", self.nmea.paths[1], "--gps-nmea-baud", str(self.spec.nmea_baud)]
         if self.spec.signing_key is not None and self.vehicle_key is not None:
