@@ -990,9 +990,10 @@ class Operator(threading.Thread):
             self.mode is not Mode.AUTO
             and not uploading
             and mavlink.MAV_CMD_DO_SET_MODE not in session.commands
+            and mavlink.MAV_CMD_COMPONENT_ARM_DISARM not in session.commands
         ):
             self.mode_requests += 1
-            link.send(session.set_mode(Mode.AUTO, "mode auto", now))
+            link.send(session.start_mission(now))  # arms first if a fuzzed disarm got through
 
     def restore_streams(self) -> None:
         """Every stream back at its default rate (the fuzz may have turned some off)."""
