@@ -11,6 +11,7 @@ from ppf.missions.examples import example_path
 from ppf.missions.formats import load_mission
 from ppf.missions.geo import DEFAULT_HOME
 from ppf.protocol.dialect import mavlink
+from ppf.protocol.lockstep import is_holding
 from ppf.protocol.missions import item_message
 from ppf.protocol.modes import Mode, custom_mode
 from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
@@ -69,7 +70,8 @@ def test_a_nan_attitude_gives_a_neutral_command_and_streams_keep_going():
 def test_wait_for_auto_holds_only_the_first_tick():
     ap = Autopilot(options=AutopilotOptions(lockstep=True, wait_for_auto=True))
     v = SitlVehicle(default_params(), PAPER_INITIAL_STATE, DEFAULT_HOME)
-    assert _tick(ap, v) == []  # held: no mission started yet
+    held = _tick(ap, v)  # held: no mission started yet, and the SITL is told so
+    assert [is_holding(m) for m in held] == [True]
     assert _upload(ap, S_PATH) == mavlink.MAV_MISSION_ACCEPTED
     ap.gcs.set_mode(Mode.AUTO)
     assert len(ap.vehicle.resume()) == 1  # the held tick is answered at once

@@ -16,8 +16,10 @@ answers:
   only once it stays back (:data:`REBOOT_SAMPLES` samples on the new clock): then the
   controllers restart; until then the samples are dropped, so one stray frame never rebuilds
   the flight computer.
-- Holds: ``--wait-for-auto`` holds the simulation at its first tick until a mission starts;
-  with NMEA GPS in lockstep, a tick at which a fix is due waits for that fix (or its timeout).
+- Holds: ``--wait-for-auto`` holds the simulation at its first tick until a mission starts,
+  answering that tick with a "holding" HEARTBEAT (:mod:`ppf.protocol.lockstep`) so the SITL
+  knows it is held on purpose; with NMEA GPS in lockstep, a tick at which a fix is due waits
+  for that fix (or its timeout).
 - The actuator command goes out through the chosen backend (:mod:`ppf.protocol.actuators`),
   at most as often as the link carries (a slow radio), except in lockstep, where the line's
   own speed paces the simulation.
@@ -35,6 +37,7 @@ from dataclasses import dataclass, field
 from ppf.protocol import actuators, inbound
 from ppf.protocol.dialect import mavlink
 from ppf.protocol.ids import VEHICLE
+from ppf.protocol.lockstep import holding_heartbeat
 from ppf.protocol.modes import Mode
 from ppf.protocol.severity import ERROR, INFO, WARNING
 from ppf.protocol.topics import VEHICLE_LINK
@@ -216,7 +219,10 @@ class VehicleLink:
             self.fc.reboot()
             self.state.time_ms, self.last_step_ms, self.last_command_ms = t_ms, -1, -(10**9)
             self.next_nmea_ms = 0.0  # the SITL's NMEA schedule starts again at t = 0 too
-        if self._held_for_auto() or self._held_for_nmea(t_ms):
+        if self._held_for_auto():  # said to the SITL, which would otherwise think us gone
+            self.pending_tick_ms = t_ms
+            return [holding_heartbeat()]
+        if self._held_for_nmea(t_ms):  # for at most NMEA_WAIT_S: nothing to say
             self.pending_tick_ms = t_ms
             return []
         return self._step(t_ms)

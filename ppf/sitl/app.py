@@ -8,7 +8,9 @@ modes, the truth log, and shutting down cleanly.
   other backend's commands (:attr:`~sitl.vehicle.SitlVehicle.outputs_complete`) — and
   integrate to the next tick.
   The bundle is re-sent after 1 s of silence, and the simulation waits at its first tick
-  until someone answers, so a flight does not depend on how fast the processes start.
+  until someone answers, so a flight does not depend on how fast the processes start. A tick
+  unanswered for 5 s is said on stderr, with its likely cause, every 10 s while it lasts
+  (:mod:`.tickwatch`; a tick the autopilot holds on purpose is said once, as such).
   ``--speedup N`` paces sim time to N × wall time; 0 runs as fast as the two processes can.
 - Real time (``--realtime``): integrate on the wall clock and apply the latest command.
 
@@ -54,6 +56,7 @@ from ppf.transport import Link, LinkError, reject_kind
 from ppf.transport.signing import load_key
 
 from .sensors import SensorConfig
+from .tickwatch import TickWatch
 from .vehicle import SitlVehicle, VehicleConfig
 
 RESEND_S = 1.0
@@ -266,6 +269,7 @@ class Loop:
         self.answered = False
         self.stopping = False
         self.drops = inbound.Drops()  # frames dropped, per kind
+        self.stall = TickWatch()  # what is known about a tick nobody answers
         self.said = inbound.RateLimited()  # warnings printed, per kind
         # The autopilot: (sysid, compid, address). With udpout, whoever speaks from the address
         # we send to; otherwise the first to command an actuator.
@@ -334,6 +338,7 @@ class Loop:
             udpout = getattr(conn, "udp_server", True) is False and not getattr(conn, "broadcast", False)
             if udpout:  # the address we send to (pymavlink resolves a host name at the first send)
                 if who[2] != conn.destination_addr:
+                    self.stall.stranger()
                     self._drop("stranger's", f"{msg.get_type()} from {who[2]}, not the autopilot's address")
                     return False
             elif not actuators.is_command(msg):
@@ -348,6 +353,7 @@ class Loop:
                 self.autopilot = who
                 self._say(f"autopilot: sysid {who[0]}, compid {who[1]}, now at {who[2]}")
             else:
+                self.stall.stranger()
                 self._drop("stranger's", f"{msg.get_type()} from {who[0]}/{who[1]}, not the autopilot")
                 return False
         self.autopilot_heard_s = now
@@ -367,7 +373,10 @@ class Loop:
             if self.options.realtime or msg.time_usec == self.vehicle.time_us:
                 self.vehicle.apply_hil_controls(msg)
                 self.answered = True
+            else:
+                self.stall.stale(msg.time_usec, time.monotonic())
             return
+        self.stall.frame(msg, time.monotonic())
         replies = self.vehicle.handle(msg)
         if replies:
             self.send(replies)
@@ -445,10 +454,15 @@ class Loop:
             self.send_nmea()
             self.answered = False
             self.send(bundle, truth=True)  # the log after the bundle: the autopilot works meanwhile
-            resend_at = time.monotonic() + RESEND_S
+            sent_s = time.monotonic()
+            resend_at = sent_s + RESEND_S
             while not self.answered and not self.stopping:
                 self.wait(resend_at - time.monotonic(), until_answered=True)
-                if not self.answered and time.monotonic() >= resend_at:
+                now = time.monotonic()
+                if not self.answered and now >= resend_at:
+                    line = self.stall.check(now, v.tick, v.t_s, sent_s, v.outputs_set, wall0 is not None)
+                    if line is not None:
+                        self._say(line)
                     if self.options.nmea is not None and self.options.nmea.last_text:
                         self.options.nmea.repeat()  # a reader that opened late gets this tick's fix
                     # With a HEARTBEAT each time: an autopilot that started meanwhile locks on

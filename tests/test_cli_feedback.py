@@ -1,0 +1,99 @@
+"""A command line that talks back: a lockstep ``ppf sitl`` saying why its tick goes unanswered
+(real ``ppf autopilot`` processes, each way it happens).
+
+Every wait is on a line of output or a process's end, with a deadline that only fails a hang.
+"""
+
+from __future__ import annotations
+
+import select
+import subprocess
+import time
+
+from ppf.protocol import actuators
+from ppf.protocol.dialect import mavlink
+from ppf.protocol.lockstep import holding_heartbeat
+from ppf.sitl.tickwatch import WARN_AFTER_S, TickWatch
+from ppf.stack.launcher import Stack, StackSpec
+
+# ---- ppf sitl: an unanswered tick ---------------------------------------------------------------
+
+
+def _sitl_says(stack: Stack) -> subprocess.Popen:
+    """A real ``ppf autopilot`` and a lockstep ``ppf sitl`` whose stderr is a pipe to read."""
+    stack.start("autopilot", stack.autopilot_command())
+    sitl = subprocess.Popen(
+        stack.sitl_command(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+    )
+    stack.procs["sitl"] = sitl  # stopped with the stack
+    return sitl
+
+
+def _line_with(proc: subprocess.Popen, part: str, timeout_s: float) -> str:
+    """The first line of ``proc``'s stderr that contains ``part``; every line before it in the error."""
+    deadline, said = time.monotonic() + timeout_s, []
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([proc.stderr], [], [], 0.5)
+        if ready:
+            line = proc.stderr.readline()
+            if not line:
+                break
+            said.append(line)
+            if part in line:
+                return line.strip()
+    raise AssertionError(f"no line with {part!r} within {timeout_s:g} s: {said}")
+
+
+def test_a_lockstep_sitl_says_why_its_tick_goes_unanswered_and_when_it_is_held(tmp_path):
+    # Both stacks at once: each waits WARN_AFTER_S (5 s) of wall time for its line.
+    forgot = StackSpec(tmp_path / "ardupilot", ("--speedup", "0"), ("--backend", "ardupilot"), logs=False)
+    holds = StackSpec(tmp_path / "held", ("--speedup", "0"), ("--wait-for-auto",), logs=False)
+    with Stack(forgot) as no_lockstep, Stack(holds) as held:  # no mission is ever started on either
+        generous = 60.0 + WARN_AFTER_S  # the processes' start on a loaded machine, then the wait
+        forgot_sitl, held_sitl = _sitl_says(no_lockstep), _sitl_says(held)
+        line = _line_with(forgot_sitl, "tick 0", generous)
+        assert line.startswith("ppf sitl: tick 0 (t = 0.00 s) unanswered for ")
+        assert "heard from the autopilot" in line and "no actuator command" in line and "--lockstep" in line
+        line = _line_with(held_sitl, "tick 0", generous)
+        assert line.startswith("ppf sitl: tick 0 (t = 0.00 s) held by the autopilot for ")
+        assert "on purpose" in line and "--wait-for-auto" in line and "unanswered" not in line
+
+
+def _from_autopilot(msg):
+    """``msg`` as the SITL receives it from the autopilot (255/191): packed and parsed."""
+    return mavlink.MAVLink(None, 255, 191).decode(bytearray(msg.pack(mavlink.MAVLink(None, 255, 191))))
+
+
+def test_each_cause_of_an_unanswered_tick_is_named():
+    """The rest of the causes, on the SITL's own records of real MAVLink frames (an autopilot
+    that stopped, half a command set, a stale answer, nobody there)."""
+    sent, later = 100.0, 100.0 + WARN_AFTER_S
+
+    nobody = TickWatch()
+    assert nobody.check(sent + 1.0, 0, 0.0, sent, set(), False) is None  # not yet
+    assert "nothing heard on the link" in nobody.check(later, 0, 0.0, sent, set(), False)
+    assert nobody.check(later + 1.0, 0, 0.0, sent, set(), False) is None  # said at most every 10 s
+
+    stopped = TickWatch()  # it answered 250 ticks, then went silent
+    stopped.frame(
+        _from_autopilot(mavlink.MAVLink_command_long_message(1, 1, 511, 0, 30, 20000, 0, 0, 0, 0, 0)), 1.0
+    )
+    assert "has it stopped?" in stopped.check(later, 250, 5.0, sent, set(), True)
+
+    half = TickWatch()
+    for servo in (1, 2):  # DO_SET_SERVO for the brakes, the throttle never
+        half.frame(
+            _from_autopilot(mavlink.MAVLink_command_long_message(1, 1, 183, 0, servo, 1500, 0, 0, 0, 0, 0)),
+            sent,
+        )
+    line = half.check(later, 0, 0.0, sent, {actuators.LEFT, actuators.RIGHT}, False)
+    assert "set only the left brake and right brake, not the throttle" in line
+
+    stale = TickWatch()
+    stale.stale(40_000, sent + 0.5)
+    assert "for t = 0.04 s, not this tick" in stale.check(later, 0, 0.0, sent, set(), True)
+
+    held = TickWatch()
+    held.frame(_from_autopilot(holding_heartbeat()), sent + 0.01)
+    assert "on purpose" in held.check(later, 0, 0.0, sent, set(), False)
+    assert held.check(later + 60.0, 0, 0.0, sent, set(), False) is None  # a note, said once
