@@ -1,20 +1,113 @@
-"""A command line that talks back: a lockstep ``ppf sitl`` saying why its tick goes unanswered
-(real ``ppf autopilot`` processes, each way it happens).
+"""A command line that talks back: ``ppf replay LOG`` alone opening the ground station; a
+lockstep ``ppf sitl`` saying why its tick goes unanswered (real ``ppf autopilot`` processes, each
+way it happens).
 
 Every wait is on a line of output or a process's end, with a deadline that only fails a hang.
 """
 
 from __future__ import annotations
 
+import asyncio
+import fcntl
+import os
+import pty
 import select
+import struct
 import subprocess
+import termios
 import time
+from pathlib import Path
 
+from fullstack import ppf
+
+from ppf.cli import build_parser
 from ppf.protocol import actuators
 from ppf.protocol.dialect import mavlink
 from ppf.protocol.lockstep import holding_heartbeat
 from ppf.sitl.tickwatch import WARN_AFTER_S, TickWatch
 from ppf.stack.launcher import Stack, StackSpec
+
+REPLAY_LOG = Path(__file__).parent / "data" / "gcs-s-path.mcap"
+
+
+def _terminal(rows: int = 24, columns: int = 100) -> tuple[int, int]:
+    """A pty pair (master, slave) of a terminal's size, as a terminal emulator opens one."""
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", rows, columns, 0, 0))
+    return master, slave
+
+
+def _read_until_exit(master: int, proc: subprocess.Popen, timeout_s: float, answer=None) -> bytes:
+    """What ``proc`` writes on the terminal until it exits (the pty's end of file); ``answer(seen)``
+    may return bytes to type once."""
+    seen, deadline = b"", time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([master], [], [], 0.5)
+        if ready:
+            try:
+                data = os.read(master, 65536)
+            except OSError:  # EIO: every writer of the terminal has closed it
+                break
+            if not data:
+                break
+            seen += data
+            typed = answer(seen) if answer is not None else None
+            if typed:
+                os.write(master, typed)
+                answer = None
+        elif proc.poll() is not None:
+            break
+    else:
+        proc.kill()
+        raise AssertionError(f"still running after {timeout_s:g} s; it wrote {seen[-500:]!r}")
+    proc.wait(timeout=30)
+    return seen
+
+
+# ---- ppf replay LOG: the ground station ---------------------------------------------------------
+
+
+def test_replay_of_a_log_alone_opens_the_ground_station_on_a_terminal():
+    master, slave = _terminal(24, 80)
+    env = dict(os.environ, TERM="xterm-256color")
+    proc = subprocess.Popen(
+        ppf("replay", str(REPLAY_LOG)),
+        stdin=slave,
+        stdout=slave,
+        stderr=slave,
+        env=env,
+        start_new_session=True,
+    )
+    os.close(slave)
+    try:  # the screen is up when its title is: then q, as a user quits
+        drawn = _read_until_exit(
+            master, proc, 60.0, lambda seen: b"q" if b"replay gcs-s-path.mcap" in seen else None
+        )
+    finally:
+        os.close(master)
+    assert proc.returncode == 0 and b"replay \xe2\x96\xb6" in drawn, drawn[-2000:]  # the replay bar: ▶
+
+
+def test_replay_of_a_log_alone_is_the_replay_ground_station_with_its_mission():
+    """What ``ppf replay LOG`` opens, built from the command line itself, driven by Textual's pilot."""
+    from ppf.gcs.cli import replay_app
+    from ppf.gcs.sources import ReplaySource
+
+    args = build_parser("replay").parse_args(["replay", str(REPLAY_LOG)])
+    app = replay_app(args)
+    assert isinstance(app.source, ReplaySource) and app.source.replay.speed == 1.0  # --speed's default
+
+    async def run() -> None:
+        async with app.run_test(size=(80, 24)) as pilot:
+            replay = app.source.replay
+            await pilot.press("space")
+            paused = replay.paused
+            await pilot.press("space")
+            assert replay.paused is not paused  # space plays and pauses it
+            assert app.source.session.items  # the mission the log's ground station uploaded
+
+    asyncio.run(run())
+
 
 # ---- ppf sitl: an unanswered tick ---------------------------------------------------------------
 

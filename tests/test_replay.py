@@ -341,10 +341,10 @@ def test_plot_writes_a_png(logs, tmp_path, kind):
         (["{text}", "--to", "udpout:127.0.0.1:9"], "not an MCAP file"),
         (["{log}", "--to", "udpout:127.0.0.1:9", "--speed", "0"], "--speed"),
         (["{log}", "--to", "udpout:127.0.0.1:9", "--start", "150%"], "--start"),
-        (["{log}"], "nothing to do"),
+        (["{log}"], "needs a terminal"),  # LOG alone opens the ground station, which needs one
         (["{log}", "--export", "{log}"], "is the log being exported"),
     ],
-    ids=["missing-file", "text-file", "speed-0", "start-past-the-end", "no-action", "export-onto-itself"],
+    ids=["missing-file", "text-file", "speed-0", "start-past-the-end", "no-terminal", "export-onto-itself"],
 )
 def test_bad_input_is_one_line_and_exit_2(logs, tmp_path, args, says):
     text = tmp_path / "notes.txt"

@@ -1,5 +1,6 @@
 """The ground station's two commands: ``ppf gcs [URL]`` (the live terminal ground station) and
-``ppf replay LOG`` (a log in the same screens, sent as MAVLink to any GCS, or plotted).
+``ppf replay LOG`` (a log in the same screens — what LOG alone does, on a terminal —, sent as
+MAVLink to any GCS, plotted or exported).
 
 Owns their options and checks: every option is checked before anything slow happens (the log
 read, the screen taking over), and a mistake is one line. Textual is imported only when a
@@ -76,7 +77,8 @@ def _register_replay(sub: argparse._SubParsersAction) -> None:
         "replay",
         help="play a ppf MCAP log back as MAVLink to any ground station, or plot it",
         description="Replay LOG (autopilot.mcap: what its ground station saw; sitl.mcap: what the "
-        "vehicle sent) as the exact logged MAVLink bytes at log timing, or draw its flight.",
+        "vehicle sent) in the terminal ground station (LOG alone), as the exact logged MAVLink bytes "
+        "at log timing (--to), or draw its flight (--plot).",
     )
     p.add_argument("log", metavar="LOG", help="an MCAP log written by ppf (autopilot.mcap or sitl.mcap)")
     p.add_argument(
@@ -101,7 +103,7 @@ def _register_replay(sub: argparse._SubParsersAction) -> None:
         "--gcs",
         action="store_true",
         help="replay into the terminal ground station (play/pause, speed, seek), with the mission "
-        "the log's ground station uploaded",
+        "the log's ground station uploaded (the default when no --to, --plot or --export is given)",
     )
     p.add_argument(
         "--export",
@@ -137,18 +139,17 @@ def _option_speed(speed: float) -> float:
         raise ValueError(f"--speed: {exc}") from None
 
 
-def run_replay(args: argparse.Namespace) -> int:
-    if args.gcs:
-        return _replay_gcs(args)
-    if args.to is None and args.plot is None and args.export is None:
-        raise ValueError(
-            "nothing to do: give --gcs (watch it), --to URL (send the frames), --plot OUT.png "
-            "(draw the log) and/or --export OUT.mcap (decode it for Foxglove)"
-        )
-    # Check every option before the (slow) log read.
+def _check_timing(args: argparse.Namespace) -> None:
+    """``--speed`` and ``--start``, checked before anything is read."""
     _option_speed(args.speed)
     if args.start is not None:
         parse_start(args.start)
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    if args.gcs or (args.to is None and args.plot is None and args.export is None):
+        return _replay_gcs(args)  # LOG alone: watch it, as --gcs
+    _check_timing(args)  # every option before the (slow) log read
     if args.to is not None:
         check_url(args.to)
     if args.export is not None:
@@ -177,16 +178,27 @@ def run_replay(args: argparse.Namespace) -> int:
 
 def _replay_gcs(args: argparse.Namespace) -> int:
     """The log in the terminal ground station's screens, on the log's clock."""
+    if args.to is not None or args.plot is not None or args.export is not None:
+        raise ValueError("--gcs: on its own (it takes the terminal); run --to, --plot or --export separately")
+    _check_timing(args)
+    if not (sys.stdin.isatty() and sys.stderr.isatty()):  # Textual draws on stderr, reads stdin
+        raise ValueError(
+            "the replay ground station needs a terminal (stdin and stderr are not one here): "
+            "give --to URL (send the frames), --plot OUT.png (draw the log) and/or --export "
+            "OUT.mcap (decode it for Foxglove)"
+        )
+    replay_app(args).run()
+    return 0
+
+
+def replay_app(args: argparse.Namespace):
+    """The ground station on the log that ``ppf replay`` opens (``LOG`` alone, or ``--gcs``):
+    every option checked before the log is opened, one ValueError line for any problem."""
     from .app import GcsApp
     from .sources import ReplaySource, uploaded_missions
 
-    if args.to is not None or args.plot is not None or args.export is not None:
-        raise ValueError("--gcs: on its own (it takes the terminal); run --to, --plot or --export separately")
-    _option_speed(args.speed)  # every option checked before the log is opened
-    if args.start is not None:
-        parse_start(args.start)
+    _check_timing(args)
     log = open_log(args.log)  # the index only: the replay reads the GCS link's frames, nothing else
     replay = load_replay(args, log)
     missions = uploaded_missions(log.contents((topics.GCS_IN, topics.GCS_OUT)))
-    GcsApp(ReplaySource(replay, missions), f"replay {Path(args.log).name}").run()
-    return 0
+    return GcsApp(ReplaySource(replay, missions), f"replay {Path(args.log).name}")
