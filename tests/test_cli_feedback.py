@@ -1,6 +1,7 @@
-"""A command line that talks back: ``ppf replay LOG`` alone opening the ground station; a
-lockstep ``ppf sitl`` saying why its tick goes unanswered (real ``ppf autopilot`` processes, each
-way it happens).
+"""A command line that talks back: ``ppf fly``'s progress line on a real terminal (a pty) and
+silence on a pipe; ``ppf replay LOG`` alone opening the ground station; a lockstep ``ppf sitl``
+saying why its tick goes unanswered (real ``ppf autopilot`` processes, each way it happens);
+``ppf fly`` refusing a mission the vehicle would refuse before anything starts.
 
 Every wait is on a line of output or a process's end, with a deadline that only fails a hang.
 """
@@ -11,6 +12,7 @@ import asyncio
 import fcntl
 import os
 import pty
+import re
 import select
 import struct
 import subprocess
@@ -18,14 +20,19 @@ import termios
 import time
 from pathlib import Path
 
+import pytest
 from fullstack import ppf
 
-from ppf.cli import build_parser
+from ppf.autopilot.mission_server import MAX_ITEMS
+from ppf.cli import build_parser, main
+from ppf.missions.formats import dump_plan
+from ppf.missions.model import NAV_LOITER_UNLIM, NAV_WAYPOINT, MissionItem
 from ppf.protocol import actuators
 from ppf.protocol.dialect import mavlink
 from ppf.protocol.lockstep import holding_heartbeat
 from ppf.sitl.tickwatch import WARN_AFTER_S, TickWatch
 from ppf.stack.launcher import Stack, StackSpec
+from ppf.stack.progress import ERASE
 
 REPLAY_LOG = Path(__file__).parent / "data" / "gcs-s-path.mcap"
 
@@ -62,6 +69,82 @@ def _read_until_exit(master: int, proc: subprocess.Popen, timeout_s: float, answ
         raise AssertionError(f"still running after {timeout_s:g} s; it wrote {seen[-500:]!r}")
     proc.wait(timeout=30)
     return seen
+
+
+# ---- ppf fly: its progress line -----------------------------------------------------------------
+
+
+def test_ppf_fly_draws_its_progress_on_a_terminal_and_nothing_on_a_pipe(tmp_path):
+    # 6 s of sim time at 3× real time: about 2 s of flight, a dozen redraws at most 4 a second.
+    fly = ("fly", "--duration", "6", "--speedup", "3")
+    master, slave = _terminal()
+    on_tty = subprocess.Popen(
+        ppf(*fly, "--out", str(tmp_path / "tty")), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+        stderr=slave,
+    )  # fmt: skip
+    os.close(slave)
+    piped = subprocess.Popen(
+        ppf(*fly, "--out", str(tmp_path / "pipe")), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        drawn = _read_until_exit(master, on_tty, 300.0).decode()
+    finally:
+        os.close(master)
+    summary = on_tty.stdout.read().decode()
+    out, err = piped.communicate(timeout=300)
+    assert on_tty.returncode == 0 and piped.returncode == 0, (drawn, err)
+
+    # On the terminal: one line redrawn in place (never a new line), erased at the end.
+    assert "\n" not in drawn and drawn.startswith(ERASE) and drawn.endswith(ERASE)
+    lines = [line for line in drawn.split(ERASE) if line]
+    assert lines[0] == "ppf fly smc: starting ppf autopilot and ppf sitl"
+    assert "ppf fly smc: uploading the mission (1 item)" in lines
+    flight = [re.match(r"ppf fly smc: (\d+\.\d)/6 s sim, (?:[\d.]+× real time, )?(\w+), item 1/1", line)
+              for line in lines]  # fmt: skip
+    flight = [m for m in flight if m]
+    times = [float(m.group(1)) for m in flight]
+    assert times and times == sorted(times) and times[-1] <= 6.0  # the vehicle's clock, as it runs
+    assert "auto" in {m.group(2) for m in flight}  # the mode, from the vehicle's heartbeat
+    assert lines[-1] == "ppf fly smc: summarising the flight"
+    assert summary.startswith("smc: ")  # stdout is the summary alone, as before
+
+    # On a pipe: not a character of it; stdout the same summary.
+    assert "ppf fly smc" not in err and "\r" not in err and out.startswith("smc: ")
+    # Neither flight's SITL had a tick go unanswered (both processes' output is in processes.log).
+    for run in ("tty", "pipe"):
+        (log,) = (tmp_path / run).glob("*/processes.log")
+        assert "unanswered" not in log.read_text()
+
+
+# ---- ppf fly: a mission the vehicle would refuse ------------------------------------------------
+
+
+def _plan(path: Path, items: list[MissionItem]) -> Path:
+    path.write_text(dump_plan(items, None), encoding="utf-8")  # dump_plan writes an empty one too
+    return path
+
+
+@pytest.mark.parametrize(
+    "items, says",
+    [
+        ([], "the mission is empty"),
+        ([MissionItem(NAV_WAYPOINT, 49.1 + i * 1e-4, 8.7, 100.0) for i in range(MAX_ITEMS + 1)],
+         f"{MAX_ITEMS + 1} items, and the vehicle stores at most {MAX_ITEMS}"),
+        ([MissionItem(NAV_WAYPOINT, 49.101, 8.7, -5.0)], "item 0: altitude -5 m is 5 m below home"),
+        ([MissionItem(NAV_LOITER_UNLIM, 49.101, 8.7, 100.0, param3=5.0)], "loiter radius 5 m"),
+    ],
+    ids=["empty", "over-size", "below-home", "loiter-too-tight"],
+)  # fmt: skip
+def test_ppf_fly_refuses_what_the_vehicle_would_before_starting_anything(tmp_path, capsys, items, says):
+    mission = _plan(tmp_path / "m.plan", items)
+    run_dir = tmp_path / "run"
+    assert main(["fly", str(mission), "--out", str(run_dir)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert (
+        err.startswith(f"ppf fly: error: {mission}: the vehicle would refuse this mission: ") and says in err
+    )
+    assert not run_dir.exists()  # no process started: not even the run's directory was made
 
 
 # ---- ppf replay LOG: the ground station ---------------------------------------------------------

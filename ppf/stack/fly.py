@@ -7,6 +7,10 @@ same) over UDP, a baud-paced serial cable (``--serial``) or the semi-physical ri
 protocol, start it with MAV_CMD_DO_SET_MODE as MAVSDK does — (:mod:`.client`); wait for the end;
 stop the processes so their logs are closed; and summarise the flight from the SITL's truth log
 with the experiments' metric names (:mod:`.summary`) and a figure (:mod:`ppf.figures`).
+
+A mission the vehicle would refuse is refused when the file is read, before anything starts
+(:func:`check_mission`: the vehicle's own checks); on a terminal, the flight's progress is one
+line on stderr meanwhile (:mod:`.progress`).
 """
 
 from __future__ import annotations
@@ -19,11 +23,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ppf.autopilot.config import CONTROLLERS
+from ppf.autopilot.mission_server import MAX_ITEMS
 from ppf.experiments.report import json_safe, short
 from ppf.experiments.scenarios import HIL_RATE_HZ
 from ppf.missions.examples import example_path
 from ppf.missions.formats import load_mission
 from ppf.missions.geo import DEFAULT_HOME, Home
+from ppf.missions.model import MissionError, MissionItem, mission_path
 from ppf.protocol.actuators import BACKENDS
 from ppf.protocol.modes import Mode
 from ppf.sitl.wind import parse_wind
@@ -31,6 +37,7 @@ from ppf.transport.signing import new_key, write_key
 
 from .client import CommandRefused, MissionRefused, Timeout
 from .launcher import Stack, StackError, StackSpec
+from .progress import Progress
 from .summary import truth_metrics
 
 PAPER_WIND = "1,2,0@200"
@@ -46,7 +53,7 @@ class FlyOptions:
     realtime: bool = False
     wind: list[str] = field(default_factory=list)
     out: Path = Path("ppf-logs")
-    quiet: bool = False
+    quiet: bool = False  # no progress line (it is drawn only on a terminal's stderr anyway)
     backend: str = "sitl"  # the autopilot's actuator backend (lockstep whichever it is)
     serial_baud: int | None = None  # vehicle link over a baud-paced pty pair instead of UDP
     hil: bool = False  # the paper's semi-physical rig: 1 Hz control, GPS as 1 Hz NMEA over a pty
@@ -115,7 +122,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="sign every link (MAVLink 2 signing) with fresh keys for the run: signing.key (the GCS link) "
         "and vehicle-signing.key in its log directory",
     )
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON (and no progress line)")
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress line on stderr (it is shown only on a terminal)"
+    )
     p.set_defaults(handler=run)
 
 
@@ -138,8 +148,8 @@ def run(args: argparse.Namespace) -> int:
     for controller in controllers:
         out = Path(args.out) / f"{stamp}-{controller}"
         options = FlyOptions(
-            mission, controller, args.duration, args.speedup, args.realtime, wind, out, args.json,
-            args.backend, args.serial, args.hil, args.signing, args.control_rate,
+            mission, controller, args.duration, args.speedup, args.realtime, wind, out,
+            args.json or args.quiet, args.backend, args.serial, args.hil, args.signing, args.control_rate,
         )  # fmt: skip
         result = fly(options)
         summary[controller] = result.metrics
@@ -160,6 +170,7 @@ def fly(o: FlyOptions) -> FlightResult:
     """Fly one mission with one controller on the full stack; raises FlyError with one line."""
     items, file_home = load_mission(o.mission)
     home = DEFAULT_HOME if file_home is None else file_home
+    check_mission(o.mission, items, home)  # what the vehicle would refuse: before any process starts
     key_file = None
     if o.signing:  # a fresh key per run, for the run's processes and ground station only
         o.out.mkdir(parents=True, exist_ok=True)
@@ -169,27 +180,43 @@ def fly(o: FlyOptions) -> FlightResult:
         o.out, _sitl_args(o, home), _autopilot_args(o), serial_baud=o.serial_baud,
         nmea_baud=NMEA_BAUD if o.hil else None, signing_key=key_file,
     )  # fmt: skip
+    progress = Progress.on_terminal(o.quiet, f"ppf fly {o.controller}", o.duration_s)
+    try:
+        return _fly(o, items, home, spec, progress)
+    finally:
+        progress.close()  # the summary, or an error's line, starts on a clean line
+
+
+def _fly(
+    o: FlyOptions, items: list[MissionItem], home: Home, spec: StackSpec, progress: Progress
+) -> FlightResult:
     t_start = time.monotonic()
     try:
+        progress.phase("starting ppf autopilot and ppf sitl")
         with Stack(spec) as stack, stack.start_all().client() as gcs:
             gcs.connect()
             startup_s = time.monotonic() - t_start
             # The flight is timed from a vehicle that is there: the SITL (which starts after
             # the autopilot) has sent its first position.
+            progress.phase("waiting for the vehicle's first position")
             gcs.until(lambda: gcs.position_seen, 60.0, "the vehicle's first position")
             t_upload = time.monotonic()
+            progress.phase(f"uploading the mission ({len(items)} item{'' if len(items) == 1 else 's'})")
             gcs.upload(items)
+            progress.phase("starting the mission")
             gcs.set_mode(
                 Mode.AUTO
             )  # DO_SET_MODE, as MAVSDK's start_mission; asked again until it has a position
-            _wait_end(stack, o, gcs)
+            _wait_end(stack, o, gcs, progress)
             wall_s = time.monotonic() - t_upload
+            progress.phase("stopping the processes")
     except MissionRefused as exc:
         raise FlyError(f"mission upload failed: {exc}") from None
     except CommandRefused as exc:
         raise FlyError(f"the autopilot refused to start the mission ({exc})") from None
     except Timeout as exc:
         raise FlyError(f"{exc} (see {spec.out / 'processes.log'})") from None
+    progress.phase("summarising the flight")
     m, arrays, path = truth_metrics(stack.sitl_log, items, home, wind_step_time(o.wind))
     plots = _plot(o, path, arrays)
     return FlightResult(
@@ -217,7 +244,20 @@ def _autopilot_args(o: FlyOptions) -> list[str]:
     return args
 
 
-def _wait_end(stack: Stack, o: FlyOptions, gcs) -> None:
+def check_mission(source: Path, items: list[MissionItem], home: Home) -> None:
+    """ValueError (one line) for a mission the vehicle would refuse: more items than its mission
+    server stores, or items that make no path (empty, every point where the vehicle starts, an
+    altitude below home, a loiter too tight: :func:`~ppf.missions.model.mission_path`, the check
+    the vehicle runs on an upload, against the same home)."""
+    try:
+        if len(items) > MAX_ITEMS:
+            raise MissionError(f"{len(items)} items, and the vehicle stores at most {MAX_ITEMS}")
+        mission_path(items, home)
+    except MissionError as exc:
+        raise ValueError(f"{source}: the vehicle would refuse this mission: {exc}") from None
+
+
+def _wait_end(stack: Stack, o: FlyOptions, gcs, progress: Progress) -> None:
     """Until the SITL ends the flight (its --duration); the autopilot must stay up meanwhile.
     The client keeps its 1 Hz heartbeat, so the autopilot's log holds no false "GCS link lost"."""
     pace = o.speedup if o.speedup > 0 else 5.0  # flat out is well above 5× on any machine we know
@@ -227,7 +267,8 @@ def _wait_end(stack: Stack, o: FlyOptions, gcs) -> None:
     deadline = time.monotonic() + limit
     sitl = stack.procs["sitl"]
     while sitl.poll() is None:
-        gcs.pump(0.1)  # checks that the autopilot is alive; what the vehicle says is in its log
+        received = gcs.pump(0.1)  # checks that the autopilot is alive; what it says is in its log
+        progress.flight(gcs, received)
         if time.monotonic() > deadline:
             raise FlyError(f"the flight did not end within {limit:.0f} s of wall time")
     stack.check()
