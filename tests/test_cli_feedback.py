@@ -199,25 +199,35 @@ def _sitl_says(stack: Stack) -> subprocess.Popen:
     """A real ``ppf autopilot`` and a lockstep ``ppf sitl`` whose stderr is a pipe to read."""
     stack.start("autopilot", stack.autopilot_command())
     sitl = subprocess.Popen(
-        stack.sitl_command(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        stack.sitl_command(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, bufsize=0
     )
     stack.procs["sitl"] = sitl  # stopped with the stack
     return sitl
 
 
-def _line_with(proc: subprocess.Popen, part: str, timeout_s: float) -> str:
-    """The first line of ``proc``'s stderr that contains ``part``; every line before it in the error."""
-    deadline, said = time.monotonic() + timeout_s, []
+def _line_with(stack: Stack, part: str, timeout_s: float) -> str:
+    """The first line the stack's SITL writes on stderr that contains ``part``. Read from the pipe
+    as it comes (a buffered reader would keep lines that select() no longer sees)."""
+    sitl = stack.procs["sitl"]
+    deadline, said = time.monotonic() + timeout_s, b""
     while time.monotonic() < deadline:
-        ready, _, _ = select.select([proc.stderr], [], [], 0.5)
+        ready, _, _ = select.select([sitl.stderr], [], [], 0.5)
         if ready:
-            line = proc.stderr.readline()
-            if not line:
+            data = os.read(sitl.stderr.fileno(), 65536)
+            if not data:
                 break
-            said.append(line)
-            if part in line:
-                return line.strip()
-    raise AssertionError(f"no line with {part!r} within {timeout_s:g} s: {said}")
+            said += data
+            found = [
+                line
+                for line in said.decode().splitlines(keepends=True)
+                if part in line and line.endswith("\n")
+            ]
+            if found:
+                return found[0].strip()
+    raise AssertionError(
+        f"no line with {part!r} within {timeout_s:g} s (sitl exit code {sitl.poll()}): {said.decode()!r}; "
+        f"{stack.output}: {stack.output.read_text()!r}"
+    )
 
 
 def test_a_lockstep_sitl_says_why_its_tick_goes_unanswered_and_when_it_is_held(tmp_path):
@@ -226,11 +236,11 @@ def test_a_lockstep_sitl_says_why_its_tick_goes_unanswered_and_when_it_is_held(t
     holds = StackSpec(tmp_path / "held", ("--speedup", "0"), ("--wait-for-auto",), logs=False)
     with Stack(forgot) as no_lockstep, Stack(holds) as held:  # no mission is ever started on either
         generous = 60.0 + WARN_AFTER_S  # the processes' start on a loaded machine, then the wait
-        forgot_sitl, held_sitl = _sitl_says(no_lockstep), _sitl_says(held)
-        line = _line_with(forgot_sitl, "tick 0", generous)
+        _sitl_says(no_lockstep), _sitl_says(held)
+        line = _line_with(no_lockstep, "tick 0", generous)
         assert line.startswith("ppf sitl: tick 0 (t = 0.00 s) unanswered for ")
         assert "heard from the autopilot" in line and "no actuator command" in line and "--lockstep" in line
-        line = _line_with(held_sitl, "tick 0", generous)
+        line = _line_with(held, "tick 0", generous)
         assert line.startswith("ppf sitl: tick 0 (t = 0.00 s) held by the autopilot for ")
         assert "on purpose" in line and "--wait-for-auto" in line and "unanswered" not in line
 
