@@ -203,10 +203,10 @@ def _fly(
             t_upload = time.monotonic()
             progress.phase(f"uploading the mission ({len(items)} item{'' if len(items) == 1 else 's'})")
             gcs.upload(items)
+            progress.phase("arming")
+            gcs.arm()  # ARMING_REQUIRE 1: auto only when armed; asked again until the checks pass
             progress.phase("starting the mission")
-            gcs.set_mode(
-                Mode.AUTO
-            )  # DO_SET_MODE, as MAVSDK's start_mission; asked again until it has a position
+            gcs.set_mode(Mode.AUTO)  # DO_SET_MODE, as MAVSDK's start_mission
             _wait_end(stack, o, gcs, progress)
             wall_s = time.monotonic() - t_upload
             progress.phase("stopping the processes")
