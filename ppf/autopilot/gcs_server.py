@@ -167,6 +167,7 @@ class GcsServer:
         self.command: Command = NEUTRAL  # the last command sent to the vehicle
         self.armed = False  # a restarted autopilot starts disarmed, as PX4 and ArduPilot do
         self.armed_once = False  # START_DELAY counts from the first arming
+        self.heartbeat_said: tuple[Mode, bool] | None = None  # (mode, armed) of the last heartbeat
         self.unsupported_said: set[int] = set()  # commands said to be unsupported (once each)
         self.wall_unix_us = 0  # the wall clock at the last streams() (for SYSTEM_TIME on request)
         for note in params.warnings:
@@ -410,7 +411,6 @@ class GcsServer:
         if not self.armed_once:
             self.armed_once = True
             self.fc.restart_start_delay()
-        self.stream_now("HEARTBEAT")
 
     def disarm(self, force: bool = False) -> None:
         """Disarm: motor off, brakes neutral (idle). In flight only ``force``d, as PX4 and
@@ -422,7 +422,6 @@ class GcsServer:
         self.fc.set_mode(Mode.IDLE)
         self.armed = False
         self.say(INFO if not force else WARNING, "disarmed" + (" (forced)" if force else ""))
-        self.stream_now("HEARTBEAT")
 
     def landed_state(self) -> int:
         """MAV_LANDED_STATE from the height above home and the speed (UNDEFINED without them)."""
@@ -669,6 +668,10 @@ class GcsServer:
         for done in sorted(self.reached):
             out.append(mavlink.MAVLink_mission_item_reached_message(done))
         self.reached.clear()
+        said = (self.fc.mode, self.armed)
+        if said != self.heartbeat_said:  # a mode change or an arming is heard at once, not within 1 s
+            self.heartbeat_said = said
+            self.stream_now("HEARTBEAT")
         for name, period in STREAMS_S.items():
             period = self.stream_period_override.get(name, period)
             if now_s < self.next_stream_s.get(name, 0.0):
