@@ -272,7 +272,8 @@ def test_a_forged_far_future_timestamp_does_not_silence_a_stream():
 
 
 def test_a_forged_heartbeat_or_system_time_on_the_vehicle_link_changes_nothing(tmp_path):
-    with running_stack(tmp_path, ("--speedup", "1")) as s, s.client() as gcs:
+    # 4× real time: every wait is on sim time or a message, so the pace changes nothing but the wall
+    with running_stack(tmp_path, ("--speedup", "4")) as s, s.client() as gcs:
         _flying_the_circle(gcs)
         gcs.wait_sim_time(5.0)
         port = int(s.autopilot_end.rsplit(":", 1)[1])
@@ -305,7 +306,8 @@ def test_mavproxy_with_the_same_passphrase_flies_the_vehicle(tmp_path):
     passphrase = "swordfish"
     key_file = _key_file(tmp_path / "signing.key", passphrase)  # ppf signing-key FILE --passphrase
     mission = example_path("circle").with_suffix(".waypoints")  # WPL 110, home first (MAVProxy's)
-    with running_stack(tmp_path, ("--speedup", "1"), signing_key=key_file) as s:
+    # 4× real time: START_DELAY's 20 s before "control active" take 5 s of the test's wall clock
+    with running_stack(tmp_path, ("--speedup", "4"), signing_key=key_file) as s:
         mavproxy = MavProxyConsole(s.gcs_url, tmp_path)
         try:
             mavproxy.wait_line("Detected vehicle 1:1")

@@ -47,7 +47,9 @@ AUTOPILOT_PARTS = [
     ("ppf.autopilot.app", "Loop.run", "other"),
     ("ppf.transport.link", "Link.receive", "receive/parse"),
     ("ppf.autopilot.vehicle_link", "VehicleLink.on_message", "vehicle-state decode"),
-    ("ppf.autopilot.flight", "FlightComputer.step", "flight computer step"),
+    ("ppf.autopilot.vehicle_link", "VehicleLink._step", "vehicle-state decode"),  # counts the ticks
+    ("ppf.autopilot.flight", "FlightComputer.step", "flight computer step"),  # PPF_FLIGHT_COMPUTER=reference
+    ("ppf.autopilot.compiled", "CompiledFlightComputer.step", "flight computer step"),
     ("ppf.protocol.actuators", "encode", "command pack/send"),
     ("ppf.transport.link", "Link.pack", "command pack/send"),
     ("pymavlink.mavutil", "mavudp.write", "command pack/send"),
@@ -66,7 +68,7 @@ AUTOPILOT_PARTS = [
 ]
 TICKS = {
     "sitl": ("ppf.sitl.vehicle", "SitlVehicle.advance"),
-    "autopilot": ("ppf.autopilot.flight", "FlightComputer.step"),
+    "autopilot": ("ppf.autopilot.vehicle_link", "VehicleLink._step"),  # one per tick, either computer
 }
 
 
