@@ -24,7 +24,7 @@ from ppf.missions.geometry import segment_points
 from ppf.missions.model import MissionItem
 from ppf.protocol import statustext
 from ppf.protocol.dialect import mavlink
-from ppf.protocol.modes import Mode
+from ppf.protocol.modes import Mode, custom_mode
 from ppf.sitl.model import PAPER_INITIAL_STATE, default_params
 from ppf.sitl.vehicle import SitlVehicle
 
@@ -457,3 +457,22 @@ def test_what_the_operator_types_is_parsed_or_refused_in_one_line():
     assert parse_goto("120s", 10.0, 400.0) == 120.0 and parse_goto("50%", 10.0, 400.0) == 210.0
     with pytest.raises(ValueError, match=r"go to: must be 0\.\.100 %"):
         parse_goto("150%", 10.0, 400.0)
+
+
+def test_an_upload_in_flight_says_first_where_the_vehicle_goes_on():
+    """Before an in-flight upload the operator is told the vehicle's rule: it goes on at the
+    item it is flying if the new mission has it."""
+    session = GcsSession()
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    flying = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_PARAFOIL, mavlink.MAV_AUTOPILOT_GENERIC, base, custom_mode(Mode.AUTO), 4, 3
+    )
+    session.model.handle(_wire(flying, VEHICLE), 0.0)
+    session.model.handle(_wire(mavlink.MAVLink_mission_current_message(3), VEHICLE), 0.0)
+    session.items, _ = load_mission(example_path("s-path"))
+    session.start_upload(0.0)
+    assert session.status.endswith("the vehicle continues at item 3")
+    assert any(m.text == "upload in flight: the vehicle continues at item 3" for m in session.model.messages)
+    session.items = session.items[:2]  # shorter than the item flown: from the first
+    session.upload = None
+    assert session.in_flight_upload() == "the vehicle continues at item 0"

@@ -48,3 +48,30 @@ def test_s_path_progress_end_of_mission_hold_and_resume(tmp_path):
         assert refused.value.result == mavlink.MAV_RESULT_DENIED
         hb = gcs.wait_for(from_vehicle("HEARTBEAT"))
         assert hb.custom_mode == custom_mode(Mode.HOLD)
+
+
+def test_a_mission_replaced_in_flight_goes_on_at_the_item_being_flown(tmp_path):
+    """An operator edits item 3's altitude and uploads in flight: the vehicle keeps flying
+    toward the item it was flying (PX4's rule), it does not turn back to item 0."""
+    from dataclasses import replace
+
+    with (
+        running_stack(tmp_path, sitl_args=("--speedup", "0"), autopilot_args=("--wait-for-auto",)) as stack,
+        stack.client() as gcs,
+    ):
+        gcs.connect()
+        gcs.upload(S_PATH)
+        gcs.set_mode(Mode.AUTO)
+        gcs.until(lambda: gcs.session.model.mission_current == 2, 120.0, "item 2 being flown")
+        edited = [*S_PATH[:3], replace(S_PATH[3], z=S_PATH[3].z + 20.0)]
+        mark = len(gcs.texts)
+        gcs.upload(edited)  # flat out, the vehicle may be on to item 3 by the time it lands
+        said = gcs.wait_text("new mission in flight: continuing at item", after=mark)
+        item = int(said.rsplit(" ", 1)[1])
+        assert item >= 2 and gcs.wait_for(from_vehicle("MISSION_CURRENT")).seq >= item
+        assert not [t for t in gcs.texts[mark:] if "mission started at item 0" in t]
+        # Item 2 on: nothing but the new item 3 ahead. A mission shorter than the item flown
+        # starts again from its first item.
+        mark = len(gcs.texts)
+        gcs.upload(S_PATH[:2])
+        gcs.wait_text("new mission in flight: continuing at item 0", after=mark)

@@ -341,15 +341,23 @@ class GcsServer:
                         "mission cleared in flight: "
                         + ("holding here" if error is None else f"cannot hold ({error}): idle"),
                     )
-                else:
-                    error = self._try(self.start_mission, 0)
+                else:  # PX4's rule: the item being flown goes on if the new mission has it
+                    first = self.continue_at(self.fc.mission_item, self.fc.mission_done)
+                    error = self._try(self.start_mission, first)
                     if error:
                         self.say(WARNING, f"new mission not started: {error}; holding")
                         self._try(self.set_mode, Mode.HOLD)
+                    else:
+                        self.say(INFO, f"new mission in flight: continuing at item {first}")
             elif event == "current" and self.fc.mode is Mode.AUTO:
                 error = self._try(self.start_mission, self.missions.current)
                 if error:
                     self.say(WARNING, f"set current: {error}")
+
+    def continue_at(self, item: int, done: bool) -> int:
+        """The item a mission replaced in auto is flown from: the one being flown (``item``),
+        if the new mission has it and the old one had not ended; else the first."""
+        return item if not done and 0 <= item < len(self.missions.items) else 0
 
     # ---- modes -------------------------------------------------------------------------------------
 

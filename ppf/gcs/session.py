@@ -313,7 +313,21 @@ class GcsSession:
         self.upload = MissionUpload(self.items, self.target, self.model.gcs_ids)
         self._unreported["upload"] = True
         self.status = f"uploading {len(self.items)} items…"
+        then = self.in_flight_upload()
+        if then is not None:  # said before it happens, as the operator decides
+            self.status += f" {then}"
+            self._event(now_s, f"upload in flight: {then}", mavlink.MAV_SEVERITY_NOTICE)
         return self.upload.start(now_s)
+
+    def in_flight_upload(self) -> str | None:
+        """What a ppf vehicle flying its mission does with the one on screen once uploaded (the
+        vehicle's rule: the item being flown goes on if the new mission has it), or None when it
+        is not flying a mission."""
+        m = self.model
+        if not (m.ppf and m.armed and m.mode == "auto"):
+            return None
+        item = m.mission_current if 0 <= m.mission_current < len(self.items) else 0
+        return f"the vehicle continues at item {item}"
 
     def start_download(self, now_s: float) -> list:
         if self.transfer_progress is not None:
