@@ -476,3 +476,17 @@ def test_an_upload_in_flight_says_first_where_the_vehicle_goes_on():
     session.items = session.items[:2]  # shorter than the item flown: from the first
     session.upload = None
     assert session.in_flight_upload() == "the vehicle continues at item 0"
+
+
+def test_a_message_the_vehicle_has_not_yet_is_named_and_no_warning():
+    """On connect the GCS asks for HOME_POSITION, which a vehicle without a fix has not got: one
+    line naming the message, not a warning "REQUEST_MESSAGE refused"."""
+    ap, session = Autopilot(), GcsSession()
+    session.model.handle(_wire(ap.gcs.heartbeat(), VEHICLE), 0.0)
+    _exchange(session, ap, session.poll(0.0))
+    texts = [(m.severity, m.text) for m in session.model.messages]
+    assert (
+        mavlink.MAV_SEVERITY_INFO,
+        "HOME_POSITION not available yet (DENIED): it comes when the vehicle has it",
+    ) in texts
+    assert not [t for _, t in texts if "REQUEST_MESSAGE" in t]

@@ -285,6 +285,8 @@ class VehicleModel:
             self.add_message(Message(now_s, severity, text, "vehicle"))
 
     def _on_command_ack(self, msg, now_s: float) -> None:
+        if msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            return  # the session asked, and says which message (GcsSession.handle)
         if msg.result not in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
             name = enum_name("MAV_CMD", msg.command)
             result = enum_name("MAV_RESULT", msg.result, prefix="")

@@ -85,6 +85,7 @@ class GcsSession:
         self.commands: dict[int, PendingCommand] = {}
         self.results: dict[int, int | None] = {}  # command → its last MAV_RESULT (None: no answer)
         self.after_arm: Callable[[float], list] | None = None  # what "start" sends once armed
+        self.requested_messages: deque[int] = deque(maxlen=16)  # REQUEST_MESSAGE ids, unanswered
         self.param_sets: dict[str, PendingParam] = {}
         self.param_queue: deque[tuple[str, float]] = deque()  # a file's values, not yet sent
         self.next_heartbeat_s = 0.0
@@ -125,7 +126,9 @@ class GcsSession:
         from_target = (msg.get_srcSystem(), msg.get_srcComponent()) == self.model.target
         if not from_target:
             return out
-        if kind == "COMMAND_ACK":
+        if kind == "COMMAND_ACK" and msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            self._request_answered(msg, now_s)
+        elif kind == "COMMAND_ACK":
             out += self._command_ack(msg, now_s)
         elif kind == "MISSION_ACK" and self.clearing_since is not None:
             self.clearing_since = None
@@ -138,6 +141,20 @@ class GcsSession:
             self._param_value(msg, now_s)
             out += self._send_queued_params(now_s)  # an answer frees a place for the next
         return out
+
+    def _request_answered(self, msg, now_s: float) -> None:
+        """The answer to one of our REQUEST_MESSAGEs (they are answered in order). A message the
+        vehicle has not got yet (HOME_POSITION before its first fix) is routine: one line in the
+        messages, naming it, not a warning."""
+        if not self.requested_messages:
+            return
+        msg_id = self.requested_messages.popleft()
+        if msg.result in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
+            return
+        cls = mavlink.mavlink_map.get(msg_id)
+        name = cls.msgname if cls is not None else f"message {msg_id}"
+        result = enum_name("MAV_RESULT", msg.result)
+        self._event(now_s, f"{name} not available yet ({result}): it comes when the vehicle has it")
 
     def _command_ack(self, msg, now_s: float) -> list:
         """An answer to a command we sent; what follows from it (the mode after an arming)."""
@@ -495,6 +512,8 @@ class GcsSession:
             )
             for msg_id in (mavlink.MAVLINK_MSG_ID_HOME_POSITION, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
         ]  # fmt: skip
+        self.requested_messages.clear()  # a new round: the answers to come are to these
+        self.requested_messages.extend(int(m.param1) for m in out)
         if self.model.autopilot == mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA:
             out.append(
                 mavlink.MAVLink_request_data_stream_message(*self.target, mavlink.MAV_DATA_STREAM_ALL, 4, 1)
