@@ -118,6 +118,14 @@ def test_open_upload_start_watch_and_tune_from_the_gcs(tmp_path):
                 assert read_params(tmp_path / "tuned.params")["GUID_KE"] == 25.0
                 await pilot.press("h")  # return to launch: the vehicle's heartbeat says rtl
                 await _until(pilot, lambda: model.mode == "rtl", what="rtl")
+                # Armed: q asks first, and anything but yes keeps the ground station open.
+                await pilot.press("q")
+                await _answer_prompt(pilot, app, "y")
+                await _until(pilot, lambda: any(m.text.startswith("quit: cancelled") for m in model.messages))
+                assert app.is_running
+                await pilot.press("q")
+                await _answer_prompt(pilot, app, "yes")
+                await _until(pilot, lambda: not app.is_running, what="the app to quit")
 
         asyncio.run(fly_and_tune())
         with stack.client() as gcs:  # read back by another ground station

@@ -49,8 +49,8 @@ class GcsApp(App):
         Binding("p", "pause", "pause"),
         Binding("h", "return_to_launch", "rtl"),
         Binding("o", "open", "open"),
-        Binding("u", "upload", "up"),  # short labels: a tab's every key fits in 80 columns
-        Binding("d", "download", "down"),
+        Binding("u", "upload", "upload"),
+        Binding("d", "download", "download"),
         Binding("c", "set_current", "current"),
         Binding("x", "clear", "clear"),
         Binding("w", "save", "save"),
@@ -272,6 +272,26 @@ class GcsApp(App):
         question = (
             "Clear the vehicle's mission? In auto it then holds (loiters where it is). Type yes to clear:"
         )
+        self.push_screen(Prompt(question), confirmed)
+
+    async def action_quit(self) -> None:
+        """Quit; with the vehicle armed (a live, connected one), only after the operator types
+        yes: the vehicle flies on without a ground station, and its GCS-loss failsafe acts."""
+        armed = False
+        if self._cannot_send() is None:
+            with self.source.lock:
+                armed = self.source.session.model.armed
+        if not armed:
+            self.exit()
+            return
+
+        def confirmed(text: str | None) -> None:
+            if text is not None and text.strip().lower() == "yes":
+                self.exit()
+            else:
+                self._note("quit: cancelled, the vehicle is armed", INFO)
+
+        question = "The vehicle is ARMED and flies on without this ground station. Type yes to quit:"
         self.push_screen(Prompt(question), confirmed)
 
     def action_start(self) -> None:
