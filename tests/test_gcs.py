@@ -17,6 +17,7 @@ from ppf.gcs.canvas import BrailleCanvas
 from ppf.gcs.model import MAX_SENDERS, VehicleModel
 from ppf.gcs.paramfile import read_params
 from ppf.gcs.session import GcsSession
+from ppf.gcs.widgets.flight import to_go
 from ppf.missions.examples import example_path
 from ppf.missions.formats import load_mission
 from ppf.missions.geo import DEFAULT_HOME
@@ -422,6 +423,15 @@ def test_waypoint_numbers_and_the_way_to_the_current_item():
     n, e, _ = home.to_local(items[2].x, items[2].y, home.alt_m)
     session.model.trail.append((n - 300.0, e + 400.0))  # 500 m from item 2
     session.model.mission_current, session.model.ground_speed_m_s = 2, 8.0
+    session.model.mode = "hold"  # not going there: no way to the item, the way home instead
+    assert session.to_current_item() is None
+    session.model.home = home
+    here_n, here_e = session.model.trail[-1]
+    home_m, bearing = math.hypot(here_n, here_e), math.degrees(math.atan2(-here_e, -here_n)) % 360.0
+    assert to_go(session) == f"  home {home_m:.0f} m {bearing:03.0f}°"
+    session.model.mode = "rtl"
+    assert to_go(session) == f"  → home {home_m:.0f} m {home_m / 8.0:.0f} s"
+    session.model.mode = "auto"
     seq, distance, eta = session.to_current_item()
     assert seq == 2 and abs(distance - 500.0) < 1e-6 and abs(eta - 62.5) < 1e-6
     session.items[2] = MissionItem(command=20, x=0.0, y=0.0, z=0.0)  # NAV_RETURN_TO_LAUNCH: no place

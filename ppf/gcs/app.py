@@ -49,8 +49,8 @@ class GcsApp(App):
         Binding("p", "pause", "pause"),
         Binding("h", "return_to_launch", "rtl"),
         Binding("o", "open", "open"),
-        Binding("u", "upload", "upload"),
-        Binding("d", "download", "download"),
+        Binding("u", "upload", "up"),  # short labels: a tab's every key fits in 80 columns
+        Binding("d", "download", "down"),
         Binding("c", "set_current", "current"),
         Binding("x", "clear", "clear"),
         Binding("w", "save", "save"),

@@ -48,6 +48,7 @@ from .paramfile import ParamFileError, read_params, write_params
 from .transfer import MissionDownload, MissionUpload
 
 ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+MISSION_MODES = ("auto", "AUTO", "MISSION")  # flying the mission: ppf's, ArduPilot's, PX4's name
 COMMAND_TIMEOUT_S = 1.5
 COMMAND_RETRIES = 3
 PARAM_TIMEOUT_S = 1.0
@@ -396,12 +397,30 @@ class GcsSession:
             return 0.0 if not d.count else len(d.items) / d.count
         return None
 
+    def to_home(self) -> tuple[float, float, float] | None:
+        """(distance m, bearing ° true, time to go s) from the vehicle to home; None without a
+        position or a home."""
+        m = self.model
+        here = m.position_ne_m
+        if here is None or m.home is None:
+            return None
+        distance = math.hypot(*here)
+        bearing = math.degrees(math.atan2(-here[1], -here[0])) % 360.0
+        return distance, bearing, self._eta(distance)
+
+    def _eta(self, distance_m: float) -> float:
+        speed = self.model.ground_speed_m_s
+        return distance_m / speed if math.isfinite(speed) and speed > 0.5 else math.nan
+
     def to_current_item(self) -> tuple[int, float, float] | None:
         """(seq, distance m, time to go s) from the vehicle to the item it flies: to a waypoint or
         an arc's end, or to the edge of a loiter's circle; the time at the present ground speed
-        (NaN when nearly still). None without a current item, a position or a home."""
+        (NaN when nearly still). None without a current item, a position or a home, and when the
+        vehicle is not flying its mission (hold, RTL, idle: it is not going there)."""
         m, home = self.model, self.model.home or self.file_home
         here = m.position_ne_m
+        if m.mode not in MISSION_MODES:
+            return None
         if here is None or home is None or not 0 <= m.mission_current < len(self.items):
             return None
         item = self.items[m.mission_current]
@@ -411,9 +430,7 @@ class GcsSession:
         distance = math.hypot(n - here[0], e - here[1])
         if item.command in (17, 18, 19):  # a loiter: to its circle
             distance = abs(distance - (abs(item.param3) or DEFAULT_LOITER_RADIUS_M))
-        speed = m.ground_speed_m_s
-        eta = distance / speed if math.isfinite(speed) and speed > 0.5 else math.nan
-        return m.mission_current, distance, eta
+        return m.mission_current, distance, self._eta(distance)
 
     def path(self) -> tuple[FlightPath, tuple[int, ...]] | None:
         """The on-screen mission as the path it describes, from where the vehicle was first

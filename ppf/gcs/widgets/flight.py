@@ -25,12 +25,19 @@ def num(value: float | None, fmt: str = ".1f", unit: str = "") -> str:
     return "—" if value is None or not math.isfinite(value) else f"{value:{fmt}}{unit}"
 
 
-def to_go(target: tuple[int, float, float] | None) -> str:
-    """The way to the item being flown, for the telemetry box: ``  → item 2 340 m 42 s``."""
-    if target is None:
+def to_go(session: GcsSession) -> str:
+    """Where the vehicle is going, for the telemetry box: ``  → item 2 340 m 42 s`` flying the
+    mission, ``  → home 480 m 60 s`` returning, else the way home, ``  home 480 m 135°``."""
+    target, home = session.to_current_item(), session.to_home()
+    if target is not None:
+        seq, distance, eta = target
+        return f"  → item {seq} {distance:.0f} m" + (f" {eta:.0f} s" if math.isfinite(eta) else "")
+    if home is None:
         return ""
-    seq, distance, eta = target
-    return f"  → item {seq} {distance:.0f} m" + (f" {eta:.0f} s" if math.isfinite(eta) else "")
+    distance, bearing, eta = home
+    if session.model.mode in ("rtl", "RTL"):
+        return f"  → home {distance:.0f} m" + (f" {eta:.0f} s" if math.isfinite(eta) else "")
+    return f"  home {distance:.0f} m {bearing:03.0f}°"
 
 
 class FlightTab(TabPane):
@@ -98,7 +105,7 @@ class FlightTab(TabPane):
             f"pos  {num(m.lat_deg, '.6f')} {num(m.lon_deg, '.6f')}{stale}",
             f"alt  {num(m.alt_rel_m, '.1f', ' m')} rel · {num(m.alt_amsl_m, '.1f', ' m')} AMSL",
             f"hdg  {num(m.heading_deg, '05.1f', '°')}  gs {num(m.ground_speed_m_s, '.1f', ' m/s')}",
-            f"climb {num(m.climb_m_s, '+.2f', ' m/s')}{to_go(session.to_current_item())}",
+            f"climb {num(m.climb_m_s, '+.2f', ' m/s')}{to_go(session)}",
             f"wind {wind_text}",
             f"brk  L {num(left, '.2f')} R {num(right, '.2f')}  thr {num(m.throttle * 100, '.0f', ' %')}",
         ]
