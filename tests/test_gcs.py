@@ -158,11 +158,13 @@ def test_parameters_are_range_checked_before_sending_and_confirmed_after():
     assert len(session.model.params) == session.model.param_count == len(ap.params.names)
     msgs, error = session.set_param("GUID_KE", 1e6, 0.0)
     assert msgs == [] and "outside" in error
+    session.status = error  # as the Params tab shows it (GcsApp._note)
     msgs, error = session.set_param("GUID_KE", 25.0, 0.0)
     assert error is None
     _exchange(session, ap, msgs)
     assert ap.params.value("GUID_KE") == 25.0 and session.model.params["GUID_KE"].value == 25.0
     assert session.model.messages[-1].text == "GUID_KE = 25"
+    assert session.status == "GUID_KE = 25"  # the old error is gone from the tab's status line
 
 
 def test_parameters_saved_to_a_file_and_loaded_back_all_or_nothing(tmp_path):
@@ -500,3 +502,20 @@ def test_a_message_the_vehicle_has_not_yet_is_named_and_no_warning():
         "HOME_POSITION not available yet (DENIED): it comes when the vehicle has it",
     ) in texts
     assert not [t for _, t in texts if "REQUEST_MESSAGE" in t]
+
+
+def test_after_a_clear_the_vehicle_has_no_items_on_screen():
+    """The Mission tab's "vehicle: N items" follows a clear at once, and MISSION_CURRENT says
+    "no mission" (UINT16_MAX, common.xml) rather than a count of 0 ("not supported")."""
+    ap, session = Autopilot(), GcsSession()
+    session.model.handle(_wire(ap.gcs.heartbeat(), VEHICLE), 0.0)
+    session.items, _ = load_mission(example_path("s-path"))
+    _exchange(session, ap, session.start_upload(0.0))
+    session.model.handle(_wire(ap.missions.mission_current(), VEHICLE), 0.0)
+    assert session.model.mission_count == 4
+    _exchange(session, ap, session.clear_mission(0.0))
+    assert session.model.mission_count == 0 and session.status == "the vehicle's mission is cleared"
+    assert ap.missions.mission_current().total == 65535
+    session.model.mission_count = 4  # a stale count: the next MISSION_CURRENT puts it right
+    session.model.handle(_wire(ap.missions.mission_current(), VEHICLE), 0.0)
+    assert session.model.mission_count == 0

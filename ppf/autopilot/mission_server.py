@@ -364,5 +364,7 @@ class MissionServer:
         return [self.mission_current()]
 
     def mission_current(self):
-        total = len(self.items)
+        """MISSION_CURRENT: the current item and the count (UINT16_MAX without a mission, as
+        common.xml says: 0 would mean "count not supported")."""
+        total = len(self.items) if self.items else 0xFFFF
         return mavlink.MAVLink_mission_current_message(self.current, total)

@@ -251,8 +251,10 @@ class VehicleModel:
 
     def _on_mission_current(self, msg, now_s: float) -> None:
         self.mission_current = msg.seq
-        total = getattr(msg, "total", 0)
-        if total and total != 65535:
+        total = getattr(msg, "total", 0)  # 0: not said (MAVLink 1, or not supported)
+        if total == 65535:  # no mission on the vehicle
+            self.mission_count = 0
+        elif total:
             self.mission_count = total
 
     def _on_mission_item_reached(self, msg, now_s: float) -> None:

@@ -71,6 +71,7 @@ class PendingParam:
     value: float
     sent_s: float
     retries: int = 0
+    from_file: bool = False  # one of a loaded file's: its outcome does not replace the file's line
 
 
 class GcsSession:
@@ -134,6 +135,7 @@ class GcsSession:
         elif kind == "MISSION_ACK" and self.clearing_since is not None:
             self.clearing_since = None
             if msg.type == mavlink.MAV_MISSION_ACCEPTED:
+                self.model.mission_count = 0  # at once, not at the next MISSION_CURRENT
                 self.status = "the vehicle's mission is cleared"
                 self._event(now_s, self.status)
             else:
@@ -188,14 +190,16 @@ class GcsSession:
         value = self.model.params[name].value if name in self.model.params else math.nan
         if math.isclose(value, pending.value, rel_tol=1e-6, abs_tol=1e-6):
             del self.param_sets[name]
-            self._event(now_s, f"{name} = {value:g}")
+            outcome, severity = f"{name} = {value:g}", mavlink.MAV_SEVERITY_INFO
         elif self.fetch is None:  # during a fetch, a PARAM_VALUE may be the list's, not our answer
             del self.param_sets[name]
-            self._event(
-                now_s,
-                f"{name}: the vehicle kept {value:g} (asked {pending.value:g})",
-                mavlink.MAV_SEVERITY_WARNING,
-            )
+            outcome = f"{name}: the vehicle kept {value:g} (asked {pending.value:g})"
+            severity = mavlink.MAV_SEVERITY_WARNING
+        else:
+            return
+        self._event(now_s, outcome, severity)
+        if not pending.from_file:  # an edit's outcome replaces any earlier error on the tab
+            self.status = outcome
 
     def poll(self, now_s: float) -> list:
         """Heartbeat, transfer retries, command and parameter timeouts."""
@@ -656,6 +660,8 @@ class GcsSession:
             msgs, error = self.set_param(name, value, now_s)
             if error is not None:  # checked before queueing; the list may have changed since
                 self._event(now_s, error, mavlink.MAV_SEVERITY_WARNING)
+            else:
+                self.param_sets[name].from_file = True
             out += msgs
         return out
 
