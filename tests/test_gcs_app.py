@@ -240,3 +240,42 @@ def test_replay_keys_and_bad_input_in_prompts():
             assert app.is_running
 
     asyncio.run(run())
+
+
+def test_a_lost_link_marks_every_reading_as_the_last_heard():
+    """Link lost: GPS is not green and the readings are dimmed and said to be the last heard,
+    not shown as live; with the link back they are live again."""
+    vehicle = mavlink.MAVLink(None, 1, 1)
+
+    def wire(msg):
+        return mavlink.MAVLink(None, 0, 0).decode(bytearray(msg.pack(vehicle)))
+
+    heartbeat = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_PARAFOIL, mavlink.MAV_AUTOPILOT_GENERIC, 1, 1 << 16, mavlink.MAV_STATE_STANDBY, 3
+    )
+    gps = mavlink.MAVLink_gps_raw_int_message(0, 3, 491000000, 87000000, 200000, 0, 0, 800, 0, 12)
+
+    async def run() -> None:
+        app = GcsApp(LinkSource(f"udpin:127.0.0.1:{free_udp_port()}"))
+        async with app.run_test(size=(80, 24)) as pilot:
+            source = app.source
+            with source.lock:
+                t = source.now()
+                for msg in (heartbeat, gps):
+                    source.session.model.handle(wire(msg), t - 10.0)  # heard 10 s ago, not since
+            app.refresh_views()
+            await pilot.pause()
+            status = app.query_one("#status").content
+            telemetry = app.query_one("#telemetry").content
+            assert "GPS 3D · 12 sats (last heard)" in status.plain
+            assert not [s for s in status.spans if "green" in str(s.style)]
+            assert "(last heard)" in telemetry.plain and str(telemetry.style) == "dim"
+            with source.lock:
+                for msg in (heartbeat, gps):
+                    source.session.model.handle(wire(msg), source.now())
+            app.refresh_views()
+            await pilot.pause()
+            status = app.query_one("#status").content
+            assert "last heard" not in status.plain and [s for s in status.spans if "green" in str(s.style)]
+
+    asyncio.run(run())

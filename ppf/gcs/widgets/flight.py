@@ -40,6 +40,14 @@ def to_go(session: GcsSession) -> str:
     return f"  home {distance:.0f} m {bearing:03.0f}°"
 
 
+def frozen(m, now: float) -> bool:
+    """Whether the readings are the last ones heard and nothing newer comes: no heartbeat and no
+    position for 3 s. (A replay of a flight faster than real time has its heartbeats seconds of
+    sim time apart, but a position every tick: not frozen.)"""
+    heard = m.heartbeat_age_s(now)
+    return not math.isinf(heard) and not m.connected(now) and m.position_age_s(now) > 3.0
+
+
 class FlightTab(TabPane):
     def __init__(self) -> None:
         super().__init__("Flight", id="flight")
@@ -87,7 +95,10 @@ class FlightTab(TabPane):
         fix = {0: "no GPS", 1: "no fix", 2: "2D", 3: "3D", 4: "DGPS", 5: "RTK float", 6: "RTK"}.get(
             m.gps_fix, "?"
         )
-        gps = Text(f"GPS {fix} · {m.satellites} sats", style="green" if m.gps_fix >= 3 else "yellow")
+        if not frozen(m, now):
+            gps = Text(f"GPS {fix} · {m.satellites} sats", style="green" if m.gps_fix >= 3 else "yellow")
+        else:  # what the vehicle last said, not what it has now
+            gps = Text(f"GPS {fix} · {m.satellites} sats (last heard)", style="dim")
         self._w("#status").update(Text("\n").join([link, mode, gps]))
 
     def _telemetry(self, session: GcsSession, now: float) -> None:
@@ -109,7 +120,13 @@ class FlightTab(TabPane):
             f"wind {wind_text}",
             f"brk  L {num(left, '.2f')} R {num(right, '.2f')}  thr {num(m.throttle * 100, '.0f', ' %')}",
         ]
-        self._w("#telemetry").update("\n".join(lines))
+        if frozen(m, now):
+            # Every reading is the last one heard. Dimmed, and said in words on the first line
+            # (a monochrome terminal shows no dim).
+            lines[0] = f"pos  {num(m.lat_deg, '.6f')} {num(m.lon_deg, '.6f')}  (last heard)"
+            self._w("#telemetry").update(Text("\n".join(lines), style="dim"))
+        else:
+            self._w("#telemetry").update("\n".join(lines))
         for name in INTERNAL_SERIES:
             self._w(f"#spark-{name}").data = list(m.history[name])
             value = m.internals.get(name, math.nan)
