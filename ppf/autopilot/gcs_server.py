@@ -44,7 +44,7 @@ from collections import deque
 
 from ppf.missions.model import MissionError, command_label
 from ppf.protocol import inbound, statustext
-from ppf.protocol.dialect import mavlink, republish
+from ppf.protocol.dialect import mavlink, message_name, republish
 from ppf.protocol.ids import COMPID, SYSID
 from ppf.protocol.modes import FLYING_MODES, FORCE_DISARM, Mode, custom_mode, decode_set_mode
 from ppf.protocol.parameters import param_name, param_value_message
@@ -237,17 +237,14 @@ class GcsServer:
         """The legacy SET_MODE: honoured as DO_SET_MODE, and acknowledged as ArduPilot does
         (a COMMAND_ACK whose command is SET_MODE's message id)."""
         mode = decode_set_mode(msg.base_mode, msg.custom_mode, 0)
-        result = mavlink.MAV_RESULT_ACCEPTED
-        try:
+
+        def set_mode() -> list:
             if mode is None:
                 raise Denied(f"custom mode {msg.custom_mode} is not one of ppf's")
             self.set_mode(mode)
-        except MissionError as exc:
-            result = Refused.result
-            self.say(WARNING, f"SET_MODE refused: {exc}")
-        except Refused as exc:
-            result = exc.result
-            self.say(WARNING, f"SET_MODE refused: {exc}")
+            return []
+
+        result, _ = self._carry_out("SET_MODE", mavlink.MAVLINK_MSG_ID_SET_MODE, set_mode)
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         return [mavlink.MAVLink_command_ack_message(mavlink.MAVLINK_MSG_ID_SET_MODE, result, 0, 0, *src)]
 
@@ -467,25 +464,29 @@ class GcsServer:
 
     # ---- commands ----------------------------------------------------------------------------------
 
+    def _carry_out(self, label: str, key: int, action) -> tuple[int, list]:
+        """Run a request's ``action``: (its MAV_RESULT, the messages it answers with). A refusal
+        is said as "LABEL refused: why"; an unsupported one once per ``key``; one for what the
+        vehicle has not got yet (asked for as a matter of course) only in the ACK."""
+        try:
+            return mavlink.MAV_RESULT_ACCEPTED, action()
+        except MissionError as exc:  # a mission that cannot be flown from here (yet)
+            self.say(WARNING, f"{label} refused: {exc}")
+            return Refused.result, []
+        except Refused as exc:
+            if isinstance(exc, _NotAvailable):
+                pass
+            elif isinstance(exc, Unsupported):
+                if key not in self.unsupported_said:  # once each: ground stations try many on connect
+                    self.unsupported_said.add(key)
+                    self.say(INFO, f"{label} is not supported")
+            else:
+                self.say(WARNING, f"{label} refused: {exc}")
+            return exc.result, []
+
     def _command(self, msg) -> list:
         c = msg.command
-        extra: list = []
-        try:
-            extra = self._run_command(msg)
-            result = mavlink.MAV_RESULT_ACCEPTED
-        except MissionError as exc:  # a mission that cannot be flown from here (yet)
-            result = Refused.result
-            self.say(WARNING, f"{command_label(c)} refused: {exc}")
-        except Refused as exc:
-            result = exc.result
-            if isinstance(exc, _NotAvailable):
-                pass  # asked for as a matter of course: the ACK says it all
-            elif isinstance(exc, Unsupported):
-                if c not in self.unsupported_said:  # once each: ground stations try many on connect
-                    self.unsupported_said.add(c)
-                    self.say(INFO, f"{command_label(c)} is not supported")
-            else:
-                self.say(WARNING, f"{command_label(c)} refused: {exc}")
+        result, extra = self._carry_out(command_label(c), c, lambda: self._run_command(msg))
         ack = mavlink.MAVLink_command_ack_message(
             c, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
         )
@@ -534,8 +535,7 @@ class GcsServer:
         return []
 
     def _set_interval(self, msg_id: float, interval_us: float) -> None:
-        cls = mavlink.mavlink_map.get(int(msg_id)) if math.isfinite(msg_id) else None
-        name = cls.msgname if cls is not None else None
+        name = message_name(msg_id)
         if name not in STREAMS_S or not math.isfinite(interval_us):
             raise _NotAvailable(f"no stream of message {msg_id:g}")
         if interval_us == -1:  # off
@@ -558,8 +558,7 @@ class GcsServer:
                     CAPABILITIES, VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0
                 )
             ]
-        cls = mavlink.mavlink_map.get(msg_id)
-        name = cls.msgname if cls is not None else None
+        name = message_name(msg_id)
         if name not in STREAMS_S:
             raise _NotSent(f"message {msg_id}" + (f" ({name})" if name else "") + " is not sent by ppf")
         reply = self._stream(name, self.wall_unix_us)

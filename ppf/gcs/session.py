@@ -36,7 +36,7 @@ from ppf.missions.model import (
     MissionItem,
     mission_path,
 )
-from ppf.protocol.dialect import enum_name, mavlink
+from ppf.protocol.dialect import enum_name, mavlink, message_name
 from ppf.protocol.ids import GCS
 from ppf.protocol.missions import result_name
 from ppf.protocol.modes import FORCE_DISARM, Mode, set_mode_params
@@ -154,8 +154,7 @@ class GcsSession:
         msg_id = self.requested_messages.popleft()
         if msg.result in (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_IN_PROGRESS):
             return
-        cls = mavlink.mavlink_map.get(msg_id)
-        name = cls.msgname if cls is not None else f"message {msg_id}"
+        name = message_name(msg_id) or f"message {msg_id}"
         result = enum_name("MAV_RESULT", msg.result)
         self._event(now_s, f"{name} not available yet ({result}): it comes when the vehicle has it")
 

@@ -9,9 +9,11 @@ gives its connections the same parser. A MAVLink 2 parser reads MAVLink 1 frames
 
 from __future__ import annotations
 
+import math
+
 from pymavlink.dialects.v20 import common as mavlink
 
-__all__ = ["enum_name", "mavlink", "parser", "republish"]
+__all__ = ["enum_name", "mavlink", "message_name", "parser", "republish"]
 
 
 def parser(system: int = 0, component: int = 0) -> mavlink.MAVLink:
@@ -28,6 +30,15 @@ def enum_name(enum: str, value: int, prefix: str | None = None) -> str:
     if entry is None or entry.name.endswith("_ENUM_END"):
         return str(value)
     return entry.name.removeprefix(enum + "_" if prefix is None else prefix)
+
+
+def message_name(msg_id: float) -> str | None:
+    """The name of common.xml's message ``msg_id`` (e.g. 242 → ``"HOME_POSITION"``), or None
+    for a number that is no message of the dialect (or not a whole finite number)."""
+    if not (isinstance(msg_id, int) or (math.isfinite(msg_id) and msg_id == int(msg_id))):
+        return None
+    cls = mavlink.mavlink_map.get(int(msg_id))
+    return cls.msgname if cls is not None else None
 
 
 def republish(msg):

@@ -210,8 +210,11 @@ class GcsClient:
 
     def arm(self, timeout_s: float = 30.0) -> None:
         """MAV_CMD_COMPONENT_ARM_DISARM 1, asked again while the arming checks fail for a reason
-        that passes (no position yet: TEMPORARILY_REJECTED); CommandRefused otherwise."""
+        that passes (no position yet: TEMPORARILY_REJECTED); CommandRefused otherwise. Returns
+        once the vehicle's heartbeat says armed, so :attr:`armed` is true after it."""
+        deadline = time.monotonic() + timeout_s
         self.command(ARM_DISARM, 1.0, timeout_s=timeout_s)
+        self.until(lambda: self.armed, max(0.0, deadline - time.monotonic()), "the heartbeat saying armed")
 
     def disarm(self, force: bool = False, timeout_s: float = 10.0) -> None:
         """Disarm; in flight the vehicle takes it only ``force``d (CommandRefused DENIED)."""
