@@ -430,9 +430,10 @@ def test_waypoint_numbers_and_the_way_to_the_current_item():
     session.model.home = home
     here_n, here_e = session.model.trail[-1]
     home_m, bearing = math.hypot(here_n, here_e), math.degrees(math.atan2(-here_e, -here_n)) % 360.0
-    assert to_go(session) == f"  home {home_m:.0f} m {bearing:03.0f}°"
+    assert session.to_home() == (home_m, bearing, home_m / 8.0)  # the HUD's home line
+    assert to_go(session) == "→ — (hold)"
     session.model.mode = "rtl"
-    assert to_go(session) == f"  → home {home_m:.0f} m {home_m / 8.0:.0f} s"
+    assert to_go(session) == f"→ home {home_m:.0f} m {home_m / 8.0:.0f} s"
     session.model.mode = "auto"
     seq, distance, eta = session.to_current_item()
     assert seq == 2 and abs(distance - 500.0) < 1e-6 and abs(eta - 62.5) < 1e-6

@@ -55,18 +55,30 @@ async def _download_with_mavsdk(gcs_port: int) -> list:
         return await MissionRawAsync(system).download_mission()
 
 
-def test_every_key_of_every_tab_shows_in_an_80_column_footer():
+@pytest.mark.parametrize("size", [(80, 24), (120, 40)], ids=["80x24", "120x40"])
+def test_every_key_of_every_tab_shows_in_the_key_bar_in_words(size):
+    """Each tab's key bar holds every key that works there (the app's and the tab's, tab keys
+    included), each whole on screen, in two rows at most; the words are an operator's."""
     from textual.widgets._footer import FooterKey
 
     async def run() -> None:
         app = GcsApp(LinkSource(f"udpin:127.0.0.1:{free_udp_port()}"))
-        async with app.run_test(size=(80, 24)) as pilot:
+        async with app.run_test(size=size) as pilot:
             for key, tab in (("1", "flight"), ("2", "mission"), ("3", "params"), ("4", "messages")):
                 await pilot.press(key)
                 await pilot.pause()
                 shown = {k.description: k.region for k in app.query(FooterKey)}
-                assert {"start", "pause", "rtl", "open", "quit"} <= set(shown), tab
-                assert all(r.width > 0 and r.right <= 80 for r in shown.values()), (tab, shown)
+                works = {
+                    b.description
+                    for b in app.BINDINGS
+                    if b.show and app.check_action(b.action.split("(")[0], ()) is not False
+                }
+                assert works <= set(shown), (tab, works - set(shown))
+                assert {"flight", "mission", "params", "messages", "start", "hold", "rtl", "quit"} <= works
+                assert all(r.width > 0 and r.right <= size[0] for r in shown.values()), (tab, shown)
+                assert len({r.y for r in shown.values()}) <= 2, (tab, shown)
+                if tab == "mission":
+                    assert {"upload", "download"} <= set(shown)
 
     asyncio.run(run())
 
@@ -121,7 +133,7 @@ def test_open_upload_start_watch_and_tune_from_the_gcs(tmp_path):
                 # Armed: q asks first, and anything but yes keeps the ground station open.
                 await pilot.press("q")
                 await _answer_prompt(pilot, app, "y")
-                await _until(pilot, lambda: any(m.text.startswith("quit: cancelled") for m in model.messages))
+                await _until(pilot, lambda: any(m.text.startswith("quit: not quit") for m in model.messages))
                 assert app.is_running
                 await pilot.press("q")
                 await _answer_prompt(pilot, app, "yes")

@@ -6,10 +6,11 @@ Owns the composition and the keys, nothing else: the tabs are widgets of their o
 runs in a Textual thread worker and does the talking. Five times a second the visible tab
 redraws from the session (:mod:`ppf.gcs.session`) under the source's lock.
 
-Tabs: Flight, Mission, Params, Messages. The footer shows the keys that work where you are:
-everywhere 1–4, start, pause, rtl, open and quit; a tab's own keys on that tab (all of them fit
-in 80 columns); the replay's keys on a replay. The mouse works too. On a replay the screens are
-read-only: nothing is sent, and the keys that would talk to a vehicle say so.
+Tabs: Flight, Mission, Params, Messages. The key bar (:mod:`ppf.gcs.widgets.keys`) shows every
+key that works where you are, in words: everywhere the tabs 1–4, start, hold, rtl, open and
+quit; a tab's own keys on that tab; the replay's keys on a replay; two rows at 80 columns. The
+mouse works too. On a replay the screens are read-only: nothing is sent, and the keys that would
+talk to a vehicle say so.
 """
 
 from __future__ import annotations
@@ -23,13 +24,13 @@ from typing import ClassVar
 from textual import on
 from textual.app import App, ComposeResult
 from textual.binding import Binding
-from textual.widgets import DataTable, Footer, Header, TabbedContent
+from textual.widgets import DataTable, Header, TabbedContent
 
 from ppf.protocol.severity import ERROR, INFO, WARNING
 
 from .inputs import parse_goto, parse_item_edit, parse_number
 from .session import GcsSession
-from .widgets import FlightTab, MessagesTab, MissionTab, ParamsTab, Prompt, ReplayBar
+from .widgets import FlightTab, KeyBar, MessageLog, MessagesTab, MissionTab, ParamsTab, Prompt, ReplayBar
 
 REFRESH_S = 0.2
 SPEEDS = (0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0)  # replay speeds, + and - step along
@@ -40,18 +41,20 @@ class GcsApp(App):
 
     TITLE = "ppf gcs"
     CSS_PATH = "app.tcss"
-    BINDINGS: ClassVar = [
-        Binding("1", "tab('flight')", "flight", show=False),
-        Binding("2", "tab('mission')", "mission", show=False),
-        Binding("3", "tab('params')", "params", show=False),
-        Binding("4", "tab('messages')", "messages", show=False),
+    BINDINGS: ClassVar = [  # the key bar shows them in this order: the app's keys, then the tab's
+        Binding("1", "tab('flight')", "flight"),
+        Binding("2", "tab('mission')", "mission"),
+        Binding("3", "tab('params')", "params"),
+        Binding("4", "tab('messages')", "messages"),
         Binding("s", "start", "start"),
-        Binding("p", "pause", "pause"),
+        Binding("p", "pause", "hold"),
         Binding("h", "return_to_launch", "rtl"),
         Binding("o", "open", "open"),
-        Binding("u", "upload", "up"),  # short labels: a tab's every key fits in 80 columns
-        Binding("d", "download", "down"),
-        Binding("c", "set_current", "current"),
+        Binding("q", "quit", "quit"),
+        Binding("a", "acknowledge", "acknowledge"),
+        Binding("u", "upload", "upload"),
+        Binding("d", "download", "download"),
+        Binding("c", "set_current", "set current"),
         Binding("x", "clear", "clear"),
         Binding("w", "save", "save"),
         Binding("l", "load_params", "load"),
@@ -61,10 +64,9 @@ class GcsApp(App):
         Binding("space", "play_pause", "play/pause"),
         Binding("plus,equals_sign", "speed(2.0)", "faster"),
         Binding("minus", "speed(0.5)", "slower"),
-        Binding("right_square_bracket", "seek(10)", "+10 s", show=False),
-        Binding("left_square_bracket", "seek(-10)", "-10 s", show=False),
+        Binding("right_square_bracket", "seek(10)", "+10 s"),
+        Binding("left_square_bracket", "seek(-10)", "-10 s"),
         Binding("g", "goto", "go to"),
-        Binding("q", "quit", "quit"),
     ]
 
     def __init__(self, source, title: str = "") -> None:
@@ -91,7 +93,7 @@ class GcsApp(App):
             yield self.messages
         if self.replay_bar is not None:
             yield self.replay_bar
-        yield Footer(compact=True, show_command_palette=False)  # every key of a tab fits in 80 columns
+        yield KeyBar()  # every key of the tab, in words, on two rows at 80 columns
 
     @property
     def tabs(self) -> TabbedContent:
@@ -147,10 +149,13 @@ class GcsApp(App):
         tab = {"mission": self.mission, "params": self.params}.get(self.tabs.active)
         if tab is not None:  # so the arrows move its cursor and e/c act on the row shown
             tab.query_one(DataTable).focus()
+        elif self.tabs.active == "messages":  # so the arrows, Page Up/Down and End scroll it
+            self.messages.query_one(MessageLog).focus()
 
     # ---- actions ----------------------------------------------------------------------------
 
     TAB_ACTIONS: ClassVar = {  # keys that act on what a tab shows work there (and show there)
+        "flight": {"acknowledge"},
         "mission": {"upload", "download", "set_current", "clear", "save", "edit"},
         "params": {"filter", "edit", "refresh_params", "save", "load_params"},
     }
@@ -217,6 +222,10 @@ class GcsApp(App):
     def action_tab(self, name: str) -> None:
         self.tabs.active = name
 
+    def action_acknowledge(self) -> None:
+        """The operator has seen the alerts: the Flight tab's alert line clears till the next."""
+        self._do(lambda s, now: s.acknowledge())
+
     def action_open(self) -> None:
         def opened(path: str | None) -> None:
             if path and path.strip():
@@ -266,12 +275,12 @@ class GcsApp(App):
         def confirmed(text: str | None) -> None:
             if text is not None and text.strip().lower() == "yes":
                 self._vehicle(lambda s, now: s.clear_mission(now))
+            elif text:  # "y", "ok": not the word asked for, said so rather than dropped
+                self._note(f"clear: not cleared ('{text.strip()}' is not yes: type yes in full)", WARNING)
             else:
                 self._note("clear: cancelled", INFO)
 
-        question = (
-            "Clear the vehicle's mission? In auto it then holds (loiters where it is). Type yes to clear:"
-        )
+        question = "Clear the vehicle's mission? In auto it then holds where it is.\nType yes to clear:"
         self.push_screen(Prompt(question), confirmed)
 
     async def action_quit(self) -> None:
@@ -288,10 +297,12 @@ class GcsApp(App):
         def confirmed(text: str | None) -> None:
             if text is not None and text.strip().lower() == "yes":
                 self.exit()
+            elif text:
+                self._note(f"quit: not quit ('{text.strip()}' is not yes: type yes in full)", WARNING)
             else:
                 self._note("quit: cancelled, the vehicle is armed", INFO)
 
-        question = "The vehicle is ARMED and flies on without this ground station. Type yes to quit:"
+        question = "The vehicle is ARMED and flies on without this ground station.\nType yes to quit:"
         self.push_screen(Prompt(question), confirmed)
 
     def action_start(self) -> None:

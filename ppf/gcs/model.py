@@ -6,13 +6,15 @@ Owns the GCS's picture of one vehicle, independent of any screen or socket:
   messages received.
 - Status: mode name (ppf's idle/auto/hold/rtl from its PX4-style custom mode; pymavlink's
   names for ArduPilot and PX4), armed, system status, GPS fix and satellites.
-- Telemetry: position (lat/lon, relative and AMSL altitude), heading, ground speed, climb,
+- Telemetry: position (lat/lon, relative and AMSL altitude), roll, pitch, heading, ground
+  speed, climb, landed state (EXTENDED_SYS_STATE), time armed,
   brakes and throttle (SERVO_OUTPUT_RAW), wind and controller internals (NAMED_VALUE_FLOAT),
   with short histories for sparklines, and the track as local north/east metres about home.
 - Mission progress (MISSION_CURRENT, MISSION_ITEM_REACHED), parameters (PARAM_VALUE: values
   as the vehicle means them; PX4 packs integer parameters bytewise into the float, ArduPilot
   and ppf cast them), and the message list: STATUSTEXT (chunks joined) and the GCS's own
-  events, with severities.
+  events, with severities. A vehicle found disarmed or idle in the air (an autopilot that
+  restarted, a forced disarm) is said as CRITICAL, once each time it happens.
 
 Time is passed in (``now_s``: the wall clock for a live link, log time for a replay), so a
 replay renders the same screens every time.
@@ -115,6 +117,12 @@ class VehicleModel:
         self.alt_amsl_m = math.nan
         self.alt_rel_m = math.nan
         self.heading_deg = math.nan
+        self.roll_deg = math.nan
+        self.pitch_deg = math.nan
+        self.landed_state = mavlink.MAV_LANDED_STATE_UNDEFINED  # from EXTENDED_SYS_STATE, if sent
+        self.armed_since_s: float | None = None  # when the heartbeat first said armed, this arming
+        self.armed_s = 0.0  # time armed before the current arming (flight time over re-arms)
+        self.unpowered_in_air = False  # disarmed or idle in the air, said once when it starts
         self.ground_speed_m_s = math.nan
         self.climb_m_s = math.nan
         self.brakes = (math.nan, math.nan)  # left, right in 0..1
@@ -185,6 +193,7 @@ class VehicleModel:
         elif (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
             return
         self.last_heartbeat_s = now_s
+        was_armed, was_mode = self.armed, self.mode
         self.autopilot, self.mav_type = msg.autopilot, msg.type
         self.ppf = msg.type == mavlink.MAV_TYPE_PARAFOIL
         self.vehicle_type = enum_name("MAV_TYPE", msg.type).lower()
@@ -195,6 +204,42 @@ class VehicleModel:
             self.mode = mavutil.mode_string_v10(msg)
         self.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         self.system_status = STATE_NAMES.get(msg.system_status, str(msg.system_status))
+        if self.armed and self.armed_since_s is None:
+            self.armed_since_s = now_s
+        elif not self.armed and self.armed_since_s is not None:
+            self.armed_s += max(0.0, now_s - self.armed_since_s)
+            self.armed_since_s = None
+        self._watch_unpowered(now_s, was_armed, was_mode)
+
+    def in_air(self) -> bool:
+        """In the air as the vehicle says (EXTENDED_SYS_STATE), or, from a vehicle that does not
+        say, more than 5 m above home and faster than 2 m/s (ppf's own on-ground rule)."""
+        if self.landed_state != mavlink.MAV_LANDED_STATE_UNDEFINED:
+            return self.landed_state == mavlink.MAV_LANDED_STATE_IN_AIR
+        return self.alt_rel_m > 5.0 and self.ground_speed_m_s > 2.0  # NaN: False
+
+    def _watch_unpowered(self, now_s: float, was_armed: bool, was_mode: str) -> None:
+        """Say once, as CRITICAL, when the vehicle is disarmed or idle in the air: its motor is
+        off and its brakes neutral, so it glides down. An autopilot that restarted in flight
+        comes back so (and ppf's 1 Hz heartbeat says it within a second of the restart). Only
+        a change is said: a vehicle first heard gliding disarmed (a SITL's drop before arming)
+        is what the operator expects."""
+        unpowered = (not self.armed or self.mode == "idle") and self.in_air()
+        was_flying = was_armed and was_mode != "idle"
+        if unpowered and not self.unpowered_in_air and was_flying:
+            before = f" (was {was_mode}, armed)"
+            state = "disarmed" if not self.armed else self.mode
+            self.event(
+                now_s,
+                f"vehicle {state} in the air{before}: motor off, gliding down — autopilot restarted?",
+                mavlink.MAV_SEVERITY_CRITICAL,
+            )
+        self.unpowered_in_air = unpowered
+
+    def flight_time_s(self, now_s: float) -> float:
+        """Time armed so far (over every arming of this session), as QGC's flight time."""
+        running = 0.0 if self.armed_since_s is None else max(0.0, now_s - self.armed_since_s)
+        return self.armed_s + running
 
     def _on_gps_raw_int(self, msg, now_s: float) -> None:
         self.gps_fix, self.satellites = msg.fix_type, msg.satellites_visible
@@ -230,6 +275,10 @@ class VehicleModel:
     def _on_attitude(self, msg, now_s: float) -> None:
         if math.isfinite(msg.yaw):
             self.heading_deg = math.degrees(msg.yaw) % 360.0
+        self.roll_deg, self.pitch_deg = math.degrees(msg.roll), math.degrees(msg.pitch)
+
+    def _on_extended_sys_state(self, msg, now_s: float) -> None:
+        self.landed_state = msg.landed_state
 
     def _on_vfr_hud(self, msg, now_s: float) -> None:
         self.ground_speed_m_s, self.climb_m_s = msg.groundspeed, msg.climb

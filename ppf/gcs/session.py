@@ -43,7 +43,7 @@ from ppf.protocol.modes import FORCE_DISARM, Mode, set_mode_params
 from ppf.protocol.parameters import BY_NAME as PPF_PARAMS
 from ppf.protocol.parameters import FLOAT32_MAX, INTEGER_TYPES, param_name, param_to_wire
 
-from .model import Param, VehicleModel
+from .model import Message, Param, VehicleModel
 from .paramfile import ParamFileError, read_params, write_params
 from .transfer import MissionDownload, MissionUpload
 
@@ -54,6 +54,7 @@ COMMAND_RETRIES = 3
 PARAM_TIMEOUT_S = 1.0
 PARAM_GAP_S = 1.0  # a fetch is stalled after this long without a PARAM_VALUE: ask for the gaps
 PARAMS_IN_FLIGHT = 5  # PARAM_SETs of a loaded file awaiting their answer at once
+ALERT_SEVERITY = mavlink.MAV_SEVERITY_WARNING  # this or worse is held on the Flight tab's alert line
 
 
 @dataclass
@@ -97,6 +98,7 @@ class GcsSession:
         self.fetch: dict | None = None  # a parameter fetch: {"last_s", "rounds"}
         self.status = ""  # one line about the last mission action, for the mission panel
         self._unreported = {"upload": False, "download": False}  # a finished transfer to report
+        self.acknowledged_total = 0  # the messages' running total when the operator last acknowledged
 
     # ---- helpers ----------------------------------------------------------------------------
 
@@ -399,6 +401,24 @@ class GcsSession:
         if d is not None and not d.done:
             return 0.0 if not d.count else len(d.items) / d.count
         return None
+
+    def alert(self) -> tuple[Message, int] | None:
+        """What the Flight tab's alert line holds: the worst (then the newest) WARNING-or-worse
+        message since the operator last acknowledged, and how many such there are in all; None
+        when every one is acknowledged."""
+        m = self.model
+        unseen = min(len(m.messages), m.messages_total - self.acknowledged_total)
+        alerts = [
+            msg for msg in list(m.messages)[len(m.messages) - unseen :] if msg.severity <= ALERT_SEVERITY
+        ]
+        if not alerts:
+            return None
+        worst = min(alerts, key=lambda msg: (msg.severity, -msg.t_s))
+        return worst, len(alerts)
+
+    def acknowledge(self) -> None:
+        """The operator has seen every alert so far: the alert line clears until the next one."""
+        self.acknowledged_total = self.model.messages_total
 
     def to_home(self) -> tuple[float, float, float] | None:
         """(distance m, bearing ° true, time to go s) from the vehicle to home; None without a

@@ -1,5 +1,7 @@
-"""The Flight tab: link, mode and GPS; position, altitude, heading, speed, wind, brakes and
-throttle; the controllers' internals as sparklines; the way to the item being flown; the map."""
+"""The Flight tab: the alert line (the worst WARNING-or-worse message not yet acknowledged);
+link, mode and GPS; the HUD (roll, pitch, heading, ground speed, climb, height above home, the
+way home, flight time, the way to the item being flown), position, wind, brakes and throttle;
+the controllers' internals as sparklines with their units and range; the map."""
 
 from __future__ import annotations
 
@@ -14,10 +16,17 @@ from ..model import INTERNAL_SERIES
 from ..session import GcsSession
 from .track import Track
 
-SERIES_LABELS = {
-    "lat_e1": "ψ e1", "lat_sigma": "ψ σ", "lat_z3": "ψ z3",
-    "alt_e1": "h e1", "alt_sigma": "h σ", "alt_z3": "h z3", "xtrack_m": "e_p m",
-}  # fmt: skip
+DEG = math.degrees(1.0)
+SERIES = {  # NAMED_VALUE_FLOAT name: (label with the unit shown, factor from the wire's SI unit)
+    "lat_e1": ("hdg err°", DEG),  # ψ − ψ_d, rad
+    "lat_sigma": ("hdg σ°/s", DEG),  # the heading manifold σ = c0 e1 + ϵ2 + ∫, rad/s
+    "lat_z3": ("hdg d°/s²", DEG),  # the LESO's total disturbance z3, rad/s²
+    "alt_e1": ("alt err m", 1.0),  # h − h_d
+    "alt_sigma": ("alt σ m/s", 1.0),
+    "alt_z3": ("alt d m/s²", 1.0),
+    "xtrack_m": ("xtrack m", 1.0),  # the cross-track error e_p the guidance steers out
+}
+SEVERITY_WORDS = {0: "EMERGENCY", 1: "ALERT", 2: "CRITICAL", 3: "ERROR", 4: "WARNING"}
 
 
 def num(value: float | None, fmt: str = ".1f", unit: str = "") -> str:
@@ -26,18 +35,51 @@ def num(value: float | None, fmt: str = ".1f", unit: str = "") -> str:
 
 
 def to_go(session: GcsSession) -> str:
-    """Where the vehicle is going, for the telemetry box: ``  → item 2 340 m 42 s`` flying the
-    mission, ``  → home 480 m 60 s`` returning, else the way home, ``  home 480 m 135°``."""
+    """Where the vehicle is going, for the HUD: ``→ item 2 340 m 42 s`` flying the mission,
+    ``→ home 480 m 60 s`` returning, ``→ — (hold)`` otherwise (the HUD's home line has the way
+    home in every mode)."""
     target, home = session.to_current_item(), session.to_home()
     if target is not None:
         seq, distance, eta = target
-        return f"  → item {seq} {distance:.0f} m" + (f" {eta:.0f} s" if math.isfinite(eta) else "")
-    if home is None:
-        return ""
-    distance, bearing, eta = home
-    if session.model.mode in ("rtl", "RTL"):
-        return f"  → home {distance:.0f} m" + (f" {eta:.0f} s" if math.isfinite(eta) else "")
-    return f"  home {distance:.0f} m {bearing:03.0f}°"
+        return f"→ item {seq} {distance:.0f} m" + (f" {eta:.0f} s" if math.isfinite(eta) else "")
+    if home is not None and session.model.mode in ("rtl", "RTL"):
+        distance, _, eta = home
+        return f"→ home {distance:.0f} m" + (f" {eta:.0f} s" if math.isfinite(eta) else "")
+    return f"→ — ({session.model.mode})"
+
+
+def now_and_peak(now: float, values: list[float]) -> str:
+    """A sparkline's figures: the value now and the largest magnitude in its window (the scale
+    it swings within), with the decimals the peak needs: ``-16 ±30``, ``-0.38 ±0.61``."""
+    peak = max((abs(v) for v in values), default=math.nan)
+    if not math.isfinite(now) or not math.isfinite(peak):
+        return "—"
+    decimals = 0 if peak >= 10.0 else (1 if peak >= 1.0 else (2 if peak >= 0.01 else 4))
+    shown = round(now, decimals) + 0.0  # -0.0 + 0.0 is 0.0: "+0", never "-0"
+    return f"{shown:+.{decimals}f} ±{peak:.{decimals}f}"
+
+
+def clock(seconds: float) -> str:
+    """``mm:ss``, or ``h:mm:ss`` from an hour."""
+    whole = int(seconds)
+    h, rest = divmod(whole, 3600)
+    return f"{h}:{rest // 60:02d}:{rest % 60:02d}" if h else f"{rest // 60:02d}:{rest % 60:02d}"
+
+
+def alert_line(session: GcsSession, now: float) -> Text:
+    """The alert line: ``CRITICAL 12 s ago vehicle lost … (+2 more) · a acknowledge``."""
+    alert = session.alert()
+    if alert is None:
+        return Text("no alerts", style="dim")
+    msg, count = alert
+    style = "bold red" if msg.severity <= 2 else ("red" if msg.severity == 3 else "yellow")
+    line = Text(f"{SEVERITY_WORDS.get(msg.severity, msg.severity_name)} ", style=f"{style} reverse")
+    line.append(f" {max(0.0, now - msg.t_s):.0f} s ago  ", "dim")
+    line.append(msg.text, style)
+    if count > 1:
+        line.append(f"  (+{count - 1} more in Messages)")
+    line.append("  · a acknowledge", "dim")
+    return line
 
 
 def frozen(m, now: float) -> bool:
@@ -54,15 +96,17 @@ class FlightTab(TabPane):
         self._parts: dict[str, Static | Sparkline | Label] = {}
 
     def compose(self) -> ComposeResult:
-        with Horizontal():
+        yield Static(id="alert")
+        with Horizontal(id="flight-body"):
             with Vertical(id="left"):
                 yield Static(id="status")
                 yield Static(id="telemetry")
-                for name in INTERNAL_SERIES:
-                    with Horizontal(classes="series"):
-                        yield Label(SERIES_LABELS[name])
-                        yield Sparkline([], id=f"spark-{name}")
-                        yield Label("—", id=f"value-{name}", classes="value")
+                with Vertical(id="series"):
+                    for name in INTERNAL_SERIES:
+                        with Horizontal(classes="series"):
+                            yield Label(SERIES[name][0])
+                            yield Sparkline([], id=f"spark-{name}")
+                            yield Label("—", id=f"value-{name}", classes="value")
             yield Track(id="track")
 
     def _w(self, selector: str):
@@ -74,6 +118,7 @@ class FlightTab(TabPane):
 
     def show(self, session: GcsSession, now: float) -> None:
         """Redraw from the session at time ``now`` (the caller holds the source's lock)."""
+        self._w("#alert").update(alert_line(session, now))
         self._status(session, now)
         self._telemetry(session, now)
         self._w("#track").draw(session)
@@ -112,22 +157,26 @@ class FlightTab(TabPane):
         left, right = m.brakes
         age = m.position_age_s(now)
         stale = f"  (stale {age:.0f} s)" if math.isfinite(age) and age > 3.0 else ""
+        if frozen(m, now):  # said in words (a monochrome terminal shows no dim)
+            stale = "  (last heard)"
+        home = session.to_home()
+        home_text = "home —" if home is None else f"home {home[0]:.0f} m {home[1]:03.0f}°"
         lines = [
-            f"pos  {num(m.lat_deg, '.6f')} {num(m.lon_deg, '.6f')}{stale}",
-            f"alt  {num(m.alt_rel_m, '.1f', ' m')} rel · {num(m.alt_amsl_m, '.1f', ' m')} AMSL",
-            f"hdg  {num(m.heading_deg, '05.1f', '°')}  gs {num(m.ground_speed_m_s, '.1f', ' m/s')}",
-            f"climb {num(m.climb_m_s, '+.2f', ' m/s')}{to_go(session)}",
+            f"roll {num(m.roll_deg, '+.1f', '°')}  pitch {num(m.pitch_deg, '+.1f', '°')}"
+            f"  hdg {num(m.heading_deg, '03.0f', '°')}",
+            f"gs {num(m.ground_speed_m_s, '.1f', ' m/s')}  climb {num(m.climb_m_s, '+.2f', ' m/s')}",
+            f"height {num(m.alt_rel_m, '.1f', ' m')} · {num(m.alt_amsl_m, '.0f', ' m')} AMSL",
+            f"{home_text} · flight {clock(m.flight_time_s(now))}",
+            to_go(session),
+            f"pos {num(m.lat_deg, '.6f')} {num(m.lon_deg, '.6f')}{stale}",
             f"wind {wind_text}",
-            f"brk  L {num(left, '.2f')} R {num(right, '.2f')}  thr {num(m.throttle * 100, '.0f', ' %')}",
+            f"brk L {num(left, '.2f')} R {num(right, '.2f')}  thr {num(m.throttle * 100, '.0f', ' %')}",
         ]
-        if frozen(m, now):
-            # Every reading is the last one heard. Dimmed, and said in words on the first line
-            # (a monochrome terminal shows no dim).
-            lines[0] = f"pos  {num(m.lat_deg, '.6f')} {num(m.lon_deg, '.6f')}  (last heard)"
-            self._w("#telemetry").update(Text("\n".join(lines), style="dim"))
-        else:
-            self._w("#telemetry").update("\n".join(lines))
+        text = "\n".join(lines)
+        self._w("#telemetry").update(Text(text, style="dim" if frozen(m, now) else ""))
         for name in INTERNAL_SERIES:
-            self._w(f"#spark-{name}").data = list(m.history[name])
-            value = m.internals.get(name, math.nan)
-            self._w(f"#value-{name}").update(num(value, ".3g"))
+            factor = SERIES[name][1]
+            values = [v * factor for v in m.history[name]]
+            self._w(f"#spark-{name}").data = values
+            now_value = m.internals.get(name, math.nan) * factor
+            self._w(f"#value-{name}").update(now_and_peak(now_value, values))

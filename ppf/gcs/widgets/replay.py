@@ -1,4 +1,5 @@
-"""The replay's status bar: playing or paused, where in the log, the speed, and its keys."""
+"""The replay's status bar: playing or paused, where in the log, and the speed (its keys are in
+the key bar)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,7 @@ from ppf.telemetry.replay import Replay
 
 class ReplayBar(Static):
     def show(self, r: Replay) -> None:
-        state = "■ end" if r.done else ("⏸" if r.paused else "▶")
+        state = "■ at the end" if r.done else ("⏸ paused" if r.paused else "▶ playing")
         self.update(
-            f"replay {state} {r.t_s:.1f}/{r.end_s:.1f} s {r.percent:3.0f}% ×{r.speed:g}"
-            " · space ▶/⏸ · +/- speed · [ ] ±10 s · g go to"
+            f"replay {state} · {r.t_s:.1f} of {r.end_s:.1f} s ({r.percent:.0f} %) · speed ×{r.speed:g}"
         )
