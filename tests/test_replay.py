@@ -334,6 +334,103 @@ def test_plot_writes_a_png(logs, tmp_path, kind):
     assert out.read_bytes()[:8] == PNG_MAGIC and out.stat().st_size > 20_000
 
 
+def _figure(log: Path):
+    from ppf.figures import flight_figure, flight_series
+
+    return flight_figure(flight_series(LogFile(log), log), log.name)
+
+
+def _by_gid(ax, gid: str) -> list:
+    return [a for a in ax.get_children() if a.get_gid() == gid]
+
+
+def test_the_plot_draws_the_mission_the_autopilot_flew_and_its_modes(logs):
+    import matplotlib.pyplot as plt
+
+    fig = _figure(logs["autopilot"])
+    try:
+        track, altitude, lateral, actuators = fig.axes[:4]
+        # The paper's circle: one unlimited loiter, radius 120 m about item 0, flown from home,
+        # which is on the circle, so the reference path is the circle alone.
+        (items,) = _by_gid(track, "mission items")
+        (centre_e,), (centre_n,) = items.get_xdata(), items.get_ydata()
+        assert [t.get_text() for t in _by_gid(track, "item number")] == ["0"]
+        (reference,) = _by_gid(track, "reference")
+        radii = np.hypot(reference.get_xdata() - centre_e, reference.get_ydata() - centre_n)
+        assert len(radii) > 100 and np.allclose(radii, 120.0, atol=0.01)  # 1 cm: 1e-7° on the wire
+        (start,) = _by_gid(track, "start")
+        assert np.hypot(start.get_xdata()[0], start.get_ydata()[0]) < 1.0  # at home
+        assert len(_by_gid(track, "direction")) >= 2  # the path's way round and the flight's
+        assert track.get_xlabel() == "east of home / m" and track.get_ylabel() == "north of home / m"
+        assert track.get_aspect() == 1.0
+        # ppf fly starts the mission at once: the whole flight is one span of auto, on each time plot.
+        for ax in (altitude, lateral, actuators):
+            (span,) = _by_gid(ax, "mode auto")
+            x0, x1 = span.get_x(), span.get_x() + span.get_width()
+            assert x0 == 0.0 and x1 == pytest.approx(30.0, abs=0.05)  # to the last 50 Hz tick
+        assert "mode: auto" in [t.get_text() for t in altitude.get_legend().get_texts()]
+    finally:
+        plt.close(fig)
+
+
+def test_the_sitl_plot_has_the_truth_cross_track_error(logs):
+    import matplotlib.pyplot as plt
+
+    from ppf.figures import flight_series
+
+    sitl = flight_series(LogFile(logs["sitl"]), logs["sitl"])
+    fig = _figure(logs["sitl"])
+    try:
+        lateral = fig.axes[2]
+        (curve,) = [line for line in lateral.get_lines() if line.get_label().startswith("truth")]
+        e_p = np.asarray(curve.get_ydata(), dtype=float)
+        assert np.isfinite(e_p).sum() == len(e_p) > 1000  # from the mission's start, every tick
+        assert fig.axes[0].get_title().startswith("horizontal track") and _by_gid(fig.axes[0], "reference")
+    finally:
+        plt.close(fig)
+    assert sitl.mission_from == "autopilot.mcap"
+    # The truth's error is the autopilot's own where it measures one (after control starts):
+    # they differ by what GPS over MAVLink loses (1e-7° ≈ 1 cm steps; 6.5 mm seen over the
+    # 400 s circle), so 5 cm.
+    autopilot = LogFile(logs["autopilot"]).columns(topics.AUTOPILOT_INTERNALS, ("cross_track_m",))
+    measured = np.asarray(autopilot["cross_track_m"], dtype=float)
+    k = np.isfinite(measured)
+    assert k.sum() > 100
+    truth = np.interp(autopilot.t_s[k], sitl.cross_track_t_s, sitl.cross_track_m)
+    assert np.max(np.abs(truth - measured[k])) < 0.05
+
+
+def test_a_sitl_log_on_its_own_says_why_it_has_no_cross_track_error(logs, tmp_path):
+    import matplotlib.pyplot as plt
+
+    alone = tmp_path / "sitl.mcap"
+    alone.write_bytes(logs["sitl"].read_bytes())
+    fig = _figure(alone)
+    try:
+        said = " ".join(t.get_text() for t in fig.axes[2].texts)
+        assert "a SITL log has no mission" in said and "autopilot.mcap" in said
+    finally:
+        plt.close(fig)
+
+
+def test_the_lateral_figures_say_when_they_clip():
+    import matplotlib.pyplot as plt
+
+    from ppf.figures import LATERAL_VIEW_M, _lateral_view
+
+    t = np.linspace(0.0, 100.0, 1001)
+    fig, (clipped, inside) = plt.subplots(2)
+    try:
+        _lateral_view(clipped, [(t, 108.0 * np.exp(-(((t - 27.0) / 5.0) ** 2)))])
+        _lateral_view(inside, [(t, 5.0 * np.sin(t))])
+        assert clipped.get_ylim() == inside.get_ylim() == (-LATERAL_VIEW_M, LATERAL_VIEW_M)
+        (note,) = _by_gid(clipped, "clip note")
+        assert note.get_text() == "clipped at ±25 m: the error reaches +108 m at 27 s"
+        assert not _by_gid(inside, "clip note")
+    finally:
+        plt.close(fig)
+
+
 @pytest.mark.parametrize(
     "args, says",
     [

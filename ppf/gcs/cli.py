@@ -97,7 +97,10 @@ def _register_replay(sub: argparse._SubParsersAction) -> None:
         help="start at log time T seconds, or at P %% of the log (default: its start)",
     )
     p.add_argument(
-        "--plot", metavar="OUT.png", help="draw track, altitude, cross-track error, brakes and thrust"
+        "--plot",
+        metavar="OUT.png",
+        help="draw the track over the mission's reference path, altitude, cross-track error, brakes "
+        "and thrust, shaded by mode",
     )
     p.add_argument(
         "--gcs",

@@ -4,8 +4,9 @@ Owns :func:`mission_geojson`: a FeatureCollection in WGS84, positions ``[longitu
 latitude]``, of
 
 - each mission item a Point at its own coordinates, with ``seq``, ``command`` (the MAV_CMD
-  name), ``frame``, ``altitude_m`` (the item's altitude in its frame), ``height_m`` (above home)
-  and a ``name`` Foxglove shows on hover;
+  name), ``frame``, ``altitude_m`` (the item's altitude in its frame), ``height_m`` (above home),
+  ``param1``..``param4`` (as uploaded: the item can be rebuilt from its Point, as
+  ``ppf replay --plot`` does) and a ``name`` Foxglove shows on hover;
 - the path the autopilot flies (:func:`~ppf.missions.model.mission_path`), one LineString per
   segment: a straight leg as its two ends, an arc or a loiter circle sampled every
   ``ARC_STEP_DEG`` (a loiter of several turns, or unlimited, drawn as one circle), with
@@ -74,6 +75,7 @@ def _item_feature(seq: int, item: MissionItem, home: Home) -> dict[str, Any]:
         "frame": item.frame,
         "altitude_m": item.z,
         "height_m": item.height_above_home_m(home),
+        **{f"param{k}": getattr(item, f"param{k}") for k in range(1, 5)},
         "name": f"{seq} {command.removeprefix('MAV_CMD_NAV_')}",
     }
     if item.command in _LOITERS:
