@@ -1,7 +1,8 @@
 """The autopilot's MAVLink parameters: how each one maps onto :class:`FlightConfig`, and their file.
 
-The names, ranges, units and descriptions are the protocol's schema
-(:data:`ppf.protocol.parameters.SCHEMA`, which a ground station checks against too); this module
+The names, ranges, units, descriptions and defaults are the protocol's schema
+(:data:`ppf.protocol.parameters.SCHEMA`, which a ground station checks against too, and whose
+defaults and choice names this module checks against :class:`FlightConfig` on import); this module
 owns the mapping both ways between a ``{name: value}`` dict and a :class:`FlightConfig`, the
 range checks as the vehicle applies them, and the JSON file they persist to. Every value is a
 float on the wire (MAV_PARAM_TYPE_REAL32); integer-like parameters (controller type, switches)
@@ -124,6 +125,20 @@ def _accessors() -> dict[str, tuple[Getter, Setter]]:
 
 
 ACCESSORS = _accessors()
+
+
+def _check_schema() -> None:
+    """The schema's defaults and choice names are this flight computer's (a ground station
+    shows them, and cannot import this layer to ask)."""
+    config = FlightConfig()
+    wrong = [n for n in NAMES if ACCESSORS[n][0](config) != SCHEMA_BY_NAME[n].default]
+    choices = {"CTRL_TYPE": CONTROLLERS, "CRAB_SRC": CRAB_SOURCES, "GAIN_SET": GAIN_SET_NAMES}
+    wrong += [n for n, names in choices.items() if SCHEMA_BY_NAME[n].labels != names]
+    if wrong:
+        raise AssertionError(f"the parameter schema's defaults or choices differ from FlightConfig: {wrong}")
+
+
+_check_schema()
 
 
 class ParamError(ValueError):

@@ -3,7 +3,8 @@
 Owns:
 
 - :data:`SCHEMA`: every ppf parameter's name (≤ 16 characters), range, whether it is a whole
-  number, unit and description, in the order of their PARAM_VALUE indexes. The autopilot maps
+  number, unit, description, default (the flight computer's own value) and a choice's names,
+  in the order of their PARAM_VALUE indexes. The autopilot maps
   them onto its flight configuration (``ppf.autopilot.params``); a ground station checks a
   value against the same table before sending it. Every ppf value is a float on the wire
   (MAV_PARAM_TYPE_REAL32), switches too.
@@ -37,6 +38,13 @@ PARAM_INTS = {
 }
 
 
+def as_float32(value: float) -> float:
+    """``value`` as a REAL32 parameter carries it (272.7 arrives as 272.70001220703125)."""
+    if not math.isfinite(value) or abs(value) > FLOAT32_MAX:
+        return value
+    return struct.unpack("<f", struct.pack("<f", value))[0]
+
+
 @dataclass(frozen=True)
 class ParamSchema:
     name: str
@@ -45,6 +53,21 @@ class ParamSchema:
     unit: str = ""
     description: str = ""
     integer: bool = False  # a whole number (a choice or a switch), still REAL32 on the wire
+    # The flight computer's own value (``FlightConfig()``, the first gain set's gains), which
+    # ``ppf.autopilot.params`` checks against when it is imported: a ground station's "default".
+    default: float = math.nan
+    labels: tuple[str, ...] = ()  # a choice's names, by value (0, 1, ...)
+    by_gain_set: bool = False  # GAIN_SET loads it: its default is the first gain set's value
+
+    def label(self, value: float) -> str:
+        """The name of the choice ``value`` ("" when it names none)."""
+        if math.isfinite(value) and value == int(value) and 0 <= value < len(self.labels):
+            return self.labels[int(value)]
+        return ""
+
+    def is_default(self, value: float) -> bool:
+        """Whether ``value`` is the default as the wire carries it (a float32)."""
+        return as_float32(value) == as_float32(self.default)
 
     def check(self, value: float) -> str | None:
         """Why ``value`` is not acceptable, or None."""
@@ -57,55 +80,79 @@ class ParamSchema:
         return None
 
 
-def _channel(prefix: str, what: str, e1_unit: str) -> list[ParamSchema]:
+def _channel(prefix: str, what: str, e1_unit: str, defaults: tuple[float, ...]) -> list[ParamSchema]:
+    """One channel's gains; ``defaults``: the first gain set's, in the order below."""
+    rows = [
+        ("WO", 0.01, 100.0, "rad/s", "LESO bandwidth ω_o"),
+        ("B0", 1e-3, 100.0, "", "nominal input gain b0"),
+        ("LAG", 0.0, 10.0, "s", "input lag modelled in the LESO"),
+        ("C0", 0.0, 100.0, "", "SMC manifold gain c0"),
+        ("K1", 0.0, 100.0, "", "SMC reaching gain k1"),
+        ("K2", 0.0, 100.0, "", "SMC switching gain k2"),
+        ("KS", 0.0, 100.0, "", "SMC integral gain k_s"),
+        ("PHI_S", 0.0, 100.0, "", "SMC boundary layer on σ"),
+        ("PHI_E", 0.0, 1000.0, e1_unit, "SMC boundary layer on e1"),
+        ("WC", 0.01, 100.0, "rad/s", "LADRC bandwidth ω_c"),
+    ]
     return [
-        ParamSchema(f"{prefix}_WO", 0.01, 100.0, "rad/s", f"{what} LESO bandwidth ω_o"),
-        ParamSchema(f"{prefix}_B0", 1e-3, 100.0, "", f"{what} nominal input gain b0"),
-        ParamSchema(f"{prefix}_LAG", 0.0, 10.0, "s", f"{what} input lag modelled in the LESO"),
-        ParamSchema(f"{prefix}_C0", 0.0, 100.0, "", f"{what} SMC manifold gain c0"),
-        ParamSchema(f"{prefix}_K1", 0.0, 100.0, "", f"{what} SMC reaching gain k1"),
-        ParamSchema(f"{prefix}_K2", 0.0, 100.0, "", f"{what} SMC switching gain k2"),
-        ParamSchema(f"{prefix}_KS", 0.0, 100.0, "", f"{what} SMC integral gain k_s"),
-        ParamSchema(f"{prefix}_PHI_S", 0.0, 100.0, "", f"{what} SMC boundary layer on σ"),
-        ParamSchema(f"{prefix}_PHI_E", 0.0, 1000.0, e1_unit, f"{what} SMC boundary layer on e1"),
-        ParamSchema(f"{prefix}_WC", 0.01, 100.0, "rad/s", f"{what} LADRC bandwidth ω_c"),
+        ParamSchema(f"{prefix}_{key}", low, high, unit, f"{what} {text}", default=d, by_gain_set=True)
+        for (key, low, high, unit, text), d in zip(rows, defaults, strict=True)
     ]
 
 
+def _choice(name: str, description: str, default: int, labels: tuple[str, ...], **kw) -> ParamSchema:
+    """A whole number naming one of ``labels`` (0, 1, ...)."""
+    return ParamSchema(name, 0, len(labels) - 1, "", description, True, default=default, labels=labels, **kw)
+
+
+OFF_ON = ("off", "on")
 SCHEMA: tuple[ParamSchema, ...] = (
-    ParamSchema("CTRL_TYPE", 0, 1, "", "control law: 0 = LESO + sliding mode (the paper), 1 = LADRC", True),
-    ParamSchema("GUID_KE", 1.0, 500.0, "m", "guidance length k_e"),
-    ParamSchema("HOLD_RADIUS", MIN_LOITER_RADIUS_M, 1000.0, "m", "hold and RTL loiter radius"),
-    ParamSchema("RTL_ALT", 0.0, 5000.0, "m", "RTL height above home (0 = the height when RTL began)"),
-    ParamSchema("START_DELAY", 0.0, 600.0, "s", "zero inputs for this long after the first arming"),
-    ParamSchema("THR_MAX", 1.0, 2000.0, "N", "thrust at full throttle"),
-    ParamSchema("THR_RATE", 1.0, 10000.0, "N/s", "thrust command rate limit"),
-    ParamSchema("BRK_RATE", 0.05, 100.0, "1/s", "brake command rate limit"),
-    ParamSchema("CRAB_COMP", 0, 1, "", "add the crab angle to the heading reference (0/1)", True),
-    ParamSchema("CRAB_SRC", 0, 1, "", "crab angle: 0 = measured (course − heading), 1 = wind triangle", True),
-    ParamSchema("PREF_OMEGA", 0.01, 2.0, "rad/s", "altitude reference prefilter ω"),
-    ParamSchema("FS_GPS_TIMEOUT", 0.5, 30.0, "s", "GPS lost after this long without a 3D fix"),
-    ParamSchema("FS_THR_LEVEL", 0.0, 2000.0, "N", "thrust while the GPS is lost"),
-    ParamSchema("FS_ALT_MIN", 0.0, 5000.0, "m", "altitude floor above home (0 = off)"),
-    ParamSchema("FS_GCS_TIMEOUT", 1.0, 600.0, "s", "GCS lost after this long silent"),
+    _choice("CTRL_TYPE", "control law: 0 = LESO + sliding mode (the paper), 1 = LADRC", 0, ("smc", "ladrc")),
+    ParamSchema("GUID_KE", 1.0, 500.0, "m", "guidance length k_e", default=20.0),
+    ParamSchema("HOLD_RADIUS", MIN_LOITER_RADIUS_M, 1000.0, "m", "hold and RTL loiter radius", default=60.0),
     ParamSchema(
-        "FS_GCS_ACTION", 0, 2, "", "on GCS loss in auto: 0 = continue, 1 = hold, 2 = return to launch", True
+        "RTL_ALT", 0.0, 5000.0, "m", "RTL height above home (0 = the height when RTL began)", default=0.0
     ),
-    ParamSchema("PREF_VMAX", 0.1, 10.0, "m/s", "altitude reference prefilter rate limit"),
-    ParamSchema("GCS_SYSID", 1, 255, "", "lowest ground-station system id the vehicle obeys", True),
-    ParamSchema("GCS_SYSID_HI", 1, 255, "", "highest ground-station system id it obeys", True),
     ParamSchema(
-        "GAIN_SET",
+        "START_DELAY", 0.0, 600.0, "s", "zero inputs for this long after the first arming", default=20.0
+    ),
+    ParamSchema("THR_MAX", 1.0, 2000.0, "N", "thrust at full throttle", default=272.7),
+    ParamSchema("THR_RATE", 1.0, 10000.0, "N/s", "thrust command rate limit", default=300.0),
+    ParamSchema("BRK_RATE", 0.05, 100.0, "1/s", "brake command rate limit", default=1.0),
+    _choice("CRAB_COMP", "add the crab angle to the heading reference (0/1)", 1, OFF_ON),
+    _choice(
+        "CRAB_SRC",
+        "crab angle: 0 = measured (course − heading), 1 = wind triangle",
         0,
-        2,
-        "",
-        "load the gains made for: 0 = 50 Hz, 1 = 1 Hz, 2 = 50 Hz control on 1 Hz GPS",
-        True,
+        ("measured", "wind"),
+        by_gain_set=True,
     ),
-    *_channel("LAT", "heading", "rad"),
-    *_channel("ALT", "altitude", "m"),
+    ParamSchema("PREF_OMEGA", 0.01, 2.0, "rad/s", "altitude reference prefilter ω", default=0.15),
+    ParamSchema("FS_GPS_TIMEOUT", 0.5, 30.0, "s", "GPS lost after this long without a 3D fix", default=2.0),
+    ParamSchema("FS_THR_LEVEL", 0.0, 2000.0, "N", "thrust while the GPS is lost", default=150.0),
+    ParamSchema("FS_ALT_MIN", 0.0, 5000.0, "m", "altitude floor above home (0 = off)", default=0.0),
+    ParamSchema("FS_GCS_TIMEOUT", 1.0, 600.0, "s", "GCS lost after this long silent", default=5.0),
+    _choice(
+        "FS_GCS_ACTION",
+        "on GCS loss in auto: 0 = continue, 1 = hold, 2 = return to launch",
+        0,
+        ("continue", "hold", "rtl"),
+    ),
+    ParamSchema("PREF_VMAX", 0.1, 10.0, "m/s", "altitude reference prefilter rate limit", default=1.2),
     ParamSchema(
-        "ARMING_REQUIRE", 0, 1, "", "1 = auto, hold and RTL need arming first; 0 = they arm the vehicle", True
+        "GCS_SYSID", 1, 255, "", "lowest ground-station system id the vehicle obeys", True, default=245
+    ),
+    ParamSchema("GCS_SYSID_HI", 1, 255, "", "highest ground-station system id it obeys", True, default=255),
+    _choice(
+        "GAIN_SET",
+        "load the gains made for: 0 = 50 Hz, 1 = 1 Hz, 2 = 50 Hz control on 1 Hz GPS",
+        0,
+        ("50hz", "1hz", "50hz-gps1hz"),
+    ),
+    *_channel("LAT", "heading", "rad", (2.5, 0.8, 0.0, 1.9, 0.1, 0.05, 0.02, 0.1, 0.1, 1.0)),
+    *_channel("ALT", "altitude", "m", (20.0, 0.12, 1.0, 0.05, 0.45, 0.1, 0.1, 0.0, 10.0, 0.3)),
+    _choice(
+        "ARMING_REQUIRE", "1 = auto, hold and RTL need arming first; 0 = they arm the vehicle", 1, OFF_ON
     ),
 )
 BY_NAME: dict[str, ParamSchema] = {s.name: s for s in SCHEMA}
