@@ -27,7 +27,7 @@ from textual.widgets import DataTable, Footer, Header, TabbedContent
 
 from ppf.protocol.severity import ERROR, INFO, WARNING
 
-from .inputs import parse_goto, parse_item_edit, parse_number
+from .inputs import parse_goto, parse_item_edit
 from .session import GcsSession
 from .widgets import FlightTab, MessagesTab, MissionTab, ParamsTab, Prompt, ReplayBar
 
@@ -312,13 +312,8 @@ class GcsApp(App):
             self.action_tab("params")
 
     def action_filter(self) -> None:
-        def filtered(text: str | None) -> None:
-            if text is not None:
-                self.params.filter = text.strip()
-                self.refresh_views()
-
         self.action_tab("params")
-        self.push_screen(Prompt("Filter parameters by name:", self.params.filter), filtered)
+        self.params.focus_filter()  # typing filters at once; Enter or Escape goes back to the table
 
     def action_edit(self) -> None:
         tab = self.tabs.active
@@ -331,13 +326,13 @@ class GcsApp(App):
         row = self.params.selected
         if row is None:
             return
-        name, value, rng = row
+        name = row.name
 
         def entered(text: str | None) -> None:
             if text is None:
                 return
             try:
-                number = parse_number(name, text)
+                number = row.parse(text)
             except ValueError as exc:
                 self._note(str(exc))
                 return
@@ -351,8 +346,7 @@ class GcsApp(App):
 
             self._vehicle(send)
 
-        hint = f" ({rng})" if rng else ""
-        self.push_screen(Prompt(f"{name}{hint}:", value), entered)
+        self.push_screen(Prompt(row.question(), f"{row.value:g}"), entered)
 
     def _edit_item(self) -> None:
         session = self.source.session

@@ -41,7 +41,7 @@ from ppf.protocol.ids import GCS
 from ppf.protocol.missions import result_name
 from ppf.protocol.modes import FORCE_DISARM, Mode, set_mode_params
 from ppf.protocol.parameters import BY_NAME as PPF_PARAMS
-from ppf.protocol.parameters import FLOAT32_MAX, INTEGER_TYPES, param_name, param_to_wire
+from ppf.protocol.parameters import FLOAT32_MAX, INTEGER_TYPES, ParamSchema, param_name, param_to_wire
 
 from .model import Param, VehicleModel
 from .paramfile import ParamFileError, read_params, write_params
@@ -141,7 +141,7 @@ class GcsSession:
             else:
                 self._fail(now_s, f"clear refused: {result_name(msg.type)}")
         elif kind == "PARAM_VALUE":
-            self._param_value(msg, now_s)
+            out += self._param_value(msg, now_s)
             out += self._send_queued_params(now_s)  # an answer frees a place for the next
         return out
 
@@ -177,7 +177,9 @@ class GcsSession:
         self.status = f"{pending.label}: refused ({enum_name('MAV_RESULT', msg.result, prefix='')})"
         return []
 
-    def _param_value(self, msg, now_s: float) -> None:
+    def _param_value(self, msg, now_s: float) -> list:
+        """An answer to a set is said; after ppf's GAIN_SET, the gains it loaded are asked for
+        (the vehicle answers a set with that one value only)."""
         if self.fetch is not None:
             self.fetch["last_s"] = now_s
             if self.model.param_count and len(self.model.params) >= self.model.param_count:
@@ -185,7 +187,7 @@ class GcsSession:
         name = param_name(msg.param_id)
         pending = self.param_sets.get(name)
         if pending is None:
-            return
+            return []
         value = self.model.params[name].value if name in self.model.params else math.nan
         if math.isclose(value, pending.value, rel_tol=1e-6, abs_tol=1e-6):
             del self.param_sets[name]
@@ -195,10 +197,14 @@ class GcsSession:
             outcome = f"{name}: the vehicle kept {value:g} (asked {pending.value:g})"
             severity = mavlink.MAV_SEVERITY_WARNING
         else:
-            return
+            return []
         self._event(now_s, outcome, severity)
         if not pending.from_file:  # an edit's outcome replaces any earlier error on the tab
             self.status = outcome
+        if name != "GAIN_SET" or pending.from_file or self.param_spec(name) is None:
+            return []  # a file's own gains follow its GAIN_SET, each set and answered
+        loaded = [s.name for s in PPF_PARAMS.values() if s.by_gain_set and s.name in self.model.params]
+        return [mavlink.MAVLink_param_request_read_message(*self.target, n.encode(), -1) for n in loaded]
 
     def poll(self, now_s: float) -> list:
         """Heartbeat, transfer retries, command and parameter timeouts."""
@@ -569,8 +575,14 @@ class GcsSession:
             return [mavlink.MAVLink_param_request_list_message(*self.target)]
         return [mavlink.MAVLink_param_request_read_message(*self.target, b"", i) for i in missing[:50]]
 
+    def param_spec(self, name: str) -> ParamSchema | None:
+        """What ppf's schema says of ``name`` (description, unit, range, default), or None: a
+        parameter ppf does not have, or a vehicle that is not ppf (ArduPilot's and PX4's
+        metadata is not known here)."""
+        return PPF_PARAMS.get(name) if self.model.ppf else None
+
     def param_range(self, name: str) -> tuple[float, float] | None:
-        spec = PPF_PARAMS.get(name) if self.model.ppf else None
+        spec = self.param_spec(name)
         return None if spec is None else (spec.low, spec.high)
 
     def set_param(self, name: str, value: float, now_s: float) -> tuple[list, str | None]:
@@ -590,7 +602,7 @@ class GcsSession:
         limits = self.param_range(name)
         if limits is not None and not limits[0] <= value <= limits[1]:
             return f"{name}: {value:g} is outside {limits[0]:g}..{limits[1]:g}"
-        spec = PPF_PARAMS.get(name) if self.model.ppf else None
+        spec = self.param_spec(name)
         if spec is not None and spec.integer and not value.is_integer():  # ppf sends them as REAL32
             return f"{name}: {value:g} is not a whole number (an integer parameter)"
         try:
