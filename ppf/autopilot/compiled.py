@@ -875,6 +875,15 @@ class CompiledFlightComputer:
             self._drain()
         return self._ref.pop_reached()
 
+    def own_loiter(self) -> Arc | None:
+        """As :meth:`FlightComputer.own_loiter`, read from the arrays (a hold the compiled step
+        began is there before the reference hears of it)."""
+        s = self._s
+        if self.mode not in (Mode.HOLD, Mode.RTL) or not s[S_HAS_OWN]:
+            return None
+        last = unpack_path(self._own, int(s[S_GO + G_NSEG])).segments[-1]
+        return last if isinstance(last, Arc) else None
+
     def internals(self) -> dict[str, float]:
         """As :meth:`FlightComputer.internals`, read from the arrays."""
         s = self._s

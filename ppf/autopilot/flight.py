@@ -430,6 +430,15 @@ class FlightComputer:
             self._xi_lat += wrap_pi(raw - self._xi_lat)
         return self._xi_lat
 
+    def own_loiter(self) -> Arc | None:
+        """The circle HOLD or RTL flies (its path's last segment: centre, radius, height above
+        home), for the ground station; None in the other modes."""
+        own = self._own_guidance
+        if self.mode not in (Mode.HOLD, Mode.RTL) or own is None:
+            return None
+        last = own.path.segments[-1]
+        return last if isinstance(last, Arc) else None
+
     def internals(self) -> dict[str, float]:
         """Controller internals for telemetry: e1, σ, z3 and the commands per channel."""
         lat, lon = self.lateral, self.longitudinal

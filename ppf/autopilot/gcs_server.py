@@ -23,7 +23,8 @@ Owns the GCS link's side of the conversation (sysid 1, compid 1, MAV_TYPE_PARAFO
 - the mission protocol (:class:`~ppf.autopilot.mission_server.MissionServer`), and what a new,
   cleared or re-pointed mission does to the flight;
 - the periodic streams (position, attitude, GPS, VFR_HUD, outputs, controller internals as
-  NAMED_VALUE_FLOAT, mission progress, home) and every STATUSTEXT, in 50-byte chunks;
+  NAMED_VALUE_FLOAT, mission progress, home, and in hold or RTL the loiter's centre as
+  POSITION_TARGET_GLOBAL_INT) and every STATUSTEXT, in 50-byte chunks;
 - the GCS-loss failsafe's action (the silence itself is watched by
   :class:`~ppf.autopilot.failsafe.LinkWatch`);
 - who may command it: only its own ground stations (system ids GCS_SYSID..GCS_SYSID_HI, as
@@ -81,6 +82,7 @@ STREAMS_S = {
     "SERVO_OUTPUT_RAW": 0.25,
     "NAMED_VALUE_FLOAT": 0.2,
     "EXTENDED_SYS_STATE": 1.0,
+    "POSITION_TARGET_GLOBAL_INT": 1.0,  # in hold and RTL only: the loiter's centre
 }
 MIN_STREAM_PERIOD_S = 0.01  # 100 Hz per stream at most: a GCS link is not a firehose
 INTERNALS = {  # NAMED_VALUE_FLOAT name (≤ 10 chars): FlightComputer.internals() key
@@ -648,6 +650,32 @@ class GcsServer:
             healthy |= mavlink.MAV_SYS_STATUS_PREARM_CHECK
         return mavlink.MAVLink_sys_status_message(SENSORS, enabled, healthy, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0)
 
+    def loiter_target(self, t_ms: int) -> list:
+        """POSITION_TARGET_GLOBAL_INT, position only: the centre of the circle HOLD or RTL flies
+        (as ArduPilot and PX4 report their loiter's), its height above home; nothing in the
+        other modes. The radius is HOLD_RADIUS's when the circle was placed."""
+        loiter, home = self.fc.own_loiter(), self.state.home
+        if loiter is None or home is None:
+            return []
+        lat, lon, _ = home.to_global(*loiter.center_ne, 0.0)
+        only_position = (
+            mavlink.POSITION_TARGET_TYPEMASK_VX_IGNORE
+            | mavlink.POSITION_TARGET_TYPEMASK_VY_IGNORE
+            | mavlink.POSITION_TARGET_TYPEMASK_VZ_IGNORE
+            | mavlink.POSITION_TARGET_TYPEMASK_AX_IGNORE
+            | mavlink.POSITION_TARGET_TYPEMASK_AY_IGNORE
+            | mavlink.POSITION_TARGET_TYPEMASK_AZ_IGNORE
+            | mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
+            | mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+        )
+        frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+        return [
+            mavlink.MAVLink_position_target_global_int_message(
+                t_ms, frame, only_position, round(lat * 1e7), round(lon * 1e7), loiter.start_alt_m,
+                0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+            )
+        ]  # fmt: skip
+
     def home_position(self):
         h = self.state.home
         return None if h is None else home_position_message(h, max(0, self.state.time_ms) * 1000)
@@ -706,6 +734,8 @@ class GcsServer:
             return [] if home is None else [home]
         if self.watch.vehicle_lost:  # no telemetry rather than old telemetry passed off as new
             return []
+        if name == "POSITION_TARGET_GLOBAL_INT":
+            return self.loiter_target(t_ms)
         if name in ("GLOBAL_POSITION_INT", "ATTITUDE", "GPS_RAW_INT"):
             last = v.last.get(name)  # what the flight controller said, under our own ids
             return [] if last is None else [republish(last)]
