@@ -64,6 +64,7 @@ class GcsApp(App):
         Binding("right_square_bracket", "seek(10)", "+10 s", show=False),
         Binding("left_square_bracket", "seek(-10)", "-10 s", show=False),
         Binding("g", "goto", "go to"),
+        Binding("k", "clear_trail", "clear trail"),
         Binding("q", "quit", "quit"),
     ]
 
@@ -153,6 +154,7 @@ class GcsApp(App):
     TAB_ACTIONS: ClassVar = {  # keys that act on what a tab shows work there (and show there)
         "mission": {"upload", "download", "set_current", "clear", "save", "edit"},
         "params": {"filter", "edit", "refresh_params", "save", "load_params"},
+        "flight": {"clear_trail"},
     }
     VEHICLE_ACTIONS: ClassVar = {
         "start",
@@ -293,6 +295,16 @@ class GcsApp(App):
 
         question = "The vehicle is ARMED and flies on without this ground station. Type yes to quit:"
         self.push_screen(Prompt(question), confirmed)
+
+    def action_clear_trail(self) -> None:
+        """Forget the trail drawn so far but where the vehicle is now (the map only: the vehicle
+        and the log are untouched)."""
+        with self.source.lock:
+            trail = self.source.session.model.trail
+            last = list(trail)[-1:]
+            trail.clear()
+            trail.extend(last)
+        self.refresh_views()
 
     def action_start(self) -> None:
         self._vehicle(lambda s, now: s.start_mission(now))

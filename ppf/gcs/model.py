@@ -9,6 +9,7 @@ Owns the GCS's picture of one vehicle, independent of any screen or socket:
 - Telemetry: position (lat/lon, relative and AMSL altitude), heading, ground speed, climb,
   brakes and throttle (SERVO_OUTPUT_RAW), wind and controller internals (NAMED_VALUE_FLOAT),
   with short histories for sparklines, and the track as local north/east metres about home.
+- The loiter's centre in hold and RTL (POSITION_TARGET_GLOBAL_INT), forgotten at a mode change.
 - Mission progress (MISSION_CURRENT, MISSION_ITEM_REACHED), parameters (PARAM_VALUE: values
   as the vehicle means them; PX4 packs integer parameters bytewise into the float, ArduPilot
   and ppf cast them), and the message list: STATUSTEXT (chunks joined) and the GCS's own
@@ -126,6 +127,7 @@ class VehicleModel:
         self.first_ne: tuple[float, float] | None = (
             None  # where the vehicle was first seen (the trail forgets)
         )
+        self.loiter_centre: tuple[float, float] | None = None  # (lat, lon) the hold/RTL circles
         self.mission_current = -1
         self.mission_count = 0
         self.reached: set[int] = set()
@@ -190,9 +192,12 @@ class VehicleModel:
         self.vehicle_type = enum_name("MAV_TYPE", msg.type).lower()
         if self.ppf:
             mode = mode_of(msg.custom_mode)
-            self.mode = mode.value if mode is not None else f"custom 0x{msg.custom_mode:08x}"
+            mode_name = mode.value if mode is not None else f"custom 0x{msg.custom_mode:08x}"
         else:
-            self.mode = mavutil.mode_string_v10(msg)
+            mode_name = mavutil.mode_string_v10(msg)
+        if mode_name != self.mode:
+            self.loiter_centre = None  # the last mode's: a new hold's centre comes with its target
+        self.mode = mode_name
         self.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         self.system_status = STATE_NAMES.get(msg.system_status, str(msg.system_status))
 
@@ -216,6 +221,12 @@ class VehicleModel:
             self.trail.append((n, e))
             if self.first_ne is None:
                 self.first_ne = (n, e)
+
+    def _on_position_target_global_int(self, msg, now_s: float) -> None:
+        """The vehicle's position target: in hold or RTL, the centre of the circle it flies."""
+        lat, lon = msg.lat_int / 1e7, msg.lon_int / 1e7
+        if -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0 and (lat, lon) != (0.0, 0.0):
+            self.loiter_centre = (lat, lon)
 
     def _on_home_position(self, msg, now_s: float) -> None:
         try:

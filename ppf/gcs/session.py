@@ -53,6 +53,8 @@ COMMAND_TIMEOUT_S = 1.5
 COMMAND_RETRIES = 3
 PARAM_TIMEOUT_S = 1.0
 PARAM_GAP_S = 1.0  # a fetch is stalled after this long without a PARAM_VALUE: ask for the gaps
+HOLD_RADIUS = "HOLD_RADIUS"  # a ppf vehicle's radius of the circle hold and RTL fly
+HOLD_RADIUS_RETRY_S = 3.0
 PARAMS_IN_FLIGHT = 5  # PARAM_SETs of a loaded file awaiting their answer at once
 
 
@@ -94,6 +96,7 @@ class GcsSession:
         self.requested_streams = False
         self.was_connected = False
         self.clearing_since: float | None = None
+        self.hold_radius_asked_s = -math.inf
         self.fetch: dict | None = None  # a parameter fetch: {"last_s", "rounds"}
         self.status = ""  # one line about the last mission action, for the mission panel
         self._unreported = {"upload": False, "download": False}  # a finished transfer to report
@@ -237,6 +240,7 @@ class GcsSession:
             out.append(self._command_message(pending))
         out += self._param_gaps(now_s)
         out += self._send_queued_params(now_s)
+        out += self._ask_hold_radius(now_s)
         for name, pending in list(self.param_sets.items()):
             if now_s - pending.sent_s < PARAM_TIMEOUT_S:
                 continue
@@ -522,6 +526,17 @@ class GcsSession:
             )
         else:
             self._event(now_s, "vehicle lost: no heartbeat for 3 s", mavlink.MAV_SEVERITY_CRITICAL)
+
+    def _ask_hold_radius(self, now_s: float) -> list:
+        """A ppf vehicle in hold or RTL: its HOLD_RADIUS, for the map's circle, when not known
+        (asked again every few seconds while unanswered)."""
+        m = self.model
+        if not m.ppf or m.mode not in ("hold", "rtl") or HOLD_RADIUS in m.params:
+            return []
+        if now_s < self.hold_radius_asked_s + HOLD_RADIUS_RETRY_S:
+            return []
+        self.hold_radius_asked_s = now_s
+        return [mavlink.MAVLink_param_request_read_message(*self.target, HOLD_RADIUS.encode(), -1)]
 
     def _stream_requests(self) -> list:
         """Once the vehicle is known: ask for its home and its capabilities (AUTOPILOT_VERSION:
