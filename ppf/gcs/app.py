@@ -52,6 +52,7 @@ class GcsApp(App):
         Binding("o", "open", "open"),
         Binding("q", "quit", "quit"),
         Binding("a", "acknowledge", "acknowledge"),
+        Binding("k", "clear_trail", "clear trail"),
         Binding("u", "upload", "upload"),
         Binding("d", "download", "download"),
         Binding("c", "set_current", "set current"),
@@ -155,7 +156,7 @@ class GcsApp(App):
     # ---- actions ----------------------------------------------------------------------------
 
     TAB_ACTIONS: ClassVar = {  # keys that act on what a tab shows work there (and show there)
-        "flight": {"acknowledge"},
+        "flight": {"acknowledge", "clear_trail"},
         "mission": {"upload", "download", "set_current", "clear", "save", "edit"},
         "params": {"filter", "edit", "refresh_params", "save", "load_params"},
     }
@@ -304,6 +305,16 @@ class GcsApp(App):
 
         question = "The vehicle is ARMED and flies on without this ground station.\nType yes to quit:"
         self.push_screen(Prompt(question), confirmed)
+
+    def action_clear_trail(self) -> None:
+        """Forget the trail drawn so far but where the vehicle is now (the map only: the vehicle
+        and the log are untouched)."""
+        with self.source.lock:
+            trail = self.source.session.model.trail
+            last = list(trail)[-1:]
+            trail.clear()
+            trail.extend(last)
+        self.refresh_views()
 
     def action_start(self) -> None:
         self._vehicle(lambda s, now: s.start_mission(now))
