@@ -41,6 +41,7 @@ from pathlib import Path
 from ppf.missions.geo import DEFAULT_HOME, Home
 from ppf.missions.model import (
     DO_CHANGE_SPEED,
+    MAX_ITEMS,
     NAV_TAKEOFF,
     SPEED_NOTE,
     MissionError,
@@ -53,7 +54,6 @@ from ppf.protocol.missions import MISSION, item_from_message, item_message
 REQUEST_INTERVAL_S = 0.25  # an item not yet here is asked for again this often (PX4: 250 ms)
 PROTOCOL_TIMEOUT_S = 5.0  # an upload whose GCS says nothing of it for this long is cancelled (PX4: 5 s)
 ACK_REPEATS = 2  # the final ACCEPTED of an upload that lost frames is sent this many more times
-MAX_ITEMS = 1000
 
 
 @dataclass

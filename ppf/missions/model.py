@@ -69,6 +69,7 @@ DEFAULT_LOITER_RADIUS_M = 60.0
 MIN_LEG_M = 1.0  # legs shorter than this are skipped (e.g. a start already on the circle)
 MIN_LOITER_RADIUS_M = 20.0  # the tightest loiter flown (HOLD_RADIUS's least); 0 means the default
 MAX_HEIGHT_M = 10_000.0  # above home: twice a powered parafoil's ceiling; more is a typing slip
+MAX_ITEMS = 1000  # the most a ppf vehicle's mission server stores (its uploads, and what a GCS edits)
 
 
 def command_label(command: int) -> str:
