@@ -456,16 +456,16 @@ def test_one_transfer_at_a_time_and_the_vehicle_coming_and_going_is_said():
 
 
 def test_what_the_operator_types_is_parsed_or_refused_in_one_line():
-    from ppf.gcs.inputs import parse_goto, parse_item_edit, parse_number
+    from ppf.gcs.inputs import ItemFields, parse_goto, parse_item_edit, parse_number
 
     assert parse_number("GUID_KE", " 25 ") == 25.0
     with pytest.raises(ValueError, match="GUID_KE: 'x' is not a number"):
         parse_number("GUID_KE", "x")
-    assert parse_item_edit(3, "180", loiter=False) == (180.0, None)
-    assert parse_item_edit(3, "180, -60", loiter=True) == (180.0, -60.0)
-    assert parse_item_edit(3, " , ", loiter=True) is None  # blank: nothing to do
-    with pytest.raises(ValueError, match=r"item 3: '180 60': expected ALT$"):
-        parse_item_edit(3, "180 60", loiter=False)
+    assert parse_item_edit(3, "180") == ItemFields(alt_m=180.0)
+    assert parse_item_edit(3, "180, -60", "RADIUS") == ItemFields(alt_m=180.0, extra=-60.0)
+    assert parse_item_edit(3, " , ", "RADIUS") is None  # blank: nothing to do
+    with pytest.raises(ValueError, match=r"item 3: '180 60': expected ALT, LAT LON ALT or 100n 20e ALT$"):
+        parse_item_edit(3, "180 60")
     assert parse_goto("120s", 10.0, 400.0) == 120.0 and parse_goto("50%", 10.0, 400.0) == 210.0
     with pytest.raises(ValueError, match=r"go to: must be 0\.\.100 %"):
         parse_goto("150%", 10.0, 400.0)

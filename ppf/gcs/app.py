@@ -18,6 +18,7 @@ import gc
 import math
 import os
 import threading
+from collections.abc import Callable
 from typing import ClassVar
 
 from textual import on
@@ -25,10 +26,21 @@ from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.widgets import DataTable, Footer, Header, TabbedContent
 
+from ppf.missions.model import NAV_TAKEOFF, command_label
 from ppf.protocol.severity import ERROR, INFO, WARNING
 
-from .inputs import parse_goto, parse_item_edit, parse_number
-from .session import GcsSession
+from .inputs import (
+    INSERT_KINDS,
+    KIND_HELP,
+    extra_of,
+    kind_text,
+    parse_goto,
+    parse_item_edit,
+    parse_item_insert,
+    parse_item_kind,
+    parse_number,
+)
+from .session import ITEM_NAMES, PLACED, GcsSession
 from .widgets import FlightTab, MessagesTab, MissionTab, ParamsTab, Prompt, ReplayBar
 
 REFRESH_S = 0.2
@@ -58,6 +70,11 @@ class GcsApp(App):
         Binding("r", "refresh_params", "fetch"),
         Binding("slash", "filter", "filter"),
         Binding("e", "edit", "edit"),
+        Binding("i", "insert_item", "insert"),
+        Binding("delete,backspace", "delete_item", "delete"),
+        Binding("shift+up", "move_item(-1)", "move up"),
+        Binding("shift+down", "move_item(1)", "move down"),
+        Binding("t", "item_type", "type"),
         Binding("space", "play_pause", "play/pause"),
         Binding("plus,equals_sign", "speed(2.0)", "faster"),
         Binding("minus", "speed(0.5)", "slower"),
@@ -151,7 +168,18 @@ class GcsApp(App):
     # ---- actions ----------------------------------------------------------------------------
 
     TAB_ACTIONS: ClassVar = {  # keys that act on what a tab shows work there (and show there)
-        "mission": {"upload", "download", "set_current", "clear", "save", "edit"},
+        "mission": {
+            "upload",
+            "download",
+            "set_current",
+            "clear",
+            "save",
+            "edit",
+            "insert_item",
+            "delete_item",
+            "move_item",
+            "item_type",
+        },
         "params": {"filter", "edit", "refresh_params", "save", "load_params"},
     }
     VEHICLE_ACTIONS: ClassVar = {
@@ -230,8 +258,34 @@ class GcsApp(App):
             self.action_tab("mission")
 
     def action_download(self) -> None:
-        if self._vehicle(lambda s, now: s.start_download(now)):
-            self.action_tab("mission")
+        """Download; over edits not uploaded only after the operator types yes (they would be lost)."""
+        reason = self._cannot_send()
+        if reason is not None:
+            self._note(reason)
+            return
+        with self.source.lock:
+            edited, count = self.source.session.edited, len(self.source.session.items)
+
+        def download() -> None:
+            if self._vehicle(lambda s, now: s.start_download(now)):
+                self.action_tab("mission")
+
+        if not edited:
+            download()
+            return
+        question = f"Replace your {count} edited items with the vehicle's mission? Type yes:"
+        self._confirm(question, download, "download: cancelled, your edits are kept")
+
+    def _confirm(self, question: str, then: Callable[[], None], cancelled: str) -> None:
+        """Ask; ``then`` only if the operator types yes, else the one line ``cancelled``."""
+
+        def answered(text: str | None) -> None:
+            if text is not None and text.strip().lower() == "yes":
+                then()
+            else:
+                self._note(cancelled, INFO)
+
+        self.push_screen(Prompt(question), answered)
 
     def action_save(self) -> None:
         params = self.tabs.active == "params"
@@ -263,16 +317,12 @@ class GcsApp(App):
             self._note(reason)
             return
 
-        def confirmed(text: str | None) -> None:
-            if text is not None and text.strip().lower() == "yes":
-                self._vehicle(lambda s, now: s.clear_mission(now))
-            else:
-                self._note("clear: cancelled", INFO)
-
         question = (
             "Clear the vehicle's mission? In auto it then holds (loiters where it is). Type yes to clear:"
         )
-        self.push_screen(Prompt(question), confirmed)
+        self._confirm(
+            question, lambda: self._vehicle(lambda s, now: s.clear_mission(now)), "clear: cancelled"
+        )
 
     async def action_quit(self) -> None:
         """Quit; with the vehicle armed (a live, connected one), only after the operator types
@@ -285,14 +335,8 @@ class GcsApp(App):
             self.exit()
             return
 
-        def confirmed(text: str | None) -> None:
-            if text is not None and text.strip().lower() == "yes":
-                self.exit()
-            else:
-                self._note("quit: cancelled, the vehicle is armed", INFO)
-
         question = "The vehicle is ARMED and flies on without this ground station. Type yes to quit:"
-        self.push_screen(Prompt(question), confirmed)
+        self._confirm(question, self.exit, "quit: cancelled, the vehicle is armed")
 
     def action_start(self) -> None:
         self._vehicle(lambda s, now: s.start_mission(now))
@@ -354,35 +398,125 @@ class GcsApp(App):
         hint = f" ({rng})" if rng else ""
         self.push_screen(Prompt(f"{name}{hint}:", value), entered)
 
-    def _edit_item(self) -> None:
-        session = self.source.session
-        seq = self.mission.selected
-        if not 0 <= seq < len(session.items):
-            return
-        item = session.items[seq]
-        loiter = item.command in (17, 18, 19)
+    # ---- mission editing: on screen at once, nothing sent until u ---------------------------
+
+    def _edit_mission(self, edit: Callable[[GcsSession], bool], select: int | None = None) -> None:
+        """An edit of the mission on screen; a refusal's line goes to the messages too. The
+        cursor then goes to row ``select`` (the item inserted or moved)."""
+        with self.source.lock:
+            session = self.source.session
+            ok = edit(session)
+            if not ok:
+                session.model.event(self.source.now(), session.status, WARNING)
+        if ok and select is not None:
+            self.mission.select(select)
+        self.refresh_views()
+
+    def _ask_edit(
+        self,
+        question: str,
+        value: str,
+        parse: Callable[[str], object],
+        edit: Callable[[GcsSession, object], bool],
+        select: int | None = None,
+    ) -> None:
+        """A prompt whose answer, parsed, is an edit; a slip of the finger is one line, a blank
+        answer (or Escape) nothing."""
 
         def entered(text: str | None) -> None:
             try:
-                edit_values = parse_item_edit(seq, text or "", loiter)
+                parsed = parse(text or "")
             except ValueError as exc:
                 self._note(str(exc))
                 return
-            if edit_values is None:
-                return
-            alt, radius = edit_values
+            if parsed is not None:
+                self._edit_mission(lambda s: edit(s, parsed), select)
 
-            def edit(s: GcsSession, now: float) -> list:
-                ok = s.set_item_altitude(seq, alt)
-                if ok and radius is not None:
-                    s.set_item_radius(seq, radius)
-                return []
-
-            self._do(edit)
-
-        question = f"Item {seq}: altitude m{' and radius m' if loiter else ''}:"
-        value = f"{item.z:g}" + (f" {abs(item.param3):g}" if loiter else "")
         self.push_screen(Prompt(question, value), entered)
+
+    def _selected_item(self, what: str):
+        """(seq, item) under the cursor, or None (said) with no mission on screen."""
+        seq = self.mission.selected
+        with self.source.lock:
+            items = self.source.session.items
+            item = items[seq] if 0 <= seq < len(items) else None
+        if item is None:
+            self._note(f"{what}: no mission item here (o opens a mission, d downloads one)", INFO)
+            return None
+        return seq, item
+
+    def _edit_item(self) -> None:
+        selected = self._selected_item("edit")
+        if selected is None:
+            return
+        seq, item = selected
+        if item.command not in (*PLACED, NAV_TAKEOFF):
+            self._note(f"edit: item {seq} ({command_label(item.command)}) has nothing to edit", INFO)
+            return
+        extra = extra_of(item.command)
+        name = ITEM_NAMES.get(item.command, "item")
+        value = f"{item.z:g}"
+        if item.command in PLACED:
+            shape = f"ALT{f' {extra}' if extra else ''}"
+            question = f"Item {seq} ({name}): LAT LON {shape}, or 100n 20e {shape} (m from the item before):"
+            value = f"{item.x:.7f} {item.y:.7f} {value}"
+        else:
+            question = f"Item {seq}: altitude m:"
+        if extra == "RADIUS":
+            value += f" {abs(item.param3):g}"
+        elif extra == "DEG":
+            value += f" {item.param1:g}"
+        self._ask_edit(
+            question, value, lambda text: parse_item_edit(seq, text, extra), lambda s, f: s.edit_item(seq, f)
+        )
+
+    def action_insert_item(self) -> None:
+        with self.source.lock:
+            session = self.source.session
+            after = self.mission.selected if session.items else -1
+            place = session.insert_place(after)
+            ref = session.placed_before(after)
+            height = session.model.alt_rel_m  # an empty mission: where the vehicle flies
+            alt = f"{session.items[ref].z:g}" if ref is not None else f"{height:.0f}"
+        value = "waypoint" + (f" {place[0]:.7f} {place[1]:.7f}" if place else "")
+        value += f" {alt}" if place and alt != "nan" else ""
+        question = f"Insert {'after item ' + str(after) if after >= 0 else 'as item 0'}: {INSERT_KINDS}"
+        question += "; then LAT LON ALT" + (f", or 100n 20e (m from item {after}):" if after >= 0 else ":")
+        self._ask_edit(
+            question,
+            value,
+            lambda text: parse_item_insert(after, text),
+            lambda s, new: s.insert_item(after, *new),
+            select=after + 1,
+        )
+
+    def action_delete_item(self) -> None:
+        selected = self._selected_item("delete")
+        if selected is not None:
+            seq = selected[0]
+            self._edit_mission(lambda s: s.delete_item(seq), select=seq)
+
+    def action_move_item(self, step: int) -> None:
+        selected = self._selected_item("move")
+        if selected is not None:
+            seq = selected[0]
+            self._edit_mission(lambda s: s.move_item(seq, step), select=seq + step)
+
+    def action_item_type(self) -> None:
+        selected = self._selected_item("type")
+        if selected is None:
+            return
+        seq, item = selected
+        if item.command not in PLACED:
+            self._note(f"type: item {seq} is not a waypoint, arc or loiter: it keeps its type", INFO)
+            return
+        question = f"Item {seq} is a {ITEM_NAMES[item.command]}; make it a {KIND_HELP}:"
+        self._ask_edit(
+            question,
+            kind_text(item.command, item.param1),
+            lambda text: parse_item_kind(seq, text),
+            lambda s, kind: s.set_item_kind(seq, *kind),
+        )
 
     # ---- replay -----------------------------------------------------------------------------
 

@@ -1,9 +1,10 @@
 """A ground-station session: the vehicle model plus what the operator does, without any screen.
 
 Owns the GCS's side of the conversation with one vehicle: its 1 Hz heartbeat, the mission
-(opened from a file, or downloaded; uploaded, cleared, set current), mode commands (start =
-DO_SET_MODE auto, pause = hold, as MAVSDK sends them), and parameters (fetch, range-checked
-set, with the answer checked). Every action returns the MAVLink messages to send; :meth:`handle`
+(opened from a file, or downloaded; edited on screen: insert, delete, move, change of type,
+position, altitude, radius, each checked as a ppf vehicle checks an upload; uploaded, cleared,
+set current), mode commands (start = DO_SET_MODE auto, pause = hold, as MAVSDK sends them),
+and parameters (fetch, range-checked set, with the answer checked). Every action returns the MAVLink messages to send; :meth:`handle`
 takes every received message and :meth:`poll` drives retries and timeouts, both with the time
 passed in. The Textual app (``gcs.app``) and its link worker call these; tests call them
 directly.
@@ -30,10 +31,21 @@ from ppf.missions.geometry import Path as FlightPath
 from ppf.missions.model import (
     AMSL_FRAMES,
     DEFAULT_LOITER_RADIUS_M,
+    FRAME_GLOBAL_RELATIVE_ALT_INT,
+    MAX_ITEMS,
+    MIN_LEG_M,
     MIN_LOITER_RADIUS_M,
+    MISSION_UNSUPPORTED,
+    MISSION_UNSUPPORTED_FRAME,
+    NAV_ARC_WAYPOINT,
+    NAV_LOITER_TIME,
+    NAV_LOITER_TURNS,
+    NAV_LOITER_UNLIM,
+    NAV_WAYPOINT,
     RELATIVE_FRAMES,
     MissionError,
     MissionItem,
+    command_label,
     mission_path,
 )
 from ppf.protocol.dialect import enum_name, mavlink, message_name
@@ -43,6 +55,7 @@ from ppf.protocol.modes import FORCE_DISARM, Mode, set_mode_params
 from ppf.protocol.parameters import BY_NAME as PPF_PARAMS
 from ppf.protocol.parameters import FLOAT32_MAX, INTEGER_TYPES, param_name, param_to_wire
 
+from .inputs import ItemFields
 from .model import Param, VehicleModel
 from .paramfile import ParamFileError, read_params, write_params
 from .transfer import MissionDownload, MissionUpload
@@ -96,6 +109,7 @@ class GcsSession:
         self.clearing_since: float | None = None
         self.fetch: dict | None = None  # a parameter fetch: {"last_s", "rounds"}
         self.status = ""  # one line about the last mission action, for the mission panel
+        self.edited = False  # the mission on screen has edits the vehicle has not been sent
         self._unreported = {"upload": False, "download": False}  # a finished transfer to report
 
     # ---- helpers ----------------------------------------------------------------------------
@@ -258,7 +272,7 @@ class GcsSession:
         except (ValueError, OSError) as exc:
             self._fail(now_s, str(exc))
             return False
-        self.items_source = str(path)
+        self.items_source, self.edited = str(path), False
         self.status = f"opened {Path(path).name}: {len(self.items)} items"
         self._event(now_s, self.status)
         return True
@@ -277,54 +291,227 @@ class GcsSession:
         self._event(now_s, self.status)
         return True
 
+    # ---- editing the mission on screen -------------------------------------------------------
+    # Each edit is checked as a ppf vehicle checks an upload and refused with one line, the
+    # mission on screen kept as it was; a kept one is marked edited until it is uploaded.
+
+    def mission_error(self, items: Sequence[MissionItem]) -> str | None:
+        """Why the vehicle would refuse ``items`` as an upload, or None. A ppf vehicle (or none
+        yet: the mission is being made for one) runs its mission server's checks: each item,
+        at most MAX_ITEMS, then the whole mission as a path about its home (when the home is
+        known; :func:`~ppf.missions.model.mission_path`). Another autopilot has its own list of
+        commands and frames, so for it only the items' fields are checked. An empty mission is
+        no error here: nothing is sent for it (upload refuses it)."""
+        ppf_rules = self.model.ppf or self.model.target is None
+        try:
+            for seq, item in enumerate(items):
+                try:
+                    item.validate(seq)
+                except MissionError as exc:
+                    if ppf_rules or exc.result not in (MISSION_UNSUPPORTED, MISSION_UNSUPPORTED_FRAME):
+                        raise
+            if len(items) > MAX_ITEMS:
+                raise MissionError(f"{len(items)} items, and the vehicle stores at most {MAX_ITEMS}")
+            home = self.model.home or self.file_home
+            if items and home is not None and ppf_rules:
+                mission_path(items, home)
+        except MissionError as exc:
+            return str(exc)
+        return None
+
+    @property
+    def downloading(self) -> bool:
+        return self.download is not None and not self.download.done
+
+    def _refuse(self, text: str) -> bool:
+        self.status = text
+        return False
+
+    def _apply(self, items: list[MissionItem], done: str) -> bool:
+        """``items`` on screen if the vehicle would take them (or they keep a fault the mission
+        already had: fixing one of two faults is an edit too); else one line and no change."""
+        if self.downloading:
+            return self._refuse("edit: wait for the download (it replaces the mission on screen)")
+        error = self.mission_error(items)
+        if error is not None and error != self.mission_error(self.items):
+            return self._refuse(f"refused: {error}")
+        self.items, self.edited = items, True
+        self.status = f"{done}, not uploaded" + (f" (the vehicle would refuse it: {error})" if error else "")
+        return True
+
     def set_item_altitude(self, seq: int, alt_m: float) -> bool:
         """The item's altitude in its own frame (AMSL, or above home); never below home."""
-        if 0 <= seq < len(self.items) and math.isfinite(alt_m):
-            item, home = self.items[seq], self.model.home or self.file_home
-            floor = home.alt_m if item.frame in AMSL_FRAMES and home is not None else 0.0
-            known = item.frame in RELATIVE_FRAMES or (item.frame in AMSL_FRAMES and home is not None)
-            if known and alt_m < floor:
-                where = f"{floor:g} m AMSL, the home's" if item.frame in AMSL_FRAMES else "0 m, home"
-                self.status = f"item {seq}: {alt_m:g} m is below {where}"
-                return False
-        return self._edit(seq, z=alt_m)
+        return self.edit_item(seq, ItemFields(alt_m=alt_m))
 
     def set_item_radius(self, seq: int, radius_m: float) -> bool:
         """A loiter's radius (param3: positive clockwise, negative counter-clockwise; a positive
         one keeps the item's direction). Other items have none."""
-        if not 0 <= seq < len(self.items):
-            self.status = f"no item {seq}"
-            return False
-        item = self.items[seq]
-        if item.command not in (17, 18, 19):
-            self.status = f"item {seq} is not a loiter: it has no radius"
-            return False
-        low = MIN_LOITER_RADIUS_M  # what a ppf vehicle refuses; 0 is MAVLink's "the default radius"
-        if self.model.ppf and math.isfinite(radius_m) and 0 < abs(radius_m) < low:
-            self.status = f"item {seq}: a radius under {low:g} m (HOLD_RADIUS's least) is too tight"
-            return False
-        if radius_m < 0:  # a negative radius is how a user writes counter-clockwise
-            return self._edit(seq, param3=radius_m)
-        return self._edit(seq, param3=math.copysign(radius_m, item.param3 or 1.0))
+        if 0 <= seq < len(self.items) and self.items[seq].command not in LOITERS:
+            return self._refuse(f"item {seq} is not a loiter: it has no radius")
+        return self.edit_item(seq, ItemFields(extra=radius_m))
 
-    def _edit(self, seq: int, **changes: float) -> bool:
+    def edit_item(self, seq: int, fields: ItemFields) -> bool:
+        """Change an item's position (latitude/longitude, or metres north/east of the item
+        before it, or of home for the first), its altitude (in its own frame, never below home)
+        and a loiter's radius or an arc's angle (``fields.extra``); None fields are kept."""
         if not 0 <= seq < len(self.items):
-            self.status = f"no item {seq}"
+            return self._refuse(f"no item {seq}")
+        edited = self._filled(seq, self.items[seq], fields, before=seq - 1)
+        if edited is None:
             return False
-        if not all(math.isfinite(v) and abs(v) <= FLOAT32_MAX for v in changes.values()):
-            self.status = (
-                f"item {seq}: {', '.join(f'{v:g}' for v in changes.values())} cannot be sent (float32)"
-            )
+        return self._apply([*self.items[:seq], edited, *self.items[seq + 1 :]], f"item {seq} edited")
+
+    def insert_item(self, after: int, command: int, fields: ItemFields | None = None) -> bool:
+        """A waypoint, arc or loiter after item ``after`` (an empty mission: as item 0), at the
+        place :meth:`insert_place` offers unless ``fields`` give one, at the altitude and in the
+        frame of the item before it; the items after it move up one."""
+        at = min(max(after + 1, 0), len(self.items))
+        ref = self.placed_before(at - 1)
+        place = self.insert_place(at - 1)
+        if ref is not None:
+            frame, alt = self.items[ref].frame, self.items[ref].z
+        else:
+            frame, alt = FRAME_GLOBAL_RELATIVE_ALT_INT, math.nan
+        base = MissionItem(
+            command, *_on_the_wire(place or (math.nan, math.nan)), alt, frame, **_kind_params(command)
+        )
+        fields = fields or ItemFields()
+        if place is None and fields.lat_lon is None and fields.offset_ne_m is None:
+            return self._refuse(f"insert: no place to offer: give LAT LON{'' if ref is not None else ' ALT'}")
+        if ref is None and fields.alt_m is None:
+            return self._refuse("insert: give its altitude (m above home): LAT LON ALT")
+        item = self._filled(at, base, fields, before=at - 1)
+        if item is None:
             return False
-        edited = replace(self.items[seq], **changes)
-        try:
-            edited.validate(seq)
-        except MissionError as exc:
-            self.status = str(exc)
-            return False
-        self.items[seq] = edited
-        self.status = f"item {seq} edited (not yet uploaded)"
-        return True
+        return self._apply([*self.items[:at], item, *self.items[at:]], f"item {at} inserted")
+
+    def delete_item(self, seq: int) -> bool:
+        if not 0 <= seq < len(self.items):
+            return self._refuse(f"no item {seq}")
+        return self._apply([*self.items[:seq], *self.items[seq + 1 :]], f"item {seq} deleted")
+
+    def move_item(self, seq: int, step: int) -> bool:
+        """Swap item ``seq`` with its neighbour ``step`` (−1 up, +1 down) away."""
+        to = seq + step
+        if not (0 <= seq < len(self.items) and 0 <= to < len(self.items)):
+            return self._refuse(f"item {seq} is already {'first' if step < 0 else 'last'}")
+        items = list(self.items)
+        items[seq], items[to] = items[to], items[seq]
+        return self._apply(items, f"item {seq} moved to {to}")
+
+    def set_item_kind(self, seq: int, command: int, value: float | None = None) -> bool:
+        """Make a waypoint, arc or loiter another of these at the same place and altitude, with
+        ``value`` as its param1 (an arc's angle, turns, seconds), or the one it had if it was of
+        that kind, or the default; a loiter keeps its radius, and a new one gets the default."""
+        if not 0 <= seq < len(self.items):
+            return self._refuse(f"no item {seq}")
+        item = self.items[seq]
+        if item.command not in PLACED:
+            return self._refuse(f"item {seq}: {command_label(item.command)} does not change type")
+        params = _kind_params(command)
+        if value is not None:
+            params["param1"] = value
+        elif item.command == command:
+            params["param1"] = item.param1
+        if command in LOITERS and item.command in LOITERS:
+            params["param3"] = item.param3
+        changed = MissionItem(
+            command, item.x, item.y, item.z, item.frame, autocontinue=item.autocontinue, **params
+        )
+        if not _carried(changed.param1):
+            return self._refuse(f"item {seq}: {value:g} cannot be sent (float32)")
+        now_a = f"item {seq} is now {_kind_name(command)}"
+        return self._apply([*self.items[:seq], changed, *self.items[seq + 1 :]], now_a)
+
+    def insert_place(self, after: int) -> tuple[float, float] | None:
+        """Where a new item after item ``after`` goes unless the operator says: half way to the
+        next item; after the last one, 100 m on in the direction of the leg into it (north
+        when there is none); in an empty mission where the vehicle is, or home."""
+        prev = self.placed_before(after)
+        nxt = next((k for k in range(after + 1, len(self.items)) if self.items[k].command in PLACED), None)
+        if prev is not None and nxt is not None:
+            a, b = self.items[prev], self.items[nxt]
+            return (a.x + b.x) / 2.0, (a.y + b.y) / 2.0
+        if prev is not None:
+            a, before = self.items[prev], self.placed_before(prev - 1)
+            n, e = 0.0, 0.0
+            if before is not None:
+                n, e = _metres_between(self.items[before], a)
+            leg = math.hypot(n, e)
+            north, east = (n / leg, e / leg) if leg >= MIN_LEG_M else (1.0, 0.0)
+            return _moved(a.x, a.y, INSERT_LEG_M * north, INSERT_LEG_M * east) or (a.x, a.y)
+        m, home = self.model, self.model.home or self.file_home
+        if m.position_ne_m is not None and home is not None:
+            lat, lon, _ = home.to_global(*m.position_ne_m, 0.0)
+            return lat, lon
+        return None if home is None else (home.lat_deg, home.lon_deg)
+
+    def placed_before(self, seq: int) -> int | None:
+        """The last item at or before ``seq`` that has a place (a waypoint, arc or loiter)."""
+        return next(
+            (k for k in range(min(seq, len(self.items) - 1), -1, -1) if self.items[k].command in PLACED), None
+        )
+
+    def _filled(self, seq: int, item: MissionItem, fields: ItemFields, before: int) -> MissionItem | None:
+        """``item`` with ``fields`` in it (None, said in the status, if they do not fit it);
+        an offset is from the item at or before ``before`` that has a place, or from home."""
+        changes: dict[str, float] = {}
+        if fields.lat_lon is not None or fields.offset_ne_m is not None:
+            if item.command not in PLACED:
+                return self._cannot(f"item {seq}: {command_label(item.command)} has no position to edit")
+            place = fields.lat_lon or self._offset_place(seq, before, fields.offset_ne_m)
+            if place is None:
+                return None
+            changes["x"], changes["y"] = _on_the_wire(place)
+        if fields.alt_m is not None:
+            floor = self._altitude_floor(item)
+            if floor is not None and fields.alt_m < floor[0]:
+                return self._cannot(f"item {seq}: {fields.alt_m:g} m is below {floor[1]}")
+            changes["z"] = fields.alt_m
+        if fields.extra is not None:
+            if item.command in LOITERS:
+                radius = fields.extra
+                low = MIN_LOITER_RADIUS_M  # what a ppf vehicle refuses; 0 is MAVLink's "the default"
+                if self.model.ppf and math.isfinite(radius) and 0 < abs(radius) < low:
+                    return self._cannot(
+                        f"item {seq}: a radius under {low:g} m (HOLD_RADIUS's least) is too tight"
+                    )
+                # a negative radius is how a user writes counter-clockwise; a positive one keeps the direction
+                changes["param3"] = radius if radius < 0 else math.copysign(radius, item.param3 or 1.0)
+            elif item.command == NAV_ARC_WAYPOINT:
+                changes["param1"] = fields.extra
+            else:
+                return self._cannot(f"item {seq}: {_kind_name(item.command)} has no radius or angle")
+        if not all(_carried(v) for v in changes.values()):
+            shown = ", ".join(f"{v:g}" for v in changes.values())
+            return self._cannot(f"item {seq}: {shown} cannot be sent (float32)")
+        return replace(item, **changes)
+
+    def _cannot(self, text: str) -> None:
+        """Why fields do not fit an item, in the status (for the caller to return None)."""
+        self.status = text
+
+    def _altitude_floor(self, item: MissionItem) -> tuple[float, str] | None:
+        """(the least altitude in the item's frame, said), home's; None where it is unknown."""
+        home = self.model.home or self.file_home
+        if item.frame in RELATIVE_FRAMES:
+            return 0.0, "0 m, home"
+        if item.frame in AMSL_FRAMES and home is not None:
+            return home.alt_m, f"{home.alt_m:g} m AMSL, the home's"
+        return None
+
+    def _offset_place(self, seq: int, before: int, ne_m: tuple[float, float]) -> tuple[float, float] | None:
+        ref = self.placed_before(before)
+        home = self.model.home or self.file_home
+        if ref is None and home is None:
+            return self._cannot(f"item {seq}: no item before it nor a home to be metres from: give LAT LON")
+        lat0, lon0 = (
+            (self.items[ref].x, self.items[ref].y) if ref is not None else (home.lat_deg, home.lon_deg)
+        )
+        place = _moved(lat0, lon0, *ne_m)
+        if place is None:
+            return self._cannot(f"item {seq}: no metres north/east within 1° of a pole: give LAT LON")
+        return place
 
     def start_upload(self, now_s: float) -> list:
         if not self.items:
@@ -379,6 +566,7 @@ class GcsSession:
                 self._fail(now_s, f"upload failed: {up.error}; the vehicle keeps its previous mission")
             else:
                 self.status = f"uploaded {len(up.items)} items"
+                self.edited = self.edited and up.items != self.items  # edits made meanwhile stay unsent
                 self._event(now_s, self.status)
         down = self.download
         if down is not None and down.done and self._unreported["download"]:
@@ -387,6 +575,7 @@ class GcsSession:
                 self._fail(now_s, f"download failed: {down.error}")
             else:
                 self.items, self.items_source, self.file_home = list(down.items), "vehicle", None
+                self.edited = False
                 self.status = f"downloaded {len(down.items)} items"
                 self._event(now_s, self.status)
 
@@ -678,9 +867,60 @@ def _same_value(value: float, param: Param) -> bool:
     return struct.pack("<f", value) == struct.pack("<f", param.value)
 
 
+PLACED = (NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_ARC_WAYPOINT)
+LOITERS = (NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME)
+INSERT_LEG_M = 100.0  # a new item after the last one goes this far on, where the operator sees it
+ITEM_NAMES = {16: "waypoint", 17: "loiter", 18: "loiter turns", 19: "loiter time", 36: "arc"}
+
+
+def _kind_params(command: int) -> dict[str, float]:
+    """A new item's parameters: a quarter circle clockwise for an arc, one turn or a minute
+    for a loiter, which flies the default radius (60 m, said as such in param3)."""
+    params = {NAV_ARC_WAYPOINT: 90.0, NAV_LOITER_TURNS: 1.0, NAV_LOITER_TIME: 60.0}
+    out = {"param1": params.get(command, 0.0)}
+    if command in LOITERS:
+        out["param3"] = DEFAULT_LOITER_RADIUS_M
+    return out
+
+
+def _moved(lat_deg: float, lon_deg: float, north_m: float, east_m: float) -> tuple[float, float] | None:
+    """The point ``north_m``, ``east_m`` from a latitude/longitude (on the local plane there);
+    None within 1° of a pole, where there is none."""
+    try:
+        lat, lon, _ = Home(lat_deg, lon_deg).to_global(north_m, east_m, 0.0)
+    except ValueError:
+        return None
+    return lat, lon
+
+
+def _on_the_wire(lat_lon: tuple[float, float]) -> tuple[float, float]:
+    """A place as MISSION_ITEM_INT carries it (1e-7°, 1.1 cm): what the screen shows is what the
+    vehicle gets, and a download reads back equal."""
+    return round(lat_lon[0], 7), round(lat_lon[1], 7)
+
+
+def _metres_between(a: MissionItem, b: MissionItem) -> tuple[float, float]:
+    """(north, east) m from item ``a`` to item ``b``; (0, 0) near a pole."""
+    try:
+        n, e, _ = Home(a.x, a.y).to_local(b.x, b.y, 0.0)
+    except ValueError:
+        return 0.0, 0.0
+    return n, e
+
+
+def _kind_name(command: int) -> str:
+    """``an arc``, ``a waypoint``, ``a loiter turns``: an item's kind as said in a sentence."""
+    name = ITEM_NAMES.get(command, command_label(command))
+    return f"{'an' if name[0] in 'aeiou' else 'a'} {name}"
+
+
+def _carried(value: float) -> bool:
+    """Whether MAVLink's float32 fields carry ``value`` (finite, in range)."""
+    return math.isfinite(value) and abs(value) <= FLOAT32_MAX
+
+
 def items_summary(items: Sequence[MissionItem]) -> list[tuple[str, ...]]:
     """Rows for a mission table: seq, command, lat, lon, alt, radius/angle."""
-    names = {16: "waypoint", 17: "loiter", 18: "loiter turns", 19: "loiter time", 36: "arc"}
     rows = []
     for seq, item in enumerate(items):
         extra = ""
@@ -689,7 +929,7 @@ def items_summary(items: Sequence[MissionItem]) -> list[tuple[str, ...]]:
         elif item.command == 36:
             extra = f"{item.param1:+.0f}°"
         rows.append(
-            (str(seq), names.get(item.command, str(item.command)), f"{item.x:.6f}", f"{item.y:.6f}",
+            (str(seq), ITEM_NAMES.get(item.command, str(item.command)), f"{item.x:.6f}", f"{item.y:.6f}",
              f"{item.z:.1f}", extra)
         )  # fmt: skip
     return rows

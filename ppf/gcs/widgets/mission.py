@@ -1,5 +1,6 @@
-"""The Mission tab: the items on screen (from a file, or downloaded), the vehicle's progress,
-the transfer in progress and the last mission action's outcome."""
+"""The Mission tab: the items on screen (from a file, or downloaded; "edited: not uploaded"
+while they have edits the vehicle has not got), the vehicle's progress, the transfer in
+progress and the last mission action's outcome (in full: the status line wraps)."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ class MissionTab(TabPane):
     def __init__(self) -> None:
         super().__init__("Mission", id="mission")
         self._items_shown: list | None = None
+        self._select: int | None = None  # the row to put the cursor on at the next redraw
 
     def compose(self) -> ComposeResult:
         yield Static(id="mission-status")
@@ -36,12 +38,18 @@ class MissionTab(TabPane):
         """The row (mission item) under the cursor."""
         return self.query_one("#items", DataTable).cursor_row
 
+    def select(self, row: int) -> None:
+        """Put the cursor on ``row`` once the table shows it (after an insert or a move)."""
+        self._select = row
+
     def reset(self) -> None:
         self._items_shown = None
 
     def show(self, session: GcsSession) -> None:
         m = session.model
         source = f" ({session.items_source})" if session.items_source else ""
+        if session.edited:  # what matters most about the mission on screen: the vehicle has not got it
+            source = ", edited: not uploaded"
         current = f"current item {m.mission_current}" if m.mission_current >= 0 else "no current item"
         count = f"{m.mission_count} items, " if m.mission_count else ""
         line = f"{len(session.items)} items{source} · vehicle: {count}{current}"
@@ -58,3 +66,6 @@ class MissionTab(TabPane):
         if marked != self._items_shown:
             refill(self.query_one("#items", DataTable), marked)
             self._items_shown = marked
+        if self._select is not None and marked:
+            self.query_one("#items", DataTable).move_cursor(row=min(self._select, len(marked) - 1))
+        self._select = None
