@@ -38,8 +38,8 @@ async def _until(pilot, predicate, timeout_s: float = 20.0, what: str = "") -> N
 
 
 async def _answer_prompt(pilot, app: GcsApp, text: str) -> None:
-    await _until(pilot, lambda: bool(app.screen.query(Input)), 5.0, "the prompt")
-    app.screen.query_one(Input).value = text
+    await _until(pilot, lambda: bool(app.screen.query("#prompt-input")), 5.0, "the prompt")
+    app.screen.query_one("#prompt-input", Input).value = text
     await pilot.press("enter")
 
 
@@ -74,7 +74,7 @@ def test_every_key_of_every_tab_shows_in_the_key_bar_in_words(size):
                     if b.show and app.check_action(b.action.split("(")[0], ()) is not False
                 }
                 assert works <= set(shown), (tab, works - set(shown))
-                assert {"flight", "mission", "params", "messages", "start", "hold", "rtl", "quit"} <= works
+                assert {"tabs", "start", "hold", "rtl", "open", "quit"} <= works
                 assert all(r.width > 0 and r.right <= size[0] for r in shown.values()), (tab, shown)
                 assert len({r.y for r in shown.values()}) <= 2, (tab, shown)
                 if tab == "mission":
@@ -118,9 +118,12 @@ def test_open_upload_start_watch_and_tune_from_the_gcs(tmp_path):
                 assert math.isfinite(model.alt_rel_m) and len(model.trail) > 10
                 await pilot.press("3", "r")  # the Params tab, and fetch
                 await _until(pilot, lambda: model.param_count and len(model.params) == model.param_count)
-                await pilot.press("slash")
-                await _answer_prompt(pilot, app, "GUID_KE")
-                await pilot.pause(0.3)
+                await pilot.press("slash")  # the live filter, on the tab
+                filt = app.query_one("#param-filter", Input)
+                await _until(pilot, lambda: filt.has_focus, 5.0, "the filter")
+                await pilot.press(*"GUID_KE", "enter")
+                row = lambda: app.params.selected  # noqa: E731
+                await _until(pilot, lambda: row() is not None and row().name == "GUID_KE", 5.0, "GUID_KE")
                 await pilot.press("e")
                 await _answer_prompt(pilot, app, "25")
                 await _until(pilot, lambda: any(m.text == "GUID_KE = 25" for m in model.messages))

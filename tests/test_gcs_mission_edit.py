@@ -177,12 +177,12 @@ def test_the_keys_insert_delete_move_retype_and_edit(size: tuple[int, int]):
             await _until(pilot, lambda: len(session.items) == 4, what="the opened mission")
             s_path = list(session.items)
             await pilot.press("down", "i")  # after item 1: the prompt offers a waypoint half way to item 2
-            await _until(pilot, lambda: bool(app.screen.query(Input)), 5.0, "the prompt")
+            await _until(pilot, lambda: bool(app.screen.query("#prompt-input")), 5.0, "the prompt")
             await pilot.pause()
             label = app.screen.query_one(Label)  # the question, read to its end at 80 columns too
             shown = " ".join(label.render_line(y).text.strip() for y in range(label.size.height))
             assert shown.endswith("then LAT LON ALT, or 100n 20e (m from item 1):"), shown
-            offered = app.screen.query_one(Input).value.split()
+            offered = app.screen.query_one("#prompt-input", Input).value.split()
             assert offered[0] == "waypoint" and float(offered[3]) == s_path[1].z
             assert abs(float(offered[2]) - (s_path[1].y + s_path[2].y) / 2) < 1e-7  # printed to 1e-7°
             await _answer_prompt(pilot, app, "loiter 200n 0e")
@@ -235,16 +235,17 @@ def test_download_asks_before_it_replaces_edits_not_uploaded(tmp_path):
                 await pilot.press("u")
                 await _until(pilot, lambda: session.status == "uploaded 4 items", what="the upload")
                 await pilot.press("d")  # nothing edited: no question
-                assert not app.screen.query(Input)
+                assert not app.screen.query("#prompt-input")
                 await _until(pilot, lambda: session.status == "downloaded 4 items", what="the download")
                 await pilot.press("down", "delete")
                 assert len(session.items) == 3 and session.edited
                 await pilot.press("d")
-                await _until(pilot, lambda: bool(app.screen.query(Input)), 5.0, "the question")
+                await _until(pilot, lambda: bool(app.screen.query("#prompt-input")), 5.0, "the question")
                 question = str(app.screen.query_one(Label).content)
                 assert question == "Replace your 3 edited items with the vehicle's mission? Type yes:"
                 await _answer_prompt(pilot, app, "y")  # not yes: the edits stay
-                await _until(pilot, lambda: session.status == "download: cancelled, your edits are kept")
+                kept = "download: cancelled, your edits are kept ('y' is not yes: type yes in full)"
+                await _until(pilot, lambda: session.status == kept)
                 assert len(session.items) == 3 and session.edited
                 await pilot.press("d")
                 await _answer_prompt(pilot, app, "yes")
@@ -254,7 +255,7 @@ def test_download_asks_before_it_replaces_edits_not_uploaded(tmp_path):
                 await _until(pilot, lambda: session.status == "uploaded 3 items", what="the upload")
                 assert not session.edited
                 await pilot.press("d")
-                assert not app.screen.query(Input)
+                assert not app.screen.query("#prompt-input")
                 await _until(pilot, lambda: session.status == "downloaded 3 items", what="the download")
 
         asyncio.run(run())

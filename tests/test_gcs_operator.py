@@ -55,7 +55,7 @@ def test_the_alert_line_holds_the_worst_until_acknowledged_and_the_hud_reads_tru
             session, now = app.source.session, app.source.now()
             m = session.model
             alert = app.query_one("#alert").content.plain
-            assert alert.startswith("WARNING") and "GCS link lost" in alert and "a acknowledge" in alert
+            assert alert.startswith(" WARNING ") and "GCS link lost" in alert and "a acknowledge" in alert
             assert any("GCS link lost" in row for row in screen_rows(app))  # on screen, not cut away
             hud = app.query_one("#telemetry").content.plain
             distance, bearing, _ = session.to_home()
@@ -197,7 +197,7 @@ def test_an_autopilot_restarted_in_flight_is_a_critical_alert(tmp_path):
                 app.refresh_views()
                 await pilot.pause()
                 alert = app.query_one("#alert").content.plain  # the newest CRITICAL (after "lost", if said)
-                assert alert.startswith("CRITICAL") and "disarmed in the air (was auto, armed)" in alert
+                assert alert.startswith(" CRITICAL ") and "disarmed in the air (was auto, armed)" in alert
                 assert any("CRITICAL" in row for row in screen_rows(app))
                 assert not m.armed and m.mode == "idle" and math.isfinite(m.alt_rel_m)
                 await pilot.press("a")

@@ -87,7 +87,7 @@ def test_params_tab_with_a_ppf_vehicle_at_80x24_and_120x40(tmp_path):
                 await pilot.press("e")  # the prompt gives the range, unit and default
                 await _until(pilot, lambda: app.screen.query("#prompt-input"), 5.0, "the prompt")
                 assert "GUID_KE: 1..500 m; default 20:" in str(app.screen.query_one("Label").content)
-                app.screen.query_one(Input).value = "25"
+                app.screen.query_one("#prompt-input", Input).value = "25"
                 await pilot.press("enter")
                 await _until(
                     pilot, lambda: model.params["GUID_KE"].value == 25.0, what="the vehicle's answer"
@@ -106,7 +106,7 @@ def test_params_tab_with_a_ppf_vehicle_at_80x24_and_120x40(tmp_path):
                 assert "CTRL_TYPE: 0 smc, 1 ladrc; default 0 smc:" in str(
                     app.screen.query_one("Label").content
                 )
-                app.screen.query_one(Input).value = "ladrc"
+                app.screen.query_one("#prompt-input", Input).value = "ladrc"
                 await pilot.press("enter")
                 await _until(
                     pilot, lambda: model.params["CTRL_TYPE"].value == 1.0, what="the vehicle's answer"
@@ -115,7 +115,7 @@ def test_params_tab_with_a_ppf_vehicle_at_80x24_and_120x40(tmp_path):
                 table.move_cursor(row=[r.name for r in app.params.shown].index("GAIN_SET"))
                 await pilot.press("e")
                 await _until(pilot, lambda: app.screen.query("#prompt-input"), 5.0, "the prompt")
-                app.screen.query_one(Input).value = "50hz-gps1hz"
+                app.screen.query_one("#prompt-input", Input).value = "50hz-gps1hz"
                 await pilot.press("enter")
                 await _until(pilot, lambda: model.params["ALT_WO"].value == 5.0, what="the set's gains")
                 await _until(pilot, lambda: _cells(app)["GAIN_SET"][-1] == "*", 5.0, "the mark")

@@ -53,10 +53,11 @@ class GcsApp(App):
     TITLE = "ppf gcs"
     CSS_PATH = "app.tcss"
     BINDINGS: ClassVar = [  # the key bar shows them in this order: the app's keys, then the tab's
-        Binding("1", "tab('flight')", "flight"),
-        Binding("2", "tab('mission')", "mission"),
-        Binding("3", "tab('params')", "params"),
-        Binding("4", "tab('messages')", "messages"),
+        # The tabs are numbered in their own titles ("1 Flight"); the bar says "1–4 tabs" once.
+        Binding("1", "tab('flight')", "tabs", key_display="1–4"),
+        Binding("2", "tab('mission')", "mission", show=False),
+        Binding("3", "tab('params')", "params", show=False),
+        Binding("4", "tab('messages')", "messages", show=False),
         Binding("s", "start", "start"),
         Binding("p", "pause", "hold"),
         Binding("h", "return_to_launch", "rtl"),
@@ -75,8 +76,8 @@ class GcsApp(App):
         Binding("e", "edit", "edit"),
         Binding("i", "insert_item", "insert"),
         Binding("delete,backspace", "delete_item", "delete"),
-        Binding("shift+up", "move_item(-1)", "move up"),
-        Binding("shift+down", "move_item(1)", "move down"),
+        Binding("shift+up", "move_item(-1)", "move up", key_display="⇧↑"),
+        Binding("shift+down", "move_item(1)", "move down", key_display="⇧↓"),
         Binding("t", "item_type", "type"),
         Binding("space", "play_pause", "play/pause"),
         Binding("plus,equals_sign", "speed(2.0)", "faster"),

@@ -73,7 +73,8 @@ def alert_line(session: GcsSession, now: float) -> Text:
         return Text("no alerts", style="dim")
     msg, count = alert
     style = "bold red" if msg.severity <= 2 else ("red" if msg.severity == 3 else "yellow")
-    line = Text(f"{SEVERITY_WORDS.get(msg.severity, msg.severity_name)} ", style=f"{style} reverse")
+    line = Text()
+    line.append(f" {SEVERITY_WORDS.get(msg.severity, msg.severity_name)} ", f"{style} reverse")
     line.append(f" {max(0.0, now - msg.t_s):.0f} s ago  ", "dim")
     line.append(msg.text, style)
     if count > 1:
@@ -92,7 +93,7 @@ def frozen(m, now: float) -> bool:
 
 class FlightTab(TabPane):
     def __init__(self) -> None:
-        super().__init__("Flight", id="flight")
+        super().__init__("1 Flight", id="flight")
         self._parts: dict[str, Static | Sparkline | Label] = {}
 
     def compose(self) -> ComposeResult:

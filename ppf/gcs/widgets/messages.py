@@ -46,7 +46,7 @@ class MessageLog(RichLog):
 
 class MessagesTab(TabPane):
     def __init__(self) -> None:
-        super().__init__("Messages", id="messages")
+        super().__init__("4 Messages", id="messages")
         self._shown = 0  # the session's running total of messages already written
         self._width = 0  # the width they were written at
 

@@ -21,7 +21,7 @@ def refill(table: DataTable, rows: list) -> None:
 
 class MissionTab(TabPane):
     def __init__(self) -> None:
-        super().__init__("Mission", id="mission")
+        super().__init__("2 Mission", id="mission")
         self._items_shown: list | None = None
         self._select: int | None = None  # the row to put the cursor on at the next redraw
 

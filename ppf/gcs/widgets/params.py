@@ -133,7 +133,7 @@ class FilterInput(Input):
 
 class ParamsTab(TabPane):
     def __init__(self) -> None:
-        super().__init__("Params", id="params")
+        super().__init__("3 Params", id="params")
         self.rows: tuple | None = None  # the table's cells per row as shown; None: redraw
         self.shown: list[ParamRow] = []
         self.filter = ""
