@@ -74,6 +74,8 @@ def test_the_alert_line_holds_the_worst_until_acknowledged_and_the_hud_reads_tru
                 values = [v * factor for v in m.history[name]]
                 figures = app.query_one(f"#value-{name}").content
                 assert str(figures) == now_and_peak(m.internals[name] * factor, values), name
+                column = app.query_one(f"#value-{name}")
+                assert len(str(figures)) <= column.content_region.width, name  # the figures not cut
             assert "hdg err°" in {str(lbl.content) for lbl in app.query(".series Label")}
             await pilot.press("a")
             await pilot.pause()
@@ -81,6 +83,15 @@ def test_the_alert_line_holds_the_worst_until_acknowledged_and_the_hud_reads_tru
             assert app.query_one("#alert").content.plain == "no alerts"
 
     asyncio.run(run())
+
+
+def test_the_sparkline_figures_fit_their_column_at_any_magnitude():
+    """Now and peak, with the decimals the peak needs, in 13 characters or fewer (the column's
+    width less its padding), from nothing at all to thousands."""
+    cases = [(0.0, [0.0, 0.0]), (-0.004, [0.009, -0.0001]), (-123.4, [-999.9, 5.0]), (-12345.0, [99999.0])]
+    texts = [now_and_peak(now, values) for now, values in cases]
+    assert texts[:3] == ["+0 ±0", "-0.004 ±0.009", "-123 ±1000"]
+    assert all(len(t) <= 13 for t in texts) and now_and_peak(math.nan, [1.0]) == "—"
 
 
 def test_the_alert_is_the_worst_since_acknowledged_and_a_new_one_comes_back():

@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import struct
 import subprocess
 import sys
@@ -299,13 +300,25 @@ def record_floor_us(n: int = 200_000) -> float:
 
 
 def _fresh_ready_s(log: str) -> float:
-    """Seconds from a fresh interpreter's start to ``ppf replay LOG --gcs``'s first drawn screen."""
-    run = subprocess.run(
-        [sys.executable, "-c", _OPEN_GCS, log], capture_output=True, text=True, timeout=_TIMEOUT_S
-    )
+    """Seconds from a fresh interpreter's start to ``ppf replay LOG --gcs``'s first drawn screen.
+    Its stdin and stderr are a pty, the terminal ``ppf replay --gcs`` asks for (the app itself
+    runs headless and draws nothing there)."""
+    master, terminal = os.openpty()
+    try:
+        run = subprocess.run(
+            [sys.executable, "-c", _OPEN_GCS, log],
+            stdin=terminal,
+            stdout=subprocess.PIPE,
+            stderr=terminal,
+            text=True,
+            timeout=_TIMEOUT_S,
+        )
+    finally:
+        os.close(terminal)
+        os.close(master)
     ready = [line for line in run.stdout.splitlines() if line.startswith("ready ")]
     if run.returncode != 0 or not ready:
-        raise RuntimeError(f"ppf replay --gcs did not draw its screen: {run.stderr.strip()[-500:]}")
+        raise RuntimeError(f"ppf replay --gcs did not draw its screen (exit {run.returncode})")
     return float(ready[-1].split()[1])
 
 

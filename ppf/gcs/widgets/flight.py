@@ -50,11 +50,12 @@ def to_go(session: GcsSession) -> str:
 
 def now_and_peak(now: float, values: list[float]) -> str:
     """A sparkline's figures: the value now and the largest magnitude in its window (the scale
-    it swings within), with the decimals the peak needs: ``-16 ±30``, ``-0.38 ±0.61``."""
+    it swings within), with the decimals the peak needs: ``-16 ±30``, ``-0.38 ±0.61``, at most
+    13 characters (``-0.004 ±0.009``) so the column never cuts one."""
     peak = max((abs(v) for v in values), default=math.nan)
     if not math.isfinite(now) or not math.isfinite(peak):
         return "—"
-    decimals = 0 if peak >= 10.0 else (1 if peak >= 1.0 else (2 if peak >= 0.01 else 4))
+    decimals = 0 if peak >= 10.0 or peak == 0.0 else (1 if peak >= 1.0 else (2 if peak >= 0.01 else 3))
     shown = round(now, decimals) + 0.0  # -0.0 + 0.0 is 0.0: "+0", never "-0"
     return f"{shown:+.{decimals}f} ±{peak:.{decimals}f}"
 
