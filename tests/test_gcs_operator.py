@@ -22,7 +22,9 @@ from ppf.gcs.sources import LinkSource
 from ppf.gcs.widgets.flight import SERIES, clock, now_and_peak
 from ppf.gcs.widgets.messages import MessageLog
 from ppf.missions.examples import example_path
+from ppf.missions.formats import load_mission
 from ppf.protocol.dialect import mavlink
+from ppf.protocol.modes import Mode, custom_mode
 from ppf.protocol.severity import CRITICAL, INFO, WARNING
 from ppf.transport import free_udp_port
 
@@ -217,3 +219,87 @@ def test_an_autopilot_restarted_in_flight_is_a_critical_alert(tmp_path):
                 assert app.query_one("#alert").content.plain == "no alerts"
 
         asyncio.run(run())
+
+
+@SIZES
+def test_what_the_vehicle_says_reads_right_on_screen(size):
+    """Items 1, 3, 5 and 8 as the operator sees them, the vehicle's messages packed by a MAVLink
+    peer: an upload in flight says first where the vehicle goes on; RTL shows the way home and
+    hold no item; a message the vehicle has not got yet is information, not an alert; with the
+    link silent every reading is the last heard."""
+    vehicle = mavlink.MAVLink(None, 1, 1)
+
+    def wire(msg):
+        return mavlink.MAVLink(None, 0, 0).decode(bytearray(msg.pack(vehicle)))
+
+    def heartbeat(mode: Mode):
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        kind, ap = mavlink.MAV_TYPE_PARAFOIL, mavlink.MAV_AUTOPILOT_GENERIC
+        return mavlink.MAVLink_heartbeat_message(
+            kind, ap, base, custom_mode(mode), mavlink.MAV_STATE_ACTIVE, 3
+        )
+
+    _, home = load_mission(example_path("s-path"))
+    lat, lon, _ = home.to_global(300.0, 400.0, 0.0)  # 500 m from home, bearing 233° to it
+    position = mavlink.MAVLink_global_position_int_message(
+        0, round(lat * 1e7), round(lon * 1e7), round((home.alt_m + 150.0) * 1e3), 150_000, 800, 0, 0, 0
+    )
+
+    async def run() -> None:
+        app = GcsApp(LinkSource(f"udpin:127.0.0.1:{free_udp_port()}"))
+        async with app.run_test(size=size) as pilot:
+            source = app.source
+
+            def hear(*msgs, ago_s: float = 0.0) -> None:
+                with source.lock:
+                    for msg in msgs:
+                        source.session.handle(wire(msg), source.now() - ago_s)
+                app.refresh_views()
+
+            source.submit(lambda s, now: s.open_mission(example_path("s-path"), now))
+            hear(heartbeat(Mode.AUTO), mavlink.MAVLink_mission_current_message(2), position)
+            await pilot.press("2", "u")  # 1: said before anything is sent
+            said = lambda: "the vehicle continues at item 2" in " ".join(" ".join(screen_rows(app)).split())  # noqa: E731
+            await _until(pilot, said, 5.0, "the rule, on the Mission tab")
+            distance, bearing, _ = source.session.to_home()
+            hear(heartbeat(Mode.RTL), position)  # 3: the way home in RTL, no item in hold
+            await pilot.press("1")
+            await pilot.pause()
+            hud = app.query_one("#telemetry").content.plain
+            assert f"→ home {distance:.0f} m" in hud and f"home {distance:.0f} m {bearing:03.0f}°" in hud
+            assert "→ item" not in hud
+            hear(heartbeat(Mode.HOLD), position)
+            await pilot.pause()
+            assert "→ — (hold)" in app.query_one("#telemetry").content.plain
+            await pilot.press("q")  # 10: armed, so quitting asks, and "no" keeps the station
+            asked = lambda: any("Type yes to quit:" in r for r in screen_rows(app))  # noqa: E731
+            await _until(pilot, asked, 5.0, "the quit question")
+            await _answer_prompt(pilot, app, "no")
+            await _until(pilot, lambda: source.session.status.startswith("quit: not quit"), 5.0, "kept")
+            assert app.is_running
+            with source.lock:  # 8: HOME_POSITION asked for before the vehicle has a home
+                source.session.requested_messages.append(mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+                source.session.acknowledge()
+            ack = mavlink.MAVLink_command_ack_message(
+                mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAV_RESULT_DENIED
+            )
+            hear(ack)
+            await pilot.pause()
+            texts = [(m.severity, m.text) for m in source.session.model.messages]
+            assert (
+                INFO,
+                "HOME_POSITION not available yet (DENIED): it comes when the vehicle has it",
+            ) in texts
+            assert app.query_one("#alert").content.plain == "no alerts"  # information, not an alert
+            hear(heartbeat(Mode.HOLD), position, ago_s=10.0)  # 5: nothing heard for 10 s
+            with source.lock:
+                source.session.model.last_heartbeat_s = source.now() - 10.0
+                source.session.model.position_time_s = source.now() - 10.0
+            app.refresh_views()
+            await pilot.pause()
+            assert "(last heard)" in app.query_one("#status").content.plain
+            assert "(last heard)" in app.query_one("#telemetry").content.plain
+            shown_whole(app, "#status")
+            shown_whole(app, "#telemetry")
+
+    asyncio.run(run())
