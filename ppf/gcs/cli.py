@@ -32,7 +32,7 @@ def _register_gcs(sub: argparse._SubParsersAction) -> None:
         "gcs",
         help="the terminal ground station: monitor, missions, parameters, messages",
         description="Connect to a MAVLink vehicle (ppf autopilot, ArduPilot, PX4) and fly it from the "
-        "terminal. Keys are shown in the footer; 1-4 switch tabs, q quits.",
+        "terminal. Every key of a tab is shown in words in the key bar; 1-4 switch tabs, q quits.",
     )
     p.add_argument("url", nargs="?", default=DEFAULT_URL, help="MAVLink URL (default %(default)s)")
     p.add_argument(
