@@ -247,6 +247,16 @@ def test_download_asks_before_it_replaces_edits_not_uploaded(tmp_path):
                 kept = "download: cancelled, your edits are kept ('y' is not yes: type yes in full)"
                 await _until(pilot, lambda: session.status == kept)
                 assert len(session.items) == 3 and session.edited
+                await pilot.press("c")  # the rows are not the vehicle's items until the upload
+                edited = "set current: the mission on screen is edited; upload it first"
+                await _until(pilot, lambda: session.status == edited, 5.0, "set current refused")
+                await pilot.press("o")  # a file would replace the edits: asked first, Escape keeps them
+                await _until(pilot, lambda: bool(app.screen.query("#prompt-input")), 5.0, "the question")
+                asked = str(app.screen.query_one(Label).content)
+                assert asked == "Open a file in place of your 3 edited items (not uploaded)? Type yes:"
+                await pilot.press("escape")
+                await _until(pilot, lambda: session.status == "open: cancelled, your edits are kept", 5.0)
+                assert len(session.items) == 3 and session.edited
                 await pilot.press("d")
                 await _answer_prompt(pilot, app, "yes")
                 await _until(pilot, lambda: session.status == "downloaded 4 items", what="the download")

@@ -256,12 +256,23 @@ class GcsApp(App):
         self._do(lambda s, now: s.acknowledge())
 
     def action_open(self) -> None:
+        """Open a mission file; over edits not uploaded only after the operator types yes."""
+
         def opened(path: str | None) -> None:
             if path and path.strip():
                 self._do(lambda s, now: s.open_mission(os.path.expanduser(path.strip()), now))
                 self.action_tab("mission")
 
-        self.push_screen(Prompt("Open a mission (.plan or WPL 110 .waypoints):"), opened)
+        def ask_for_file() -> None:
+            self.push_screen(Prompt("Open a mission (.plan or WPL 110 .waypoints):"), opened)
+
+        with self.source.lock:
+            edited, count = self.source.session.edited, len(self.source.session.items)
+        if not edited:
+            ask_for_file()
+            return
+        question = f"Open a file in place of your {count} edited items (not uploaded)? Type yes:"
+        self._confirm(question, ask_for_file, "open: cancelled, your edits are kept")
 
     def action_upload(self) -> None:
         if self._vehicle(lambda s, now: s.start_upload(now)):

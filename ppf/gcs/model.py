@@ -232,6 +232,7 @@ class VehicleModel:
         unpowered = (not self.armed or self.mode == "idle") and self.in_air()
         was_flying = was_armed and was_mode != "idle"
         if unpowered and not self.unpowered_in_air and was_flying:
+            self.internals.clear()  # the controllers that made them are gone (or stopped)
             before = f" (was {was_mode}, armed)"
             state = "disarmed" if not self.armed else self.mode
             self.event(

@@ -567,6 +567,8 @@ class GcsSession:
     def set_current(self, seq: int, now_s: float) -> list:
         if not 0 <= seq < len(self.items):
             return self._fail(now_s, f"set current: no item {seq} on screen (download the mission first)")
+        if self.edited:  # the rows on screen are not the vehicle's items until the upload
+            return self._fail(now_s, "set current: the mission on screen is edited; upload it first")
         label = f"set current item {seq}"
         return self.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, label, now_s, float(seq))
 
