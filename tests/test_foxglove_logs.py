@@ -137,7 +137,7 @@ def test_a_flight_s_logs_open_in_foxglove_with_epoch_times_schemas_texts_and_the
         if line["message"] in statustexts:
             assert line["level"] == foxglove_level(statustexts[line["message"]])
     said = {line["message"] for _, line in lines} & set(statustexts)
-    assert {f"mission accepted: {len(S_PATH)} items", "mission accepted: 1 items"} <= said
+    assert {f"mission accepted: {len(S_PATH)} items", "mission accepted: 1 item"} <= said
 
     # The mission as GeoJSON: none at start, the S path, cleared, the circle.
     missions = [json.loads(record["geojson"]) for _, record in of_schema(messages, "foxglove.GeoJSON")]

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import math
+import re
 import signal
 import threading
 import time
@@ -292,5 +293,38 @@ def test_a_lost_link_marks_every_reading_as_the_last_heard():
             await pilot.pause()
             status = app.query_one("#status").content
             assert "last heard" not in status.plain and [s for s in status.spans if "green" in str(s.style)]
+
+    asyncio.run(run())
+
+
+def test_quit_asks_for_a_vehicle_lost_while_armed():
+    """A vehicle last heard armed, its link lost since: most likely still flying, so q asks
+    first (saying when it was heard) and anything but yes keeps the ground station open."""
+    vehicle = mavlink.MAVLink(None, 1, 1)
+    armed = mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_PARAFOIL,
+        mavlink.MAV_AUTOPILOT_GENERIC,
+        mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
+        3 << 16,
+        mavlink.MAV_STATE_ACTIVE,
+        3,
+    )
+
+    async def run() -> None:
+        app = GcsApp(LinkSource(f"udpin:127.0.0.1:{free_udp_port()}"))
+        async with app.run_test(size=(80, 24)) as pilot:
+            source = app.source
+            with source.lock:
+                frame = mavlink.MAVLink(None, 0, 0).decode(bytearray(armed.pack(vehicle)))
+                source.session.model.handle(frame, source.now() - 10.0)  # heard 10 s ago, not since
+            model = source.session.model
+            assert model.armed and not model.connected(source.now())
+            await pilot.press("q")
+            await _until(pilot, lambda: bool(app.screen.query("#prompt-input")), 5.0, "the prompt")
+            said = re.search(r"ARMED when last heard, (\d+) s ago", app.screen.question)
+            assert said and int(said[1]) >= 10  # 10 s, and the time the pilot took since
+            await _answer_prompt(pilot, app, "no")
+            await _until(pilot, lambda: any(m.text.startswith("quit: not quit") for m in model.messages))
+            assert app.is_running
 
     asyncio.run(run())

@@ -46,6 +46,7 @@ from ppf.missions.model import (
     SPEED_NOTE,
     MissionError,
     MissionItem,
+    items_said,
     mission_path,
 )
 from ppf.protocol.dialect import mavlink
@@ -127,7 +128,7 @@ class MissionServer:
             )
             return
         self.items, self.current = items, current if 0 <= current < max(1, len(items)) else 0
-        self.notes.append((mavlink.MAV_SEVERITY_INFO, f"stored mission loaded: {len(items)} items"))
+        self.notes.append((mavlink.MAV_SEVERITY_INFO, f"stored mission loaded: {items_said(len(items))}"))
         self._item_notes()
 
     def _item_notes(self) -> None:
@@ -283,7 +284,7 @@ class MissionServer:
         )  # fmt: skip
         self._save()
         self.events.append("uploaded")
-        self.notes.append((mavlink.MAV_SEVERITY_INFO, f"mission accepted: {len(self.items)} items"))
+        self.notes.append((mavlink.MAV_SEVERITY_INFO, f"mission accepted: {items_said(len(self.items))}"))
         self._item_notes()
         return [self._ack(up.system, up.component, mavlink.MAV_MISSION_ACCEPTED)]
 
@@ -358,7 +359,7 @@ class MissionServer:
             self.notes.append(
                 (
                     mavlink.MAV_SEVERITY_WARNING,
-                    f"set current: item {msg.seq} is not in the mission ({len(self.items)} items)",
+                    f"set current: item {msg.seq} is not in the mission ({items_said(len(self.items))})",
                 )
             )
         return [self.mission_current()]

@@ -351,17 +351,26 @@ class GcsApp(App):
         )
 
     async def action_quit(self) -> None:
-        """Quit; with the vehicle armed (a live, connected one), only after the operator types
-        yes: the vehicle flies on without a ground station, and its GCS-loss failsafe acts."""
-        armed = False
-        if self._cannot_send() is None:
-            with self.source.lock:
-                armed = self.source.session.model.armed
+        """Quit; with the vehicle armed, only after the operator types yes: it flies on without a
+        ground station, and its GCS-loss failsafe acts. A vehicle lost while armed asks too (it
+        is most likely still flying, and the link may come back); a replay never asks."""
+        if not self.source.live:
+            self.exit()
+            return
+        with self.source.lock:
+            model, now = self.source.session.model, self.source.now()
+            armed, connected, age_s = model.armed, model.connected(now), model.heartbeat_age_s(now)
         if not armed:
             self.exit()
             return
 
-        question = "The vehicle is ARMED and flies on without this ground station.\nType yes to quit:"
+        if connected:
+            question = "The vehicle is ARMED and flies on without this ground station.\nType yes to quit:"
+        else:
+            question = (
+                f"The vehicle was ARMED when last heard, {age_s:.0f} s ago: it may still fly, and the"
+                " link come back.\nType yes to quit:"
+            )
         self._confirm(question, self.exit, "quit: cancelled, the vehicle is armed", "quit: not quit")
 
     def action_clear_trail(self) -> None:

@@ -46,6 +46,7 @@ from ppf.missions.model import (
     MissionError,
     MissionItem,
     command_label,
+    items_said,
     mission_path,
 )
 from ppf.protocol.dialect import enum_name, mavlink, message_name
@@ -285,7 +286,7 @@ class GcsSession:
             self._fail(now_s, str(exc))
             return False
         self.items_source, self.edited = str(path), False
-        self.status = f"opened {Path(path).name}: {len(self.items)} items"
+        self.status = f"opened {Path(path).name}: {items_said(len(self.items))}"
         self._event(now_s, self.status)
         return True
 
@@ -299,7 +300,7 @@ class GcsSession:
         except (ValueError, OSError) as exc:
             self._fail(now_s, f"save: {exc}")
             return False
-        self.status = f"saved {len(self.items)} items to {Path(path).name}"
+        self.status = f"saved {items_said(len(self.items))} to {Path(path).name}"
         self._event(now_s, self.status)
         return True
 
@@ -532,7 +533,7 @@ class GcsSession:
             return self._fail(now_s, "upload: wait for the transfer in progress")
         self.upload = MissionUpload(self.items, self.target, self.model.gcs_ids)
         self._unreported["upload"] = True
-        self.status = f"uploading {len(self.items)} items…"
+        self.status = f"uploading {items_said(len(self.items))}…"
         then = self.in_flight_upload()
         if then is not None:  # said before it happens, as the operator decides
             self.status += f" {then}"
@@ -579,7 +580,7 @@ class GcsSession:
             if up.error:
                 self._fail(now_s, f"upload failed: {up.error}; the vehicle keeps its previous mission")
             else:
-                self.status = f"uploaded {len(up.items)} items"
+                self.status = f"uploaded {items_said(len(up.items))}"
                 self.edited = self.edited and up.items != self.items  # edits made meanwhile stay unsent
                 self._event(now_s, self.status)
         down = self.download
@@ -590,7 +591,7 @@ class GcsSession:
             else:
                 self.items, self.items_source, self.file_home = list(down.items), "vehicle", None
                 self.edited = False
-                self.status = f"downloaded {len(down.items)} items"
+                self.status = f"downloaded {items_said(len(down.items))}"
                 self._event(now_s, self.status)
 
     @property

@@ -72,6 +72,11 @@ MAX_HEIGHT_M = 10_000.0  # above home: twice a powered parafoil's ceiling; more 
 MAX_ITEMS = 1000  # the most a ppf vehicle's mission server stores (its uploads, and what a GCS edits)
 
 
+def items_said(count: int) -> str:
+    """A count of mission items in words: "1 item", "4 items"."""
+    return f"{count} item" if count == 1 else f"{count} items"
+
+
 def command_label(command: int) -> str:
     """A MAV_CMD as an operator reads it: ``"DO_JUMP (177)"`` (the number alone if MAVLink's
     common set has no such command)."""

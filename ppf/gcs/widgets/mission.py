@@ -7,6 +7,8 @@ from __future__ import annotations
 from textual.app import ComposeResult
 from textual.widgets import DataTable, ProgressBar, Static, TabPane
 
+from ppf.missions.model import items_said
+
 from ..session import GcsSession, items_summary
 
 
@@ -51,8 +53,8 @@ class MissionTab(TabPane):
         if session.edited:  # what matters most about the mission on screen: the vehicle has not got it
             source = ", edited: not uploaded"
         current = f"current item {m.mission_current}" if m.mission_current >= 0 else "no current item"
-        count = f"{m.mission_count} items, " if m.mission_count else ""
-        line = f"{len(session.items)} items{source} · vehicle: {count}{current}"
+        count = f"{items_said(m.mission_count)}, " if m.mission_count else ""
+        line = f"{items_said(len(session.items))}{source} · vehicle: {count}{current}"
         if session.status:
             line += f" · {session.status}"
         self.query_one("#mission-status", Static).update(line)
