@@ -852,16 +852,40 @@ class PtyProcess:
         with self._lock:
             return plain_text(bytes(self._tail))
 
-    def stop(self, quit_keys: bytes = b"q", timeout_s: float = 10.0) -> tuple[int, bool]:
-        """Press ``quit_keys``; (exit code, whether it quit on them), SIGKILL if it did not."""
+    def output_since(self, mark: int) -> str:
+        """The text written since ``bytes_out`` was ``mark`` (as far as the tail still holds)."""
+        with self._lock:
+            new = self.bytes_out - mark
+            return plain_text(bytes(self._tail[-new:])) if new > 0 else ""
+
+    def stop(
+        self,
+        quit_keys: bytes = b"q",
+        timeout_s: float = 10.0,
+        question: str = "Type yes to quit:",
+        answer: bytes = b"yes\r",
+    ) -> tuple[int, bool]:
+        """Press ``quit_keys``, and ``answer`` if the program asks ``question`` (ppf gcs does
+        with the vehicle armed); (exit code, whether it quit on the keys), SIGKILL if it did
+        not."""
         quit_by_key = False
         if self.proc.poll() is None:
+            with self._lock:
+                mark = self.bytes_out
             with contextlib.suppress(OSError):
                 self.write(quit_keys)
-            try:
-                self.proc.wait(timeout=timeout_s)
+            deadline = time.monotonic() + timeout_s
+            answered = False
+            while self.proc.poll() is None and time.monotonic() < deadline:
+                if not answered and question in self.output_since(mark):
+                    with contextlib.suppress(OSError):
+                        self.write(answer)
+                    answered = True
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    self.proc.wait(timeout=0.05)  # its exit, or more of its screen
+            if self.proc.poll() is not None:
                 quit_by_key = True
-            except subprocess.TimeoutExpired:
+            else:
                 self.proc.kill()
                 self.proc.wait()
         self._reader.join(timeout=5)
@@ -1503,7 +1527,8 @@ def _flow_control(rig: Rig, high_bytes: float, timeout_s: float = 5.0) -> float:
 
 def _end_of_campaign(rig: Rig, listener: Listener, since_s: float) -> dict[str, Any]:
     """After the last frame: the heartbeat gap, the ground station's end check, and whether the
-    mission still flies (for ``gcs``: it quits on its key, then a client checks the vehicle)."""
+    mission still flies (for ``gcs``: it quits on its key, answering the yes it asks for with
+    the vehicle armed, then a client checks the vehicle)."""
     fig: dict[str, Any] = {}
     if rig.operator is not None:
         op = rig.operator
