@@ -23,10 +23,9 @@ from pathlib import Path
 import pytest
 from fullstack import ppf
 
-from ppf.autopilot.mission_server import MAX_ITEMS
 from ppf.cli import build_parser, main
 from ppf.missions.formats import dump_plan
-from ppf.missions.model import NAV_LOITER_UNLIM, NAV_WAYPOINT, MissionItem
+from ppf.missions.model import MAX_ITEMS, NAV_LOITER_UNLIM, NAV_WAYPOINT, MissionItem
 from ppf.protocol import actuators
 from ppf.protocol.dialect import mavlink
 from ppf.protocol.lockstep import holding_heartbeat

@@ -266,13 +266,8 @@ class GcsApp(App):
         def ask_for_file() -> None:
             self.push_screen(Prompt("Open a mission (.plan or WPL 110 .waypoints):"), opened)
 
-        with self.source.lock:
-            edited, count = self.source.session.edited, len(self.source.session.items)
-        if not edited:
-            ask_for_file()
-            return
-        question = f"Open a file in place of your {count} edited items (not uploaded)? Type yes:"
-        self._confirm(question, ask_for_file, "open: cancelled, your edits are kept")
+        question = "Open a file in place of your {count} edited items (not uploaded)? Type yes:"
+        self._over_edits(question, ask_for_file, "open: cancelled, your edits are kept")
 
     def action_upload(self) -> None:
         if self._vehicle(lambda s, now: s.start_upload(now)):
@@ -284,18 +279,23 @@ class GcsApp(App):
         if reason is not None:
             self._note(reason)
             return
-        with self.source.lock:
-            edited, count = self.source.session.edited, len(self.source.session.items)
 
         def download() -> None:
             if self._vehicle(lambda s, now: s.start_download(now)):
                 self.action_tab("mission")
 
+        question = "Replace your {count} edited items with the vehicle's mission? Type yes:"
+        self._over_edits(question, download, "download: cancelled, your edits are kept")
+
+    def _over_edits(self, question: str, then: Callable[[], None], cancelled: str) -> None:
+        """``then`` at once; with edits not uploaded (which it would replace), only after the
+        operator types yes to ``question`` (its ``{count}``: the items on screen)."""
+        with self.source.lock:
+            edited, count = self.source.session.edited, len(self.source.session.items)
         if not edited:
-            download()
+            then()
             return
-        question = f"Replace your {count} edited items with the vehicle's mission? Type yes:"
-        self._confirm(question, download, "download: cancelled, your edits are kept")
+        self._confirm(question.format(count=count), then, cancelled)
 
     def _confirm(self, question: str, then: Callable[[], None], cancelled: str, refused: str = "") -> None:
         """Ask; ``then`` only if the operator types yes. Escape or nothing: the one line

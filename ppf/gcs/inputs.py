@@ -8,6 +8,7 @@ import re
 from dataclasses import dataclass
 
 from ppf.missions.model import (
+    LOITERS,
     NAV_ARC_WAYPOINT,
     NAV_LOITER_TIME,
     NAV_LOITER_TURNS,
@@ -146,7 +147,7 @@ def extra_of(command: int) -> str | None:
     """The number after an item's altitude: a loiter's RADIUS, an arc's DEG, else none."""
     if command == NAV_ARC_WAYPOINT:
         return "DEG"
-    return "RADIUS" if command in (NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME) else None
+    return "RADIUS" if command in LOITERS else None
 
 
 def parse_item_insert(after: int, text: str) -> tuple[int, ItemFields] | None:

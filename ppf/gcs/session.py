@@ -32,19 +32,17 @@ from ppf.missions.model import (
     AMSL_FRAMES,
     DEFAULT_LOITER_RADIUS_M,
     FRAME_GLOBAL_RELATIVE_ALT_INT,
-    MAX_ITEMS,
+    LOITERS,
     MIN_LEG_M,
     MIN_LOITER_RADIUS_M,
-    MISSION_UNSUPPORTED,
-    MISSION_UNSUPPORTED_FRAME,
     NAV_ARC_WAYPOINT,
     NAV_LOITER_TIME,
     NAV_LOITER_TURNS,
-    NAV_LOITER_UNLIM,
     NAV_WAYPOINT,
     RELATIVE_FRAMES,
     MissionError,
     MissionItem,
+    check_upload,
     command_label,
     items_said,
     mission_path,
@@ -62,7 +60,10 @@ from .paramfile import ParamFileError, read_params, write_params
 from .transfer import MissionDownload, MissionUpload
 
 ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
-MISSION_MODES = ("auto", "AUTO", "MISSION")  # flying the mission: ppf's, ArduPilot's, PX4's name
+# Modes by what the vehicle flies, in ppf's, ArduPilot's and PX4's names (VehicleModel.mode).
+MISSION_MODES = ("auto", "AUTO", "MISSION")  # its mission
+HOLD_MODES = ("hold", "LOITER", "HOLD")  # a circle where it is
+RTL_MODES = ("rtl", "RTL")  # home
 COMMAND_TIMEOUT_S = 1.5
 COMMAND_RETRIES = 3
 PARAM_TIMEOUT_S = 1.0
@@ -310,24 +311,15 @@ class GcsSession:
 
     def mission_error(self, items: Sequence[MissionItem]) -> str | None:
         """Why the vehicle would refuse ``items`` as an upload, or None. A ppf vehicle (or none
-        yet: the mission is being made for one) runs its mission server's checks: each item,
-        at most MAX_ITEMS, then the whole mission as a path about its home (when the home is
-        known; :func:`~ppf.missions.model.mission_path`). Another autopilot has its own list of
-        commands and frames, so for it only the items' fields are checked. An empty mission is
-        no error here: nothing is sent for it (upload refuses it)."""
+        yet: the mission is being made for one) runs its mission server's checks
+        (:func:`~ppf.missions.model.check_upload`, the path about its home when the home is
+        known). Another autopilot has its own list of commands and frames, so for it only the
+        items' fields are checked. An empty mission is no error here: nothing is sent for it
+        (upload refuses it)."""
         ppf_rules = self.model.ppf or self.model.target is None
         try:
-            for seq, item in enumerate(items):
-                try:
-                    item.validate(seq)
-                except MissionError as exc:
-                    if ppf_rules or exc.result not in (MISSION_UNSUPPORTED, MISSION_UNSUPPORTED_FRAME):
-                        raise
-            if len(items) > MAX_ITEMS:
-                raise MissionError(f"{len(items)} items, and the vehicle stores at most {MAX_ITEMS}")
-            home = self.model.home or self.file_home
-            if items and home is not None and ppf_rules:
-                mission_path(items, home)
+            if items:
+                check_upload(items, self.model.home or self.file_home, ppf_rules)
         except MissionError as exc:
             return str(exc)
         return None
@@ -653,7 +645,7 @@ class GcsSession:
             return None  # a DO_ command, or a place the item does not give (RTL, land)
         n, e, _ = home.to_local(item.x, item.y, home.alt_m)
         distance = math.hypot(n - here[0], e - here[1])
-        if item.command in (17, 18, 19):  # a loiter: to its circle
+        if item.command in LOITERS:  # a loiter: to its circle
             distance = abs(distance - (abs(item.param3) or DEFAULT_LOITER_RADIUS_M))
         return m.mission_current, distance, self._eta(distance)
 
@@ -917,8 +909,7 @@ def _same_value(value: float, param: Param) -> bool:
     return struct.pack("<f", value) == struct.pack("<f", param.value)
 
 
-PLACED = (NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_ARC_WAYPOINT)
-LOITERS = (NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME)
+PLACED = (NAV_WAYPOINT, *LOITERS, NAV_ARC_WAYPOINT)  # the items with a place, which edits move
 INSERT_LEG_M = 100.0  # a new item after the last one goes this far on, where the operator sees it
 ITEM_NAMES = {16: "waypoint", 17: "loiter", 18: "loiter turns", 19: "loiter time", 36: "arc"}
 
@@ -974,9 +965,9 @@ def items_summary(items: Sequence[MissionItem]) -> list[tuple[str, ...]]:
     rows = []
     for seq, item in enumerate(items):
         extra = ""
-        if item.command in (17, 18, 19):
+        if item.command in LOITERS:
             extra = f"r {abs(item.param3):.0f} m {'cw' if item.param3 >= 0 else 'ccw'}"
-        elif item.command == 36:
+        elif item.command == NAV_ARC_WAYPOINT:
             extra = f"{item.param1:+.0f}°"
         rows.append(
             (str(seq), ITEM_NAMES.get(item.command, str(item.command)), f"{item.x:.6f}", f"{item.y:.6f}",

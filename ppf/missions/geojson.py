@@ -28,6 +28,7 @@ from typing import Any
 from .geo import Home
 from .geometry import TWO_PI, Arc, Line, segment_points
 from .model import (
+    LOITERS,
     NAV_ARC_WAYPOINT,
     NAV_LOITER_TIME,
     NAV_LOITER_TURNS,
@@ -47,7 +48,6 @@ COMMAND_NAMES = {
     NAV_LOITER_TIME: "MAV_CMD_NAV_LOITER_TIME",
     NAV_ARC_WAYPOINT: "MAV_CMD_NAV_ARC_WAYPOINT",
 }
-_LOITERS = (NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME)
 
 
 def _position(home: Home, north_m: float, east_m: float) -> list[float]:
@@ -78,7 +78,7 @@ def _item_feature(seq: int, item: MissionItem, home: Home) -> dict[str, Any]:
         **{f"param{k}": getattr(item, f"param{k}") for k in range(1, 5)},
         "name": f"{seq} {command.removeprefix('MAV_CMD_NAV_')}",
     }
-    if item.command in _LOITERS:
+    if item.command in LOITERS:
         properties["radius_m"] = abs(item.param3)
     return {
         "type": "Feature",
@@ -101,7 +101,7 @@ def mission_geojson(items: Sequence[MissionItem], home: Home) -> dict[str, Any]:
         return collection
     first = 1 if len(items) > 1 and is_home_placeholder(items[0], home) else 0
     for seg, seq in zip(path.segments, owners, strict=True):
-        if seq == first and not (isinstance(seg, Arc) and items[seq].command in _LOITERS):
+        if seq == first and not (isinstance(seg, Arc) and items[seq].command in LOITERS):
             continue  # from wherever the vehicle is when the mission starts
         features.append(
             {

@@ -23,6 +23,9 @@ ArduPilot's convention puts home at seq 0, and MAVProxy uploads a WPL file's hom
 item 0 to any vehicle. A first item that is a waypoint *at* home and 0 m above it is that
 placeholder (no parafoil flies to the ground at home), so it is kept in the mission (a
 download returns it) but not flown: :func:`is_home_placeholder`.
+
+What a vehicle refuses of a whole mission before it is sent (``ppf fly`` on reading the file,
+``ppf gcs`` on each edit): :func:`check_upload`.
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ SUPPORTED_COMMANDS = (
     NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME, NAV_TAKEOFF, NAV_ARC_WAYPOINT,
     DO_CHANGE_SPEED,
 )  # fmt: skip
+LOITERS = (NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME)  # circles: param3 is the radius
 NO_POSITION = (DO_CHANGE_SPEED,)  # items without coordinates: never flown to
 NO_LEG = (NAV_TAKEOFF, DO_CHANGE_SPEED)  # items that make no leg of the path
 SPEED_NOTE = "DO_CHANGE_SPEED ignored: a parafoil's airspeed is set by its wing, not its autopilot"
@@ -137,9 +141,7 @@ class MissionItem:
             math.isfinite(self.param1) and self.param1 > 0
         ):
             raise MissionError(f"loiter turns/time {self.param1!r} must be > 0", MISSION_INVALID_PARAM1, seq)
-        if self.command in (NAV_LOITER_UNLIM, NAV_LOITER_TURNS, NAV_LOITER_TIME) and not math.isfinite(
-            self.param3
-        ):
+        if self.command in LOITERS and not math.isfinite(self.param3):
             raise MissionError(f"loiter radius {self.param3!r} is invalid", MISSION_INVALID_PARAM3, seq)
 
     def height_above_home_m(self, home: Home) -> float:
@@ -238,3 +240,21 @@ def mission_path(
     if not segments:
         raise MissionError("the mission has no leg to fly (every point is where the vehicle starts)")
     return Path(tuple(segments)), tuple(owners)
+
+
+def check_upload(items: Sequence[MissionItem], home: Home | None, ppf_rules: bool = True) -> None:
+    """MissionError for a mission a vehicle would refuse as an upload: an item's fields, more
+    than MAX_ITEMS items, then (``ppf_rules``: the vehicle is ppf) the whole mission as a path
+    about ``home`` (:func:`mission_path`; skipped while the home is not known). With another
+    autopilot's rules the commands and frames ppf does not fly are its business, and no path is
+    checked."""
+    for seq, item in enumerate(items):
+        try:
+            item.validate(seq)
+        except MissionError as exc:
+            if ppf_rules or exc.result not in (MISSION_UNSUPPORTED, MISSION_UNSUPPORTED_FRAME):
+                raise
+    if len(items) > MAX_ITEMS:
+        raise MissionError(f"{len(items)} items, and the vehicle stores at most {MAX_ITEMS}")
+    if ppf_rules and home is not None:
+        mission_path(items, home)

@@ -23,13 +23,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ppf.autopilot.config import CONTROLLERS
-from ppf.autopilot.mission_server import MAX_ITEMS
 from ppf.experiments.report import json_safe, short
 from ppf.experiments.scenarios import HIL_RATE_HZ
 from ppf.missions.examples import example_path
 from ppf.missions.formats import load_mission
 from ppf.missions.geo import DEFAULT_HOME, Home
-from ppf.missions.model import MissionError, MissionItem, mission_path
+from ppf.missions.model import MissionError, MissionItem, check_upload, items_said
 from ppf.protocol.actuators import BACKENDS
 from ppf.protocol.modes import Mode
 from ppf.sitl.wind import parse_wind
@@ -201,7 +200,7 @@ def _fly(
             progress.phase("waiting for the vehicle's first position")
             gcs.until(lambda: gcs.position_seen, 60.0, "the vehicle's first position")
             t_upload = time.monotonic()
-            progress.phase(f"uploading the mission ({len(items)} item{'' if len(items) == 1 else 's'})")
+            progress.phase(f"uploading the mission ({items_said(len(items))})")
             gcs.upload(items)
             progress.phase("arming")
             gcs.arm()  # ARMING_REQUIRE 1: auto only when armed; asked again until the checks pass
@@ -247,12 +246,10 @@ def _autopilot_args(o: FlyOptions) -> list[str]:
 def check_mission(source: Path, items: list[MissionItem], home: Home) -> None:
     """ValueError (one line) for a mission the vehicle would refuse: more items than its mission
     server stores, or items that make no path (empty, every point where the vehicle starts, an
-    altitude below home, a loiter too tight: :func:`~ppf.missions.model.mission_path`, the check
-    the vehicle runs on an upload, against the same home)."""
+    altitude below home, a loiter too tight): :func:`~ppf.missions.model.check_upload`, the
+    checks the vehicle runs on an upload, against the same home."""
     try:
-        if len(items) > MAX_ITEMS:
-            raise MissionError(f"{len(items)} items, and the vehicle stores at most {MAX_ITEMS}")
-        mission_path(items, home)
+        check_upload(items, home)
     except MissionError as exc:
         raise ValueError(f"{source}: the vehicle would refuse this mission: {exc}") from None
 

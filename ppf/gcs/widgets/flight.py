@@ -13,7 +13,7 @@ from textual.containers import Horizontal, Vertical
 from textual.widgets import Label, Sparkline, Static, TabPane
 
 from ..model import INTERNAL_SERIES
-from ..session import GcsSession
+from ..session import RTL_MODES, GcsSession
 from .track import Track
 
 DEG = math.degrees(1.0)
@@ -42,7 +42,7 @@ def to_go(session: GcsSession) -> str:
     if target is not None:
         seq, distance, eta = target
         return f"→ item {seq} {distance:.0f} m" + (f" {eta:.0f} s" if math.isfinite(eta) else "")
-    if home is not None and session.model.mode in ("rtl", "RTL"):
+    if home is not None and session.model.mode in RTL_MODES:
         distance, _, eta = home
         return f"→ home {distance:.0f} m" + (f" {eta:.0f} s" if math.isfinite(eta) else "")
     return f"→ — ({session.model.mode})"

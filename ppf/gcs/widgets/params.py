@@ -69,6 +69,10 @@ class ParamRow:
             return (self.name, self.value_text(), unit, self.range_text(), self.default_text(), mark)
         return (self.name, self.value_text(), unit, mark)
 
+    def choices_text(self) -> str:
+        """A choice's values and names: ``0 smc, 1 ladrc``."""
+        return ", ".join(f"{i} {label}" for i, label in enumerate(self.spec.labels)) if self.spec else ""
+
     def detail(self) -> str:
         """What the lines under the table say of the selected parameter."""
         s = self.spec
@@ -79,7 +83,7 @@ class ParamRow:
         limits = f"range {self.range_text()}" + (f" {s.unit}" if s.unit else "")
         limits += " (whole numbers)" if s.integer and not s.labels else ""
         if s.labels:
-            limits += " (" + ", ".join(f"{i} {label}" for i, label in enumerate(s.labels)) + ")"
+            limits += f" ({self.choices_text()})"
         if not self.default_known:
             now = "is not fetched yet" if self.gain_set is None else f"{self.gain_set:g} loads its own"
             state = f"default {self.default_text()} with GAIN_SET 0; GAIN_SET {now}"
@@ -95,7 +99,7 @@ class ParamRow:
         if s is None:
             return f"{self.name} (no range known for this vehicle):"
         if s.labels:
-            limits = ", ".join(f"{i} {label}" for i, label in enumerate(s.labels))
+            limits = self.choices_text()
         else:
             limits = self.range_text() + (f" {s.unit}" if s.unit else "")
         return f"{self.name}: {limits}; default {self.default_text()}:"
@@ -182,15 +186,11 @@ class ParamsTab(TabPane):
     def show(self, session: GcsSession, live: bool) -> None:
         m = session.model
         gain_set = m.params["GAIN_SET"].value if "GAIN_SET" in m.params else None
-        rows = []
-        for name in sorted(m.params):
-            spec = session.param_spec(name)
-            if self._matches(name, spec):
-                rows.append(ParamRow(name, m.params[name].value, spec, gain_set if spec else None))
+        every = [ParamRow(n, m.params[n].value, session.param_spec(n), gain_set) for n in sorted(m.params)]
+        rows = [r for r in every if self._matches(r.name, r.spec)]
         if m.param_count:
             got = f"{len(m.params)} of {m.param_count} parameters"
             if m.ppf:
-                every = (ParamRow(n, p.value, session.param_spec(n), gain_set) for n, p in m.params.items())
                 got += f" · {sum(r.modified for r in every)} modified"
         else:
             got = "no parameters (r to fetch)" if live else "no parameters in this log"

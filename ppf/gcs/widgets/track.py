@@ -17,7 +17,7 @@ from textual.widgets import Static
 from ppf.missions.geometry import segment_points
 
 from ..canvas import BrailleCanvas
-from ..session import HOLD_RADIUS, GcsSession
+from ..session import HOLD_MODES, HOLD_RADIUS, RTL_MODES, GcsSession
 
 # A cell shows its highest layer's colour.
 LAYER_PATH, LAYER_TRAIL, LAYER_TARGET, LAYER_OWN, LAYER_HOME, LAYER_VEHICLE = 1, 2, 3, 4, 5, 6
@@ -32,8 +32,6 @@ TRACK_STYLES = {
 ARROWS = "↑↗→↘↓↙←↖"  # the heading to the nearest 45°, from north clockwise
 NO_HEADING = "●"
 HOME_GLYPH = "H"
-HOLD_MODES = ("hold", "LOITER", "HOLD")  # ppf's, ArduPilot's and PX4's names
-RTL_MODES = ("rtl", "RTL")
 MIN_SPAN_M = 100.0  # the least the map shows across: a vehicle alone at home is not a dot per mm
 CIRCLE_POINTS = 96
 MARGIN = 0.05  # of the box, each side, left free when fitting (a rounded scale may use it)
